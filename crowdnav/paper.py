@@ -1,0 +1,19 @@
+"""Numbers as the paper states them, to print beside the reproduced ones.
+
+Gaydashenko, Kudenko, Shpilman, "A comparative evaluation of machine
+learning methods for robot navigation through human crowds".  Each constant
+names the section or table it comes from; nothing here is computed.
+"""
+
+DATASET = {
+    "trajectories": 12684,  # section III
+    "kept with >= 10 points": 12244,  # section III
+    "mean length (points)": 37,  # section III
+    "frames": 6001,  # section III
+    "mean step dx (px)": 35,  # section III, "35 pixels for the horizontal coordinate"
+    "mean step dy (px)": 30,  # section III, "30 pixels for the vertical one"
+}
+"""Section III, "Crowd movement dataset"."""
+
+GRID = {"columns": 64, "rows": 36}
+"""Section III, Fig. 2."""

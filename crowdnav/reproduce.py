@@ -1,0 +1,183 @@
+"""``crowdnav reproduce``: run the notebooks in order with papermill.
+
+Each notebook under ``notebooks/`` named ``NN_name.ipynb`` is executed into
+the output folder (``build/notebooks/`` by default) with the parameters it
+declares in its cell tagged ``parameters`` (DESIGN.md: ``smoke``, ``seed``,
+``n_jobs``, ...).  The run stops at the first failing notebook and says
+which cell failed and where the partly executed copy is.
+
+A full run writes its figures and tables into ``figures/`` (committed); a
+smoke run writes them into ``build/smoke/figures/`` so it never overwrites
+the full-scale results.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from crowdnav.data import _checkout_root
+from crowdnav.data import data_home as locate_data_home
+
+__all__ = ["NotebookFailed", "discover", "run"]
+
+
+class NotebookFailed(RuntimeError):
+    """A notebook raised; names the notebook, the cell and the partial output."""
+
+
+@dataclass
+class Result:
+    notebook: Path
+    output: Path
+    seconds: float
+
+
+def notebooks_dir() -> Path:
+    return _checkout_root() / "notebooks"
+
+
+def discover(folder: Path | None = None, only=None) -> list[Path]:
+    """The notebooks to run, in order.
+
+    Parameters
+    ----------
+    folder : pathlib.Path, optional
+        Default: ``notebooks/`` in the checkout.
+    only : iterable of str, optional
+        Keep the notebooks whose name starts with one of these (``"01"`` or
+        ``"01_data"``).
+    """
+    folder = Path(folder) if folder is not None else notebooks_dir()
+    found = sorted(p for p in folder.glob("[0-9][0-9]_*.ipynb"))
+    if not found:
+        raise FileNotFoundError(f"no notebooks NN_*.ipynb in {folder}")
+    if only:
+        only = [str(o) for o in only]
+        unknown = [o for o in only if not any(p.name.startswith(o) for p in found)]
+        if unknown:
+            names = ", ".join(p.stem for p in found)
+            raise ValueError(f"no notebook matches {unknown}; there are: {names}")
+        found = [p for p in found if any(p.name.startswith(o) for o in only)]
+    return found
+
+
+def _declared_parameters(notebook: Path) -> set[str]:
+    import papermill
+
+    return set(papermill.inspect_notebook(str(notebook)))
+
+
+def _failure(notebook: Path, output: Path, err) -> NotebookFailed:
+    import nbformat
+
+    cell_text = ""
+    try:
+        nb = nbformat.read(output, as_version=4)
+        code = [c for c in nb.cells if c.cell_type == "code"]
+        for i, cell in enumerate(code, start=1):
+            if any(o.get("output_type") == "error" for o in cell.get("outputs", [])):
+                first = cell.source.strip().splitlines()[:1]
+                cell_text = f"code cell {i} ({first[0][:60]!r})" if first else f"code cell {i}"
+                break
+    except Exception:  # the partial notebook is a courtesy; the error below is not
+        pass
+    where = cell_text or f"cell {getattr(err, 'cell_index', '?')}"
+    what = f"{getattr(err, 'ename', type(err).__name__)}: {getattr(err, 'evalue', err)}"
+    return NotebookFailed(
+        f"{notebook.name} failed in {where}: {what}\n"
+        f"The partly executed notebook is {output}."
+    )
+
+
+def run(
+    only=None,
+    smoke: bool = False,
+    seed: int = 0,
+    n_jobs: int = 1,
+    output_dir: os.PathLike | str | None = None,
+    figures_dir: os.PathLike | str | None = None,
+    data_home: os.PathLike | str | None = None,
+    fetch_missing: bool = True,
+    notebooks: os.PathLike | str | None = None,
+    log=print,
+) -> list[Result]:
+    """Execute the notebooks in order.
+
+    Parameters
+    ----------
+    only : iterable of str, optional
+        Notebook prefixes to run (default: all).
+    smoke : bool
+        The fast configuration (CI); figures go to ``build/smoke/figures``.
+    seed, n_jobs : int
+        Passed to every notebook that declares them.
+    output_dir : path-like, optional
+        Where executed notebooks go (default ``build/notebooks``, or
+        ``build/smoke/notebooks`` for a smoke run).
+    figures_dir : path-like, optional
+        Where figures and tables go (default as above).
+    data_home : path-like, optional
+        The data home; missing data sets are fetched first unless
+        ``fetch_missing`` is False.
+
+    Raises
+    ------
+    NotebookFailed
+        At the first notebook that raises.
+    """
+    import papermill
+    from papermill.exceptions import PapermillExecutionError
+
+    root = _checkout_root()
+    build = root / "build" / ("smoke" if smoke else "")
+    output_dir = Path(output_dir) if output_dir else build / "notebooks"
+    figures = Path(figures_dir) if figures_dir else (build / "figures" if smoke else root / "figures")
+    home = locate_data_home(data_home)
+    todo = discover(Path(notebooks) if notebooks else None, only)
+
+    if fetch_missing:
+        from crowdnav import fetch
+
+        missing = [name for name, problems in fetch.status(home).items() if problems]
+        if missing:
+            log(f"fetching {', '.join(missing)} into {home}")
+            fetch.fetch(missing, home)
+
+    # The kernels inherit the environment: absolute paths, since they run in
+    # the notebooks' folder.
+    os.environ["CROWDNAV_DATA"] = str(home)
+    os.environ["CROWDNAV_FIGURES"] = str(figures.absolute())
+    output_dir.mkdir(parents=True, exist_ok=True)
+    figures.mkdir(parents=True, exist_ok=True)
+
+    started = time.time()
+    values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs}
+    results = []
+    for notebook in todo:
+        declared = _declared_parameters(notebook)
+        output = output_dir / notebook.name
+        log(f"running {notebook.name} ...")
+        start = time.perf_counter()
+        try:
+            papermill.execute_notebook(
+                str(notebook),
+                str(output),
+                parameters={k: v for k, v in values.items() if k in declared},
+                kernel_name="python3",
+                cwd=str(notebook.parent),
+                progress_bar=sys.stderr.isatty(),
+            )
+        except PapermillExecutionError as err:
+            raise _failure(notebook, output, err) from None
+        seconds = time.perf_counter() - start
+        results.append(Result(notebook, output, seconds))
+        log(f"  wrote {output} ({seconds:.0f} s)")
+    written = sorted(p for p in figures.iterdir() if p.is_file() and p.stat().st_mtime >= started)
+    log(f"wrote {len(written)} figures and tables into {figures}:")
+    for p in written:
+        log(f"  {p.name}")
+    return results

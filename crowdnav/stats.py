@@ -1,0 +1,132 @@
+"""Descriptive statistics of the recording, for notebook 01 (paper, section III).
+
+Each function takes :class:`crowdnav.data.Trajectories` loaded with
+``fill_gaps="none"`` where the annotated points alone matter, and returns a
+:class:`pandas.DataFrame` ready to show or save.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import grid, paper
+
+__all__ = [
+    "cell_moves",
+    "dataset_counts",
+    "displacement_by_band",
+    "gap_table",
+    "one_step_pairs",
+    "walkable_sweep",
+]
+
+
+def one_step_pairs(trajectories) -> np.ndarray:
+    """Rows ``i`` such that rows ``i`` and ``i + 1`` are one pedestrian on
+    consecutive steps: the per-step moves of the recording."""
+    same = trajectories.row_trajectory[1:] == trajectories.row_trajectory[:-1]
+    return np.flatnonzero(same & (np.diff(trajectories.step) == 1))
+
+
+def dataset_counts(annotated_all, annotated_kept) -> pd.DataFrame:
+    """The counts of section III, the paper's and ours side by side.
+
+    Parameters
+    ----------
+    annotated_all : Trajectories
+        Every file, ``min_length=1, fill_gaps="none"``.
+    annotated_kept : Trajectories
+        The paper's filter, ``min_length=10, fill_gaps="none"``.
+    """
+    pairs = one_step_pairs(annotated_all)
+    step = np.abs(np.diff(annotated_all.xy, axis=0)[pairs])
+    rows = [
+        ("trajectories", paper.DATASET["trajectories"], len(annotated_all)),
+        ("kept with >= 10 points", paper.DATASET["kept with >= 10 points"], len(annotated_kept)),
+        ("mean length (points)", paper.DATASET["mean length (points)"],
+         round(float(annotated_kept.lengths.mean()), 2)),
+        ("frames", paper.DATASET["frames"], annotated_all.n_steps),
+        ("mean step dx (px)", paper.DATASET["mean step dx (px)"], round(float(step[:, 0].mean()), 1)),
+        ("mean step dy (px)", paper.DATASET["mean step dy (px)"], round(float(step[:, 1].mean()), 1)),
+    ]
+    df = pd.DataFrame(rows, columns=["quantity", "paper", "crowdnav"])
+    df["difference"] = df["crowdnav"] - df["paper"]
+    return df
+
+
+def gap_table(annotated, bins=(2, 6, 11, 26, 101)) -> pd.DataFrame:
+    """Where trajectories skip steps: how many gaps of each length, and how
+    far the pedestrian moved across them.
+
+    A gap of ``g`` steps means two annotated points ``g`` steps apart.
+    """
+    same = annotated.row_trajectory[1:] == annotated.row_trajectory[:-1]
+    gaps = np.diff(annotated.step)
+    rows = np.flatnonzero(same & (gaps > 1))
+    g = gaps[rows]
+    jump = np.linalg.norm(annotated.xy[rows + 1] - annotated.xy[rows], axis=1)
+    edges = [*bins, int(g.max()) + 1 if len(g) else bins[-1] + 1]
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (g >= lo) & (g < hi)
+        out.append({
+            "gap (steps)": f"{lo}-{hi - 1}",
+            "gaps": int(m.sum()),
+            "trajectories": int(len(np.unique(annotated.row_trajectory[rows[m]]))),
+            "missing steps": int((g[m] - 1).sum()),
+            "median move across gap (px)": float(np.median(jump[m])) if m.any() else np.nan,
+            "median move per step (px)": float(np.median(jump[m] / g[m])) if m.any() else np.nan,
+        })
+    total = {
+        "gap (steps)": "all", "gaps": len(g),
+        "trajectories": int(len(np.unique(annotated.row_trajectory[rows]))),
+        "missing steps": int((g - 1).sum()),
+        "median move across gap (px)": float(np.median(jump)) if len(g) else np.nan,
+        "median move per step (px)": float(np.median(jump / g)) if len(g) else np.nan,
+    }
+    return pd.DataFrame([*out, total])
+
+
+def displacement_by_band(annotated, band_px: int = 120) -> pd.DataFrame:
+    """Mean per-step |dx| and |dy| by horizontal image band (the perspective
+    effect: people near the camera, at large y, cover more pixels)."""
+    pairs = one_step_pairs(annotated)
+    d = np.abs(annotated.xy[pairs + 1] - annotated.xy[pairs])
+    band = np.minimum(annotated.xy[pairs, 1] // band_px, grid.HEIGHT_PX // band_px - 1).astype(int)
+    df = pd.DataFrame({"band": band, "dx": d[:, 0], "dy": d[:, 1]})
+    out = df.groupby("band").agg(mean_dx=("dx", "mean"), mean_dy=("dy", "mean"), moves=("dx", "size"))
+    out.insert(0, "y (px)", [f"{b * band_px}-{(b + 1) * band_px}" for b in out.index])
+    return out.reset_index(drop=True)
+
+
+def cell_moves(annotated) -> pd.DataFrame:
+    """Share of per-step moves that cross 0, 1, 2 or 3+ cells (Chebyshev)."""
+    pairs = one_step_pairs(annotated)
+    cells = annotated.cells
+    k = np.minimum(grid.chebyshev(cells[pairs + 1], cells[pairs]), 3)
+    counts = np.bincount(k, minlength=4)
+    return pd.DataFrame({
+        "cells moved": ["0", "1", "2", "3+"],
+        "moves": counts,
+        "share (%)": 100 * counts / counts.sum(),
+    })
+
+
+def walkable_sweep(trajectories, thresholds=(1, 2, 3, 5, 10, 20, 50, 100)) -> pd.DataFrame:
+    """Walkable cells for each ``min_visitors`` threshold, and how many
+    recorded pedestrian positions would fall on non-walkable cells."""
+    counts = grid.visit_counts(trajectories)
+    cells = trajectories.cells
+    rows = []
+    for k in thresholds:
+        mask = grid.walkable_mask(trajectories, k)
+        outside = ~mask[cells[:, 0], cells[:, 1]]
+        rows.append({
+            "min_visitors": k,
+            "walkable cells": int(mask.sum()),
+            "walkable (%)": 100 * mask.mean(),
+            "cells with >= k visitors": int((counts >= k).sum()),
+            "positions off the mask (%)": 100 * outside.mean(),
+        })
+    return pd.DataFrame(rows)
