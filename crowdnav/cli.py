@@ -57,7 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     f = sub.add_parser("fetch", help="download and verify the pinned data sets")
-    f.add_argument("names", nargs="*", help="grand-central, cadrl_ros, paper-episodes (default: all)")
+    f.add_argument("names", nargs="*",
+                   help="grand-central, cadrl_ros, paper-episodes (default: all)")
     f.add_argument("--force", action="store_true",
                    help="replace a data set folder that fails verification")
     f.add_argument("--check", action="store_true", help="only verify what is there")
@@ -68,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--smoke", action="store_true", help="the fast configuration (minutes)")
     r.add_argument("--only", nargs="+", metavar="NN", help="notebook prefixes, e.g. 01 03")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--n-jobs", type=int, default=1, help="parallel workers where a notebook uses them")
+    r.add_argument("--n-jobs", type=int, default=1,
+                   help="parallel workers where a notebook uses them")
     r.add_argument("--output", help="folder for executed notebooks (default build/notebooks)")
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
                    "or build/smoke/figures with --smoke)")

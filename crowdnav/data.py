@@ -286,11 +286,12 @@ class _Raw:
 
 
 def _parse_all(contents: list[tuple[Path, bytes]], progress: bool) -> _Raw:
-    from tqdm.auto import tqdm
+    items = contents
+    if progress:
+        from tqdm.auto import tqdm
 
-    arrays = []
-    for path, text in tqdm(contents, desc="parsing annotations", disable=not progress, leave=False):
-        arrays.append(_parse_annotation(path, text))
+        items = tqdm(contents, desc="parsing annotations", leave=False)
+    arrays = [_parse_annotation(path, text) for path, text in items]
     lengths = np.array([len(a) for a in arrays], dtype=np.int64)
     points = np.concatenate(arrays)
     return _Raw(

@@ -103,7 +103,9 @@ DATASETS = {
             "https://raw.githubusercontent.com/avgaydashenko/cuddly-robot-part-2/"
             "7feede486bb31e380a1a8568c16fcc0e94c4b938/src/"
         ),
-        sha256={"gen_paths.npy": "3bde355faa4fd754b32dccb0729b6b109614bd02fd71f8416795864c0e94eda8"},
+        sha256={
+            "gen_paths.npy": "3bde355faa4fd754b32dccb0729b6b109614bd02fd71f8416795864c0e94eda8",
+        },
     ),
 }
 
@@ -239,7 +241,8 @@ def _download(dataset: Dataset, source, home: Path, target: Path, progress: bool
 
 def _fetch_error(dataset: Dataset, source, home: Path, reason) -> DataError:
     return DataError(
-        f"Could not fetch {dataset.name} ({dataset.description}) from {source}: {reason}. "
+        f"Could not fetch {dataset.name} ({dataset.description}) from {source}: "
+        f"{str(reason).rstrip('.')}. "
         f"Nothing was written to {home / dataset.name}. Check the network and try again, "
         f"or set CROWDNAV_DATA to a data home that already holds {dataset.name} "
         "(a copy made on another machine works).",
@@ -249,24 +252,32 @@ def _fetch_error(dataset: Dataset, source, home: Path, reason) -> DataError:
 
 def _pooch_files(dataset: Dataset, source: FileSource, staging: Path, progress: bool) -> Path:
     import pooch
-    import requests
 
+    logger = pooch.get_logger()
+    level = logger.level
+    if not progress:
+        logger.setLevel("WARNING")
     out = staging / dataset.name
     out.mkdir()
-    for name, digest in dataset.sha256.items():
-        try:
-            # pooch downloads to a temporary file and keeps it only when the
-            # hash matches; a mismatch raises ValueError and removes it.
-            pooch.retrieve(
-                source.base_url + name,
-                known_hash=f"sha256:{digest}",
-                fname=name,
-                path=out,
-                progressbar=progress,
-            )
-        except requests.RequestException as err:
-            raise OSError(f"{name}: {err}") from err
+    try:
+        for name, digest in dataset.sha256.items():
+            _pooch_one(source.base_url + name, name, digest, out, progress)
+    finally:
+        logger.setLevel(level)
     return out
+
+
+def _pooch_one(url: str, name: str, digest: str, out: Path, progress: bool) -> None:
+    import pooch
+    import requests
+
+    try:
+        # pooch downloads to a temporary file and keeps it only when the hash
+        # matches; a mismatch raises ValueError and removes the download.
+        pooch.retrieve(url, known_hash=f"sha256:{digest}", fname=name, path=out,
+                       progressbar=progress)
+    except requests.RequestException as err:
+        raise OSError(f"{name}: {err}") from err
 
 
 def _git(args, cwd: Path, progress: bool) -> None:

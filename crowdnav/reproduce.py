@@ -135,7 +135,10 @@ def run(
     root = _checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
     output_dir = Path(output_dir) if output_dir else build / "notebooks"
-    figures = Path(figures_dir) if figures_dir else (build / "figures" if smoke else root / "figures")
+    if figures_dir:
+        figures = Path(figures_dir)
+    else:
+        figures = build / "figures" if smoke else root / "figures"
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
 

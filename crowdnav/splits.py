@@ -120,10 +120,10 @@ class TimeSplit:
     Steps ``[0, val_start)`` are the training window, ``[val_start,
     test_start)`` validation and ``[test_start, n_steps)`` the held-out test
     window; ``n_steps`` is the span the windows cover (for Grand Central the
-    densely annotated span, see :meth:`from_recording`).  A trajectory belongs to a part when it lies wholly inside its
-    window; those that straddle a boundary belong to none (they are still
-    replayed as pedestrians in the simulator, they are just never learned
-    from).
+    densely annotated span, see :meth:`from_recording`).  A trajectory
+    belongs to a part when it lies wholly inside its window; those that
+    straddle a boundary belong to none (they are still replayed as
+    pedestrians in the simulator, they are just never learned from).
     """
 
     n_steps: int

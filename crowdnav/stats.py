@@ -40,15 +40,15 @@ def dataset_counts(annotated_all, annotated_kept) -> pd.DataFrame:
         The paper's filter, ``min_length=10, fill_gaps="none"``.
     """
     pairs = one_step_pairs(annotated_all)
-    step = np.abs(np.diff(annotated_all.xy, axis=0)[pairs])
+    mean_dx, mean_dy = np.abs(np.diff(annotated_all.xy, axis=0)[pairs]).mean(axis=0)
     rows = [
         ("trajectories", paper.DATASET["trajectories"], len(annotated_all)),
         ("kept with >= 10 points", paper.DATASET["kept with >= 10 points"], len(annotated_kept)),
         ("mean length (points)", paper.DATASET["mean length (points)"],
          round(float(annotated_kept.lengths.mean()), 2)),
         ("frames", paper.DATASET["frames"], annotated_all.n_steps),
-        ("mean step dx (px)", paper.DATASET["mean step dx (px)"], round(float(step[:, 0].mean()), 1)),
-        ("mean step dy (px)", paper.DATASET["mean step dy (px)"], round(float(step[:, 1].mean()), 1)),
+        ("mean step dx (px)", paper.DATASET["mean step dx (px)"], round(float(mean_dx), 1)),
+        ("mean step dy (px)", paper.DATASET["mean step dy (px)"], round(float(mean_dy), 1)),
     ]
     df = pd.DataFrame(rows, columns=["quantity", "paper", "crowdnav"])
     df["difference"] = df["crowdnav"] - df["paper"]
@@ -95,7 +95,9 @@ def displacement_by_band(annotated, band_px: int = 120) -> pd.DataFrame:
     d = np.abs(annotated.xy[pairs + 1] - annotated.xy[pairs])
     band = np.minimum(annotated.xy[pairs, 1] // band_px, grid.HEIGHT_PX // band_px - 1).astype(int)
     df = pd.DataFrame({"band": band, "dx": d[:, 0], "dy": d[:, 1]})
-    out = df.groupby("band").agg(mean_dx=("dx", "mean"), mean_dy=("dy", "mean"), moves=("dx", "size"))
+    out = df.groupby("band").agg(
+        mean_dx=("dx", "mean"), mean_dy=("dy", "mean"), moves=("dx", "size")
+    )
     out.insert(0, "y (px)", [f"{b * band_px}-{(b + 1) * band_px}" for b in out.index])
     return out.reset_index(drop=True)
 

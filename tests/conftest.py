@@ -1,6 +1,6 @@
-"""Shared fixtures.  Tests that need the real data reach it through
-``$CROWDNAV_DATA``; without it they skip, unless ``CROWDNAV_REQUIRE_DATA=1``
-(as in CI) turns the skip into a failure."""
+"""Shared fixtures.  Tests that need the real data find it in the data home
+(``$CROWDNAV_DATA``, else ``data/``); without it they skip, unless
+``CROWDNAV_REQUIRE_DATA=1`` (as in CI) turns the skip into a failure."""
 
 import os
 import tempfile
@@ -20,11 +20,13 @@ def pytest_configure(config):
 
 @pytest.fixture(scope="session")
 def real_data_home() -> Path:
-    """The full data home (``$CROWDNAV_DATA``)."""
-    home = os.environ.get("CROWDNAV_DATA")
-    if home and (Path(home) / "grand-central" / "Annotation").is_dir():
-        return Path(home)
-    message = "set CROWDNAV_DATA to a full data home (e.g. ../shared/data) to run this test"
+    """The full data home: ``$CROWDNAV_DATA``, else ``data/`` in the checkout."""
+    from crowdnav.data import data_home
+
+    home = data_home()
+    if (home / "grand-central" / "Annotation").is_dir():
+        return home
+    message = f"no data in {home}: run `crowdnav fetch` or set CROWDNAV_DATA to a data home"
     if os.environ.get("CROWDNAV_REQUIRE_DATA") == "1":
         pytest.fail(message)
     pytest.skip(message)
