@@ -97,7 +97,7 @@ def data_home(data_home: os.PathLike | str | None = None) -> Path:
     """
     if data_home is None:
         data_home = os.environ.get("CROWDNAV_DATA") or _checkout_root() / "data"
-    return Path(data_home).expanduser().absolute()
+    return Path(os.path.abspath(Path(data_home).expanduser()))
 
 
 def cache_dir() -> Path:
