@@ -41,6 +41,7 @@ __all__ = [
     "cache_dir",
     "data_home",
     "load_grand_central",
+    "load_homography",
 ]
 
 FRAME_STEP = 20
@@ -575,3 +576,24 @@ def _load_raw(contents, digest: str, cache: bool, progress: bool) -> _Raw:
 
             warnings.warn(f"could not cache the parsed annotations in {path}: {err}", stacklevel=3)
     return raw
+
+
+def load_homography(data_home_: os.PathLike | str | None = None) -> np.ndarray:
+    """The image-to-world homography of the scene, ``(3, 3)`` (``grand-central/H.json``).
+
+    It takes pixels in ``(y, x)`` order; see :func:`crowdnav.metrics.px_to_world`.
+    """
+    import json
+
+    path = data_home(data_home_) / "grand-central" / "H.json"
+    try:
+        h = np.asarray(json.loads(path.read_text())["homog"], dtype=np.float64)
+    except FileNotFoundError:
+        raise DataError(
+            f"{path} is missing; run `crowdnav fetch grand-central` or set CROWDNAV_DATA.", path
+        ) from None
+    except (ValueError, KeyError, TypeError) as err:
+        raise DataError(f"{path}: not a homography file ({err})", path) from None
+    if h.shape != (3, 3):
+        raise DataError(f"{path}: the homography is {h.shape}, expected (3, 3)", path)
+    return h

@@ -1,0 +1,24 @@
+"""Pedestrian predictors behind one interface (DESIGN.md, "Predictors").
+
+Every predictor has ``fit(trajectories)``, ``predict(past, ped_id=, step=)``
+returning ``(n, 5, 2)`` future px positions for ``t+1 .. t+5`` and
+``occupancy(...)`` returning ``(5, 36, 64)`` booleans; see
+:class:`~crowdnav.predictors.base.Predictor`.  To add your own, subclass it
+in one file and implement ``predict`` (and ``fit`` if it learns).
+"""
+
+from crowdnav.predictors.base import NotFittedError, Predictor, occupancy_from_paths
+from crowdnav.predictors.baseline import Baseline
+from crowdnav.predictors.constant_velocity import ConstantVelocity
+from crowdnav.predictors.perfect import Perfect
+from crowdnav.predictors.random_forest import RandomForest
+
+__all__ = [
+    "Baseline",
+    "ConstantVelocity",
+    "NotFittedError",
+    "Perfect",
+    "Predictor",
+    "RandomForest",
+    "occupancy_from_paths",
+]

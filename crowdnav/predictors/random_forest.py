@@ -1,0 +1,179 @@
+"""Random forest regression of the next five positions (paper, section IV-A-2).
+
+The 31 features of :mod:`crowdnav.features` in, the 10 offsets of the next
+five positions from the current one out (the paper: "relative to their
+original position"), with scikit-learn's :class:`RandomForestRegressor`.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from crowdnav.features import FEATURE_NAMES, N_FUTURE, _check_past, features, make_windows
+from crowdnav.predictors.base import Predictor
+
+__all__ = ["MODEL_FORMAT", "RandomForest", "tune"]
+
+MODEL_FORMAT = 1
+"""Version of the saved-model layout; a file of another version is refused."""
+
+
+class RandomForest(Predictor):
+    """Random forest on the paper's 31 features.
+
+    Parameters
+    ----------
+    n_estimators : int, default 40
+        The authors' best of 20 / 30 / 40 trees.
+    min_samples_leaf : int, default 5
+    max_features : float or int or str, default 1.0
+    seed : int, default 0
+    n_jobs : int, default 1
+        Cores used to grow and to query the trees.
+    """
+
+    name = "RandomForest"
+    needs_fit = True
+
+    def __init__(self, n_estimators: int = 40, min_samples_leaf: int = 5,
+                 max_features=1.0, seed: int = 0, n_jobs: int = 1):
+        if n_estimators < 1 or min_samples_leaf < 1:
+            raise ValueError("n_estimators and min_samples_leaf must be at least 1")
+        self._params = {"n_estimators": int(n_estimators), "min_samples_leaf": int(min_samples_leaf),
+                        "max_features": max_features, "seed": int(seed)}
+        self.n_jobs = n_jobs
+        self.metadata: dict = {}
+
+    def _estimator(self):
+        from sklearn.ensemble import RandomForestRegressor
+
+        p = self._params
+        return RandomForestRegressor(
+            n_estimators=p["n_estimators"], min_samples_leaf=p["min_samples_leaf"],
+            max_features=p["max_features"], random_state=p["seed"], n_jobs=self.n_jobs,
+        )
+
+    def fit(self, trajectories) -> RandomForest:
+        """Fit on every window of ``trajectories`` (annotated positions only)."""
+        return self.fit_windows(make_windows(trajectories), digest=trajectories.digest)
+
+    def fit_windows(self, windows, digest: str = "") -> RandomForest:
+        """Fit on prepared :class:`~crowdnav.features.Windows`."""
+        if len(windows) == 0:
+            raise ValueError("no training windows")
+        start = time.perf_counter()
+        target = (windows.future - windows.current[:, None]).reshape(len(windows), -1)
+        self._model = self._estimator().fit(features(windows.past), target)
+        self._fitted = True
+        import sklearn
+
+        import crowdnav
+
+        self.metadata = {
+            "format": MODEL_FORMAT,
+            "crowdnav": crowdnav.__version__,
+            "sklearn": sklearn.__version__,
+            "params": dict(self._params),
+            "features": list(FEATURE_NAMES),
+            "n_windows": len(windows),
+            "n_pedestrians": int(len(np.unique(windows.ped_id))),
+            "annotation_digest": digest,
+            "fit_seconds": time.perf_counter() - start,
+        }
+        return self
+
+    def predict(self, past, ped_id=None, step=None) -> np.ndarray:
+        self._check_fitted()
+        past = _check_past(past)
+        if len(past) == 0:
+            return np.empty((0, N_FUTURE, 2))
+        self._model.n_jobs = self.n_jobs
+        offsets = self._model.predict(features(past)).reshape(len(past), N_FUTURE, 2)
+        return past[:, -1:, :] + offsets
+
+    def save(self, path: os.PathLike | str) -> Path:
+        """Write the fitted model and its metadata with joblib."""
+        self._check_fitted()
+        import joblib
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        joblib.dump({"metadata": self.metadata, "model": self._model}, path, compress=3)
+        return path
+
+    @classmethod
+    def load(cls, path: os.PathLike | str, n_jobs: int = 1) -> RandomForest:
+        """Read a model written by :meth:`save`.
+
+        Raises
+        ------
+        ValueError
+            When the file is not a crowdnav random forest, or was written by
+            another model format or scikit-learn version.
+        """
+        import joblib
+        import sklearn
+
+        path = Path(path)
+        try:
+            saved = joblib.load(path)
+        except Exception as err:
+            raise ValueError(f"{path}: not a readable crowdnav model ({err})") from err
+        meta = saved.get("metadata", {}) if isinstance(saved, dict) else {}
+        if meta.get("format") != MODEL_FORMAT:
+            raise ValueError(
+                f"{path}: model format {meta.get('format')!r}, this crowdnav reads "
+                f"{MODEL_FORMAT}; retrain it"
+            )
+        if meta.get("sklearn") != sklearn.__version__:
+            raise ValueError(
+                f"{path}: written with scikit-learn {meta.get('sklearn')}, this is "
+                f"{sklearn.__version__}; retrain it (trees do not survive version changes)"
+            )
+        p = meta["params"]
+        model = cls(p["n_estimators"], p["min_samples_leaf"], p["max_features"], p["seed"], n_jobs)
+        model._model, model.metadata, model._fitted = saved["model"], meta, True
+        return model
+
+
+def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool = False):
+    """Validation error of each hyper-parameter combination.
+
+    Parameters
+    ----------
+    train, val : crowdnav.features.Windows
+    grid : dict of str to list
+        Keyword arguments of :class:`RandomForest` and the values to try.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per combination: the parameters, the paper's NMSE and the
+        skill score on ``val``, and the fit time; sorted best first.
+    """
+    import itertools
+
+    import pandas as pd
+
+    from crowdnav import metrics
+
+    keys = list(grid)
+    combos = list(itertools.product(*(grid[k] for k in keys)))
+    if progress:
+        from tqdm.auto import tqdm
+
+        combos = tqdm(combos, desc="tuning")
+    rows = []
+    for values in combos:
+        params = dict(zip(keys, values))
+        model = RandomForest(seed=seed, n_jobs=n_jobs, **params).fit_windows(train)
+        pred = model.predict(val.past)
+        rows.append({**params,
+                     "nmse": metrics.nmse(val.future, pred),
+                     "skill": metrics.skill_score(val.future, pred, val.current),
+                     "fit_seconds": model.metadata["fit_seconds"]})
+    return pd.DataFrame(rows).sort_values("nmse", ignore_index=True)

@@ -1,0 +1,144 @@
+"""One conformance test for every predictor, then each one's own property."""
+
+import numpy as np
+import pytest
+
+from crowdnav import grid
+from crowdnav.data import load_grand_central
+from crowdnav.features import make_windows, scene_history
+from crowdnav.predictors import (
+    Baseline,
+    ConstantVelocity,
+    NotFittedError,
+    Perfect,
+    Predictor,
+    RandomForest,
+    occupancy_from_paths,
+)
+from crowdnav.predictors.random_forest import RandomForest as RF
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    """Three walkers: a straight line, one standing, one who appears late."""
+    folder = tmp_path_factory.mktemp("home") / "grand-central" / "Annotation"
+    folder.mkdir(parents=True)
+    (folder / "000001.txt").write_text("".join(f"{100 + 30 * i} 300 {20 * i}\n" for i in range(40)))
+    (folder / "000002.txt").write_text("".join(f"900 600 {20 * i}\n" for i in range(40)))
+    (folder / "000003.txt").write_text("".join(f"{1500 - 25 * i} {200 + 20 * i} {20 * (10 + i)}\n"
+                                               for i in range(25)))
+    return load_grand_central(folder.parents[1], min_length=1, cache=False)
+
+
+def make(name, scene):
+    if name == "Perfect":
+        return Perfect().fit(scene)
+    if name == "RandomForest":
+        return RandomForest(n_estimators=3, min_samples_leaf=2).fit(scene)
+    return {"Baseline": Baseline(), "ConstantVelocity": ConstantVelocity()}[name]
+
+
+ALL = ["Perfect", "Baseline", "ConstantVelocity", "RandomForest"]
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_interface_conformance(name, scene):
+    p = make(name, scene)
+    assert isinstance(p, Predictor)
+    ids, past = scene_history(scene, 10)  # pedestrian 3 has one point of history
+    assert len(ids) == 3
+    pred = p.predict(past, ped_id=ids, step=10)
+    assert pred.shape == (3, 5, 2) and pred.dtype == np.float64
+    assert np.isfinite(pred[:, 0]).all()
+    occ = p.occupancy(past, ped_id=ids, step=10)
+    assert occ.shape == (5, *grid.SHAPE) and occ.dtype == bool and occ[0].any()
+    empty = np.empty((0, 5, 2))
+    assert p.predict(empty, ped_id=np.empty(0, int), step=10).shape == (0, 5, 2)
+    assert not p.occupancy(empty, ped_id=np.empty(0, int), step=10).any()
+    with pytest.raises(ValueError, match=r"shape \(n, 5, 2\)"):
+        p.predict(past[:, :3], ped_id=ids, step=10)
+
+
+@pytest.mark.parametrize("cls", [Perfect, RandomForest])
+def test_predict_before_fit_is_refused(cls):
+    with pytest.raises(NotFittedError, match="call fit"):
+        cls().predict(np.zeros((1, 5, 2)), ped_id=[1], step=0)
+
+
+def test_perfect_is_the_recording_and_stops_when_people_leave(scene):
+    p = Perfect().fit(scene)
+    ids, past = scene_history(scene, 36)
+    pred = p.predict(past, ped_id=ids, step=36)
+    walker = ids.tolist().index(1)
+    np.testing.assert_array_equal(pred[walker, :3, 0], [100 + 30 * 37, 100 + 30 * 38, 100 + 30 * 39])
+    assert np.isnan(pred[walker, 3:]).all()  # gone after step 39
+    w = make_windows(scene)
+    assert np.array_equal(p.predict(w.past, ped_id=w.ped_id, step=w.step), w.future)
+    with pytest.raises(ValueError, match="needs ped_id and step"):
+        p.predict(past)
+    with pytest.raises(ValueError, match="not in the recording"):
+        p.predict(past[:1], ped_id=[99], step=36)
+
+
+def test_constant_velocity_is_exact_on_a_straight_line():
+    past = np.array([[(0, 0), (10, 5), (20, 10), (30, 15), (40, 20)]], float)
+    pred = ConstantVelocity().predict(past)
+    np.testing.assert_allclose(pred[0], [(50, 25), (60, 30), (70, 35), (80, 40), (90, 45)])
+
+
+def test_baseline_blocks_the_paper_3x3_and_can_grow():
+    past = np.full((1, 5, 2), 15.0 + 30 * 10)  # cell (10, 10)
+    occ = Baseline().occupancy(past)
+    assert occ[0].sum() == 9 and occ[0, 9:12, 9:12].all() and occ[4].sum() == 9
+    grown = Baseline(radius=1, grow=True).occupancy(past)
+    assert grown[1].sum() == 25 and grown[4].sum() == 121
+    assert Baseline(radius=0).occupancy(past)[0].sum() == 1
+    np.testing.assert_array_equal(Baseline().predict(past), past)
+    with pytest.raises(ValueError):
+        Baseline(radius=-1)
+
+
+def test_occupancy_marks_the_cell_between_a_two_cell_jump():
+    current = np.array([[15.0, 15.0]])  # cell (0, 0)
+    future = np.array([[[75.0, 15.0], [75.0, 15.0], [np.nan, np.nan], [15.0, 15.0],
+                        [15.0, 15.0]]])
+    occ = occupancy_from_paths(current, future)
+    assert {tuple(c) for c in np.argwhere(occ[0])} == {(0, 1), (0, 2)}
+    assert {tuple(c) for c in np.argwhere(occ[1])} == {(0, 2)}  # stays
+    assert not occ[2].any()  # gone
+    assert {tuple(c) for c in np.argwhere(occ[3])} == {(0, 0)}  # back
+    assert {tuple(c) for c in np.argwhere(occ[4])} == {(0, 0)}
+
+
+def test_random_forest_round_trip_and_version_check(scene, tmp_path):
+    model = RandomForest(n_estimators=3).fit(scene)
+    path = model.save(tmp_path / "rf.joblib")
+    again = RF.load(path)
+    _, past = scene_history(scene, 20)
+    np.testing.assert_array_equal(again.predict(past), model.predict(past))
+    assert again.metadata["n_windows"] == model.metadata["n_windows"] > 0
+    import joblib
+
+    saved = joblib.load(path)
+    saved["metadata"]["sklearn"] = "0.0.1"
+    joblib.dump(saved, tmp_path / "old.joblib")
+    with pytest.raises(ValueError, match="scikit-learn 0.0.1"):
+        RF.load(tmp_path / "old.joblib")
+    saved["metadata"]["format"] = 0
+    joblib.dump(saved, tmp_path / "older.joblib")
+    with pytest.raises(ValueError, match="model format 0"):
+        RF.load(tmp_path / "older.joblib")
+    (tmp_path / "junk.joblib").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="not a readable crowdnav model"):
+        RF.load(tmp_path / "junk.joblib")
+
+
+def test_random_forest_beats_constant_position_on_validation(real_data_home):
+    from crowdnav import metrics, splits
+
+    t = load_grand_central(real_data_home)
+    split = splits.RandomSplit.from_trajectories(t, seed=0)
+    train = make_windows(split.select(t, "train")).sample(5000, 0)
+    val = make_windows(split.select(t, "val")).sample(5000, 1)
+    model = RandomForest(n_estimators=10, n_jobs=2).fit_windows(train)
+    assert metrics.skill_score(val.future, model.predict(val.past), val.current) > 0.5
