@@ -42,6 +42,7 @@ __all__ = [
     "data_home",
     "load_grand_central",
     "load_homography",
+    "models_dir",
 ]
 
 FRAME_STEP = 20
@@ -114,6 +115,14 @@ def cache_dir() -> Path:
     import pooch  # only for its platform-aware cache location
 
     return Path(pooch.os_cache("crowdnav"))
+
+
+def models_dir() -> Path:
+    """Where trained models are kept: ``$CROWDNAV_MODELS``, else ``models/``
+    under :func:`cache_dir`.  Every saved model carries the metadata it was
+    trained with, so a stale one is recognised and retrained."""
+    env = os.environ.get("CROWDNAV_MODELS")
+    return Path(env).expanduser().absolute() if env else cache_dir() / "models"
 
 
 def annotation_dir(data_home_: os.PathLike | str | None = None) -> Path:

@@ -128,7 +128,9 @@ def pad_history(xy_list) -> np.ndarray:
     for i, xy in enumerate(xy_list):
         xy = np.asarray(xy, dtype=np.float64)[-N_PAST:]
         if len(xy) == 0:
-            raise ValueError(f"history {i} is empty; a pedestrian needs at least its current position")
+            raise ValueError(
+                f"history {i} is empty; a pedestrian needs at least its current position"
+            )
         out[i, N_PAST - len(xy):] = xy
         out[i, : N_PAST - len(xy)] = xy[0]
     return out

@@ -88,7 +88,8 @@ def neighbours(cell, walkable: np.ndarray | None = None) -> np.ndarray:
     """The cells reachable by one non-stay move from ``cell``, in :data:`MOVES` order,
     on the grid and (if ``walkable`` is given) walkable."""
     out = np.asarray(cell) + MOVES[1:]
-    out = out[in_bounds(out)]
+    rows, cols = SHAPE if walkable is None else np.shape(walkable)
+    out = out[(out[:, 0] >= 0) & (out[:, 0] < rows) & (out[:, 1] >= 0) & (out[:, 1] < cols)]
     if walkable is not None:
         out = out[walkable[out[:, 0], out[:, 1]]]
     return out

@@ -23,6 +23,7 @@ from crowdnav import grid
 
 __all__ = [
     "ade",
+    "evaluate_predictors",
     "error_by_horizon",
     "error_table",
     "fde",
@@ -39,7 +40,9 @@ def _pair(true, pred) -> tuple[np.ndarray, np.ndarray]:
     true = np.asarray(true, dtype=np.float64)
     pred = np.asarray(pred, dtype=np.float64)
     if true.shape != pred.shape or true.ndim != 3 or true.shape[2] != 2:
-        raise ValueError(f"true and pred must both be (n, steps, 2), got {true.shape}, {pred.shape}")
+        raise ValueError(
+            f"true and pred must both be (n, steps, 2), got {true.shape}, {pred.shape}"
+        )
     return true, pred
 
 
@@ -83,7 +86,8 @@ def _distances(true, pred, units: str, homography) -> np.ndarray:
     if units == "m":
         if homography is None:
             raise ValueError("units='m' needs the homography (crowdnav.data.load_homography())")
-        return np.linalg.norm(px_to_world(true, homography) - px_to_world(pred, homography), axis=-1)
+        world = px_to_world(true, homography) - px_to_world(pred, homography)
+        return np.linalg.norm(world, axis=-1)
     raise ValueError(f"units must be one of {UNITS}, got {units!r}")
 
 
@@ -142,3 +146,32 @@ def error_table(windows, predictions: dict, homography=None):
         row["next-cell hit rate"] = next_cell_hit_rate(windows.future, pred)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def evaluate_predictors(windows, predictors: dict, homography=None):
+    """Run each predictor on the windows and tabulate every metric.
+
+    Parameters
+    ----------
+    windows : crowdnav.features.Windows
+    predictors : dict of str to crowdnav.predictors.Predictor
+        Fitted predictors; each is called with the windows' ``ped_id`` and
+        ``step`` too, so :class:`~crowdnav.predictors.Perfect` can look up.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        As :func:`error_table`, plus the seconds each predictor took.
+    predictions : dict of str to ndarray (n, 5, 2)
+    """
+    import time
+
+    predictions, seconds = {}, {}
+    for name, predictor in predictors.items():
+        start = time.perf_counter()
+        predictions[name] = predictor.predict(windows.past, ped_id=windows.ped_id,
+                                              step=windows.step)
+        seconds[name] = time.perf_counter() - start
+    table = error_table(windows, predictions, homography)
+    table["predict seconds"] = table["predictor"].map(seconds)
+    return table, predictions

@@ -17,3 +17,12 @@ DATASET = {
 
 GRID = {"columns": 64, "rows": 36}
 """Section III, Fig. 2."""
+
+PREDICTION_ERROR = {"RandomForest": 0.27, "BehaviorCNN": 0.02}
+"""Section V-A: "For Random Forest Regression, the NMSE was 0.27, and
+Behavioral CNN significantly lowered this to 0.02"."""
+
+AUTHORS_CODE_RFR_SKILL = {20: 0.246, 30: 0.259, 40: 0.265}
+"""The skill score the authors' published code reports for random forests of
+20 / 30 / 40 trees: the paper's "0.27" is this number rounded, not its
+NMSE formula."""

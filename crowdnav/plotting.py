@@ -199,3 +199,82 @@ def draw_mask(ax, mask, color: str = "black", alpha: float = 0.6, edge: str = "#
     ys = (np.arange(fine.shape[0]) + 0.5) * grid.CELL_PX / 2
     ax.contour(xs, ys, fine, levels=[0.5], colors=edge, linewidths=1.0)
     return ax
+
+
+def feature_panels(past_px, title: str = ""):
+    """The paper's Fig. 3: the features of one 5-point history, in four panels.
+
+    Top left the grid coordinates of the five points, top right the
+    distance between neighbouring points, bottom left each point relative
+    to the previous one, bottom right the movement angle of each step.
+
+    Parameters
+    ----------
+    past_px : array_like, shape (5, 2)
+        px positions, oldest first.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from crowdnav import features
+
+    past_px = np.asarray(past_px, dtype=np.float64)
+    f = dict(zip(features.FEATURE_NAMES, features.features(past_px[None])[0]))
+    g = past_px / grid.CELL_PX
+    fig, axes = subplots(2, 2, figsize=(9, 6.5))
+    ax = axes[0, 0]
+    ax.plot(g[:, 0], g[:, 1], "o-", color=COLORS["pedestrian"])
+    for i, (x, y) in enumerate(g, start=1):
+        ax.annotate(f"{i}", (x, y), textcoords="offset points", xytext=(4, 4))
+    ax.set(xlabel="x (cells)", ylabel="y (cells)", title="absolute coordinates x_i, y_i")
+    ax.invert_yaxis()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax = axes[0, 1]
+    steps = np.arange(1, 5)
+    ax.bar(steps, [f[f"s{j}"] for j in steps], color=COLORS["pedestrian"])
+    ax.axhline(f["s_mean"], color=COLORS["robot"], ls="--", label=f"mean {f['s_mean']:.2f}")
+    ax.set(xlabel="step j", ylabel="cells", title="step lengths s_j (speed)")
+    ax.legend()
+    ax = axes[1, 0]
+    ax.axhline(0, color="grey", lw=0.6)
+    ax.axvline(0, color="grey", lw=0.6)
+    for j in steps:
+        ax.annotate("", (f[f"dx{j}"], f[f"dy{j}"]), (0, 0),
+                    arrowprops={"arrowstyle": "->", "color": COLORS["pedestrian"]})
+        ax.annotate(f"{j}", (f[f"dx{j}"], f[f"dy{j}"]), textcoords="offset points",
+                    xytext=(3, 3))
+    lim = max(1.0, max(abs(f[f"d{a}{j}"]) for a in "xy" for j in steps)) * 1.3
+    ax.set(xlim=(-lim, lim), ylim=(lim, -lim), xlabel="dx (cells)", ylabel="dy (cells)",
+           title="relative to the previous point dx_j, dy_j")
+    ax.set_aspect("equal")
+    ax = axes[1, 1]
+    ax.plot(steps, np.degrees([f[f"th{j}"] for j in steps]), "o-", color=COLORS["pedestrian"])
+    ax.set(xlabel="step j", ylabel="degrees", title="movement angle th_j (image y points down)",
+           xticks=steps)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def draw_paths(ax, past, true, predicted: dict, colors: dict | None = None):
+    """Past (grey), true future (black) and each predictor's future on pixel axes.
+
+    Parameters
+    ----------
+    past, true : ndarray, shape (n, 5, 2)
+    predicted : dict of str to ndarray (n, 5, 2)
+    """
+    colors = colors or {}
+    cycle = iter(STYLE["axes.prop_cycle"].by_key()["color"])
+    for i in range(len(past)):
+        ax.plot(*past[i].T, "-", color="0.85", lw=2)
+        ax.plot(*np.vstack([past[i, -1:], true[i]]).T, "-o", color="black", ms=2, lw=1.2,
+                label="recorded" if i == 0 else None)
+    for name, pred in predicted.items():
+        color = colors.get(name) or next(cycle)
+        for i in range(len(past)):
+            ax.plot(*np.vstack([past[i, -1:], pred[i]]).T, "--", color=color, lw=1.2,
+                    label=name if i == 0 else None)
+    return ax

@@ -70,7 +70,7 @@ def test_perfect_is_the_recording_and_stops_when_people_leave(scene):
     ids, past = scene_history(scene, 36)
     pred = p.predict(past, ped_id=ids, step=36)
     walker = ids.tolist().index(1)
-    np.testing.assert_array_equal(pred[walker, :3, 0], [100 + 30 * 37, 100 + 30 * 38, 100 + 30 * 39])
+    np.testing.assert_array_equal(pred[walker, :3, 0], [100 + 30 * k for k in (37, 38, 39)])
     assert np.isnan(pred[walker, 3:]).all()  # gone after step 39
     w = make_windows(scene)
     assert np.array_equal(p.predict(w.past, ped_id=w.ped_id, step=w.step), w.future)

@@ -15,6 +15,11 @@ class Perfect(Predictor):
     needs ``ped_id`` and ``step``.  A pedestrian who leaves the scene before
     ``t+5`` gets NaN for the steps after it left, so its occupancy stops
     there too.
+
+    :meth:`occupancy` knows the whole recorded future: it also marks the
+    people who *enter* the scene within the horizon, whom no history-based
+    predictor can see coming.  That is what makes it the upper bound of
+    Table I: with it, D* Lite never steps into a cell that will be occupied.
     """
 
     name = "Perfect"
@@ -57,3 +62,28 @@ class Perfect(Predictor):
         out = t.xy[rows]
         out[~present] = np.nan
         return out
+
+    def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
+        """Every recorded pedestrian's cells at ``step+1 .. step+5``, arrivals included."""
+        self._check_fitted()
+        _check_past(past)
+        if step is None:
+            raise ValueError("Perfect.occupancy needs the step to look the future up")
+        from crowdnav import grid
+        from crowdnav.predictors.base import occupancy_from_paths
+
+        t = self._trajectories
+        rows = t.rows_at(int(step))
+        arrivals = [t.rows_at(int(step) + k) for k in range(1, N_FUTURE + 1)]
+        new = np.concatenate(arrivals)
+        new = new[t.step[new] == t.first_step[t.row_trajectory[new]]]  # first appearance
+        owners = np.unique(np.concatenate([t.row_trajectory[rows], t.row_trajectory[new]]))
+        if len(owners) == 0:
+            return np.zeros((N_FUTURE, *grid.SHAPE), dtype=bool)
+        target = int(step) + np.arange(0, N_FUTURE + 1)
+        first, last = t.first_step[owners, None], t.last_step[owners, None]
+        present = (target >= first) & (target <= last)
+        index = t.offsets[owners, None] + np.clip(target - first, 0, None)
+        xy = t.xy[np.where(present, index, 0)]
+        xy[~present] = np.nan
+        return occupancy_from_paths(xy[:, 0], xy[:, 1:])

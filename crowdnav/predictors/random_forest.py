@@ -43,7 +43,8 @@ class RandomForest(Predictor):
                  max_features=1.0, seed: int = 0, n_jobs: int = 1):
         if n_estimators < 1 or min_samples_leaf < 1:
             raise ValueError("n_estimators and min_samples_leaf must be at least 1")
-        self._params = {"n_estimators": int(n_estimators), "min_samples_leaf": int(min_samples_leaf),
+        self._params = {"n_estimators": int(n_estimators),
+                        "min_samples_leaf": int(min_samples_leaf),
                         "max_features": max_features, "seed": int(seed)}
         self.n_jobs = n_jobs
         self.metadata: dict = {}

@@ -1,0 +1,264 @@
+"""D* Lite on the 8-connected grid (Koenig & Likhachev, AAAI 2002; paper, section IV-A-4).
+
+This is the optimised version of the algorithm (Fig. 4 of Koenig &
+Likhachev): it searches backwards from the goal, keeps for every cell its
+cost-to-goal estimate ``g`` and one-step lookahead ``rhs``, and after the
+robot moves or cells become blocked or free it repairs only the part of the
+search that changed, with the key modifier ``km`` keeping the queue valid
+as the start moves.
+
+Every move, straight or diagonal, costs one step: the delay metric counts
+steps.  The heuristic is the Chebyshev distance, which is the exact cost on
+an empty 8-connected grid and therefore consistent.  Ties are broken
+deterministically: the queue orders equal keys by cell index, and
+:meth:`DStarLite.path` takes the first best neighbour in
+:data:`crowdnav.grid.MOVES` order.
+
+Example
+-------
+>>> import numpy as np
+>>> from crowdnav.planning import DStarLite
+>>> free = np.ones((36, 64), bool)
+>>> planner = DStarLite(free, start=(0, 0), goal=(0, 5))
+>>> planner.compute(); planner.cost()
+5.0
+>>> planner.set_blocked([(0, 1), (1, 1)], True); planner.compute(); planner.cost()
+6.0
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from crowdnav import grid
+
+__all__ = ["DStarLite"]
+
+INF = math.inf
+
+
+class DStarLite:
+    """Incremental shortest paths from a moving start to a fixed goal.
+
+    Parameters
+    ----------
+    walkable : ndarray of bool, shape (rows, cols)
+        Static free space; non-walkable cells are never entered.
+    start, goal : (int, int)
+        ``(row, col)`` cells, both walkable.
+
+    Attributes
+    ----------
+    expansions : int
+        Vertices expanded (popped and made consistent or underconsistent)
+        since construction; compare runs by differences.
+    """
+
+    def __init__(self, walkable, start, goal):
+        walkable = np.asarray(walkable, dtype=bool)
+        if walkable.ndim != 2:
+            raise ValueError(f"walkable must be a 2-D boolean mask, got shape {walkable.shape}")
+        self.shape = walkable.shape
+        self._cols = walkable.shape[1]
+        self._walkable = walkable.ravel().copy()
+        self._blocked = np.zeros_like(self._walkable)
+        self._start = self._index(start, "start")
+        self._goal = self._index(goal, "goal")
+        self._last = self._start
+        self._neighbours = _neighbour_table(self.shape)
+        n = walkable.size
+        self._g = [INF] * n
+        self._rhs = [INF] * n
+        self._queue: list = []
+        self._key: dict[int, tuple[float, float]] = {}  # cells in the queue, with their key
+        self._km = 0.0
+        self.expansions = 0
+        self._rhs[self._goal] = 0.0
+        self._push(self._goal, (self._h(self._start, self._goal), 0.0))
+
+    # ------------------------------------------------------------------ cells
+    def _index(self, cell, what: str) -> int:
+        r, c = (int(v) for v in cell)
+        if not (0 <= r < self.shape[0] and 0 <= c < self._cols):
+            raise ValueError(f"{what} {tuple(cell)} is off the {self.shape} grid")
+        i = r * self._cols + c
+        if not self._walkable[i]:
+            raise ValueError(f"{what} {tuple(cell)} is not walkable")
+        return i
+
+    def _cell(self, i: int) -> tuple[int, int]:
+        return divmod(i, self._cols)
+
+    def _h(self, a: int, b: int) -> float:
+        ra, ca = divmod(a, self._cols)
+        rb, cb = divmod(b, self._cols)
+        return float(max(abs(ra - rb), abs(ca - cb)))
+
+    def _passable(self, i: int) -> bool:
+        return self._walkable[i] and not self._blocked[i]
+
+    def _cost(self, u: int, v: int) -> float:
+        return 1.0 if self._passable(u) and self._passable(v) else INF
+
+    # ------------------------------------------------------------------ queue
+    def _calculate_key(self, s: int) -> tuple[float, float]:
+        m = min(self._g[s], self._rhs[s])
+        return (m + self._h(self._start, s) + self._km, m)
+
+    def _push(self, s: int, key) -> None:
+        self._key[s] = key
+        heapq.heappush(self._queue, (key[0], key[1], s))
+
+    def _top(self):
+        """The queue's best live entry, dropping stale ones; None when empty."""
+        q = self._queue
+        while q:
+            k1, k2, s = q[0]
+            if self._key.get(s) == (k1, k2):
+                return (k1, k2), s
+            heapq.heappop(q)
+        return None
+
+    def _update_vertex(self, u: int) -> None:
+        consistent = self._g[u] == self._rhs[u]
+        if not consistent:
+            self._push(u, self._calculate_key(u))
+        elif u in self._key:
+            del self._key[u]
+
+    def _best_rhs(self, u: int) -> float:
+        if not self._passable(u):
+            return INF
+        best = INF
+        g = self._g
+        for s in self._neighbours[u]:
+            if self._passable(s) and g[s] + 1.0 < best:
+                best = g[s] + 1.0
+        return best
+
+    # ------------------------------------------------------------------ API
+    def compute(self) -> None:
+        """ComputeShortestPath: repair the search until the start is consistent."""
+        g, rhs, nbrs = self._g, self._rhs, self._neighbours
+        start = self._start
+        while True:
+            top = self._top()
+            if top is None:
+                return
+            k_old, u = top
+            start_key = self._calculate_key(start)
+            if not (k_old < start_key or rhs[start] > g[start]):
+                return
+            k_new = self._calculate_key(u)
+            if k_old < k_new:
+                self._push(u, k_new)
+                continue
+            heapq.heappop(self._queue)
+            del self._key[u]
+            self.expansions += 1
+            if g[u] > rhs[u]:
+                g[u] = rhs[u]
+                if not self._passable(u):
+                    continue
+                for s in nbrs[u]:
+                    if s != self._goal and self._passable(s) and g[u] + 1.0 < rhs[s]:
+                        rhs[s] = g[u] + 1.0
+                        self._update_vertex(s)
+            else:
+                g_old = g[u]
+                g[u] = INF
+                for s in nbrs[u]:
+                    if s != self._goal and rhs[s] == self._cost(s, u) + g_old:
+                        rhs[s] = self._best_rhs(s)
+                    self._update_vertex(s)
+                self._update_vertex(u)
+
+    def set_blocked(self, cells, blocked: bool) -> None:
+        """Mark cells blocked (or free again); edges into and out of them change."""
+        for cell in cells:
+            r, c = (int(v) for v in cell)
+            if not (0 <= r < self.shape[0] and 0 <= c < self._cols):
+                raise ValueError(f"cell {tuple(cell)} is off the {self.shape} grid")
+            v = r * self._cols + c
+            if bool(self._blocked[v]) == bool(blocked) or not self._walkable[v]:
+                continue
+            self._blocked[v] = bool(blocked)
+            self._edges_changed(v, freed=not blocked)
+
+    def _edges_changed(self, v: int, freed: bool) -> None:
+        g, rhs = self._g, self._rhs
+        affected = (*self._neighbours[v], v)
+        if freed:
+            # Costs only fell: a lookahead can only improve (the optimised update).
+            for u in affected:
+                if u == self._goal or not self._passable(u):
+                    continue
+                better = self._best_rhs(u) if u == v else g[v] + 1.0
+                if better < rhs[u]:
+                    rhs[u] = better
+                    self._update_vertex(u)
+        else:
+            # Costs rose to infinity: recompute the lookahead of every cell
+            # whose best successor may have used an edge that is now gone.
+            for u in affected:
+                if u != self._goal and (u == v or rhs[u] == g[v] + 1.0):
+                    rhs[u] = self._best_rhs(u)
+                self._update_vertex(u)
+
+    def move_start(self, cell) -> None:
+        """The robot moved to ``cell``: shift the heuristic by ``km`` (Koenig & Likhachev)."""
+        new = self._index(cell, "start")
+        self._km += self._h(self._last, new)
+        self._last = new
+        self._start = new
+
+    def cost(self) -> float:
+        """Steps of the shortest path from the start (``math.inf`` when unreachable);
+        valid after :meth:`compute`.
+
+        It is ``rhs(start)``: the optimised algorithm stops as soon as the
+        start is no longer underconsistent, and may leave ``g(start)`` above
+        its one-step lookahead (Koenig & Likhachev use ``rhs`` the same way).
+        """
+        return self._rhs[self._start] if self._passable(self._start) else INF
+
+    def path(self) -> list[tuple[int, int]]:
+        """Cells from the start to the goal (empty when unreachable); after :meth:`compute`."""
+        if self.cost() == INF:
+            return []
+        s, out = self._start, [self._cell(self._start)]
+        g = self._g
+        for _ in range(self._walkable.size):
+            if s == self._goal:
+                return out
+            best, nxt = INF, -1
+            for t in self._neighbours[s]:
+                if self._passable(t) and g[t] + 1.0 < best:
+                    best, nxt = g[t] + 1.0, t
+            if nxt < 0:
+                return []
+            s = nxt
+            out.append(self._cell(s))
+        raise RuntimeError("D* Lite path did not reach the goal; the search is inconsistent")
+
+    def next_cell(self):
+        """The first move of :meth:`path`, or None when there is no path."""
+        p = self.path()
+        return p[1] if len(p) > 1 else (p[0] if p else None)
+
+
+def _neighbour_table(shape) -> list[tuple[int, ...]]:
+    rows, cols = shape
+    table = []
+    for i in range(rows * cols):
+        r, c = divmod(i, cols)
+        out = []
+        for dr, dc in grid.MOVES[1:]:
+            rr, cc = r + int(dr), c + int(dc)
+            if 0 <= rr < rows and 0 <= cc < cols:
+                out.append(rr * cols + cc)
+        table.append(tuple(out))
+    return table

@@ -1,0 +1,83 @@
+"""D* Lite with pedestrian prediction (paper, section IV-A-4; DESIGN.md, "Policies")."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav import grid
+from crowdnav.planning import DStarLite
+from crowdnav.policies.base import Policy, action_towards
+
+__all__ = ["DStarLitePolicy"]
+
+_ROWS, _COLS = np.indices(grid.SHAPE)
+
+
+class DStarLitePolicy(Policy):
+    """Plan around the cells a predictor expects to be occupied.
+
+    Each step, from the robot's cell ``s``, a cell ``c`` is blocked when the
+    predictor marks it occupied at step ``k = chebyshev(s, c)`` ahead, for
+    ``1 <= k <= horizon``: the robot could first be there in ``k`` steps, so
+    that is when its occupancy matters.  Cells farther away are free (the
+    freespace assumption).  The cells whose state changed since the last
+    step are fed to D* Lite incrementally; the robot takes the first move
+    of the path and stays when no path exists.
+
+    ``horizon=1`` is the authors' protocol: only the next step's predicted
+    pedestrians are obstacles.
+
+    Parameters
+    ----------
+    predictor : crowdnav.predictors.Predictor or None
+        Fitted.  None plans on the empty grid (ignores pedestrians).
+    horizon : int, default 5
+        1..5.
+    """
+
+    def __init__(self, predictor=None, horizon: int = 5):
+        if not 1 <= int(horizon) <= 5:
+            raise ValueError(
+                f"horizon must be 1..5 (the predictors look 5 steps ahead), got {horizon}"
+            )
+        self.predictor = predictor
+        self.horizon = int(horizon)
+        self.name = f"D* Lite + {getattr(predictor, 'name', 'no prediction')}"
+
+    def reset(self, scene, episode, walkable, rng=None) -> None:
+        super().reset(scene, episode, walkable, rng)
+        self.planner = DStarLite(self.walkable, episode.start, episode.goal)
+        self._blocked = np.zeros(grid.SHAPE, dtype=bool)
+        self._at = tuple(episode.start)
+        self.expansions_per_step: list[int] = []
+
+    def blocked_cells(self, state) -> np.ndarray:
+        """The cells this policy treats as obstacles at ``state``, ``(36, 64)``."""
+        if self.predictor is None:
+            return np.zeros(grid.SHAPE, dtype=bool)
+        ids, past = self.scene.history(state.t)
+        occupied = self.predictor.occupancy(past, ped_id=ids, step=state.t)
+        r, c = state.robot
+        ring = np.maximum(np.abs(_ROWS - r), np.abs(_COLS - c))
+        blocked = np.zeros(grid.SHAPE, dtype=bool)
+        for k in range(1, self.horizon + 1):
+            blocked |= occupied[k - 1] & (ring == k)
+        return blocked & self.walkable
+
+    def act(self, state) -> int:
+        if tuple(state.robot) != self._at:
+            self.planner.move_start(state.robot)
+            self._at = tuple(state.robot)
+        blocked = self.blocked_cells(state)
+        freed = np.argwhere(self._blocked & ~blocked)
+        added = np.argwhere(blocked & ~self._blocked)
+        self._blocked = blocked
+        before = self.planner.expansions
+        self.planner.set_blocked(freed, False)
+        self.planner.set_blocked(added, True)
+        self.planner.compute()
+        self.expansions_per_step.append(self.planner.expansions - before)
+        nxt = self.planner.next_cell()
+        if nxt is None or nxt == tuple(state.robot):
+            return 0
+        return action_towards(state.robot, nxt)

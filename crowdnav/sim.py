@@ -1,0 +1,438 @@
+"""The replay crowd simulator (DESIGN.md, "The simulation contract"; paper, section V-B).
+
+The recorded pedestrians replay step by step and never react to the robot.
+The robot occupies one cell of the 64x36 grid and takes one of the nine
+:data:`crowdnav.grid.MOVES` per step.  Within a step: observe the state at
+``t`` -> choose an action -> robot and pedestrians move to ``t+1`` -> the
+collisions at ``t+1`` are classified:
+
+* **SR**: the robot did not change cell, the pedestrian did (walked into it);
+* **SP**: the robot changed cell, the pedestrian did not (robot walked into
+  a standing person);
+* **MRP**: both changed cell;
+* **held**: neither changed cell -- an earlier collision going on;
+* **swap**: robot and pedestrian exchanged cells within the step, which
+  cell coincidence alone misses.
+
+A pedestrian who appears at ``t+1`` counts as moving.  An episode ends when
+the robot reaches its goal, when the recording ends, or at the step cap (a
+timeout, a failure that is reported, never dropped).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from crowdnav import grid
+from crowdnav.features import scene_history
+from crowdnav.planning.reference import distances_to
+
+__all__ = [
+    "COLLISION_TYPES",
+    "Collisions",
+    "Episode",
+    "EpisodeSet",
+    "Scene",
+    "Simulator",
+    "State",
+    "classify_collisions",
+    "run_episode",
+]
+
+COLLISION_TYPES = ("SR", "SP", "MRP", "held")
+DEFAULT_STEP_CAP = 200
+"""Steps before an episode times out: 160 s, over three times the longest
+optimal path on the grid (63 steps)."""
+
+
+class Collisions(NamedTuple):
+    """Collision counts of one step (or summed over an episode)."""
+
+    SR: int = 0
+    SP: int = 0
+    MRP: int = 0
+    held: int = 0
+    swaps: int = 0
+
+    def __add__(self, other):  # element-wise, not tuple concatenation
+        return Collisions(*(a + b for a, b in zip(self, other)))
+
+
+def classify_collisions(robot_before, robot_after, ids_before, cells_before, ids_after,
+                        cells_after) -> Collisions:
+    """Classify the collisions of one step (see the module docstring).
+
+    Parameters
+    ----------
+    robot_before, robot_after : (int, int)
+        Robot cells at ``t`` and ``t+1``.
+    ids_before, ids_after : ndarray of int
+        Pedestrians present at ``t`` and ``t+1``, sorted.
+    cells_before, cells_after : ndarray of int, shape (n, 2)
+        Their cells.
+    """
+    robot_before = np.asarray(robot_before)
+    robot_after = np.asarray(robot_after)
+    robot_moved = bool((robot_before != robot_after).any())
+    ids_before = np.asarray(ids_before)
+    where = np.searchsorted(ids_before, ids_after)
+    present = where < len(ids_before)
+    present[present] = ids_before[where[present]] == ids_after[present]
+    before = np.zeros_like(cells_after)
+    before[present] = cells_before[where[present]]
+    ped_moved = ~present | (before != cells_after).any(axis=1)
+    hit = (cells_after == robot_after).all(axis=1)
+    sr = int((hit & ped_moved).sum()) if not robot_moved else 0
+    sp = int((hit & ~ped_moved).sum()) if robot_moved else 0
+    mrp = int((hit & ped_moved).sum()) if robot_moved else 0
+    held = int((hit & ~ped_moved).sum()) if not robot_moved else 0
+    swaps = 0
+    if robot_moved:
+        swaps = int((present & (before == robot_after).all(axis=1)
+                     & (cells_after == robot_before).all(axis=1)).sum())
+    return Collisions(sr, sp, mrp, held, swaps)
+
+
+class Scene:
+    """The recorded crowd on the grid, with fast per-step lookups.
+
+    Parameters
+    ----------
+    trajectories : crowdnav.data.Trajectories
+        Everyone to replay: ``load_grand_central(min_length=1)``, gap-filled.
+    walkable : ndarray of bool, shape (36, 64), optional
+        Where the robot may go; default :func:`crowdnav.grid.walkable_mask`.
+    """
+
+    def __init__(self, trajectories, walkable=None):
+        self.trajectories = trajectories
+        self.walkable = (grid.walkable_mask(trajectories) if walkable is None
+                         else np.asarray(walkable, dtype=bool))
+        if self.walkable.shape != grid.SHAPE:
+            raise ValueError(f"walkable must have shape {grid.SHAPE}, got {self.walkable.shape}")
+        self.n_steps = trajectories.n_steps
+        self._cells = trajectories.cells
+
+    def pedestrians(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """Ids (sorted) and cells of the pedestrians present at step ``t``."""
+        rows = self.trajectories.rows_at(t)
+        ids = self.trajectories.ped_id[self.trajectories.row_trajectory[rows]]
+        order = np.argsort(ids, kind="stable")
+        return ids[order], self._cells[rows[order]]
+
+    def occupied(self, t: int) -> np.ndarray:
+        """Cells holding at least one pedestrian at step ``t``, ``(36, 64)``."""
+        _, cells = self.pedestrians(t)
+        out = np.zeros(grid.SHAPE, dtype=bool)
+        out[cells[:, 0], cells[:, 1]] = True
+        return out
+
+    def history(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """Ids and padded ``(n, 5, 2)`` px histories of the pedestrians at step ``t``."""
+        return scene_history(self.trajectories, t)
+
+    def optimal_steps(self, start, goal, walkable=None) -> float:
+        """Shortest path on the walkable grid with no pedestrians."""
+        walkable = self.walkable if walkable is None else walkable
+        return float(distances_to(walkable, goal)[tuple(start)])
+
+
+@dataclass(frozen=True)
+class Episode:
+    """A navigation task: leave ``start`` at ``start_step``, reach ``goal``."""
+
+    start_step: int
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    optimal_steps: int
+
+
+class State(NamedTuple):
+    """What a policy sees at step ``t``."""
+
+    t: int
+    robot: tuple[int, int]
+    goal: tuple[int, int]
+    steps_taken: int
+
+
+class Simulator:
+    """One episode of the replay.
+
+    Parameters
+    ----------
+    scene : Scene
+    episode : Episode
+    walkable : ndarray of bool, optional
+        Overrides the scene's mask (e.g. the open grid of the authors' episodes).
+    step_cap : int, default :data:`DEFAULT_STEP_CAP`
+    """
+
+    def __init__(self, scene: Scene, episode: Episode, walkable=None,
+                 step_cap: int = DEFAULT_STEP_CAP):
+        self.scene = scene
+        self.episode = episode
+        self.walkable = scene.walkable if walkable is None else np.asarray(walkable, bool)
+        for name in ("start", "goal"):
+            cell = tuple(getattr(episode, name))
+            if not (grid.in_bounds(cell) and self.walkable[cell]):
+                raise ValueError(f"episode {name} {cell} is not a walkable cell")
+        if not 0 <= episode.start_step < scene.n_steps - 1:
+            raise ValueError(f"start_step {episode.start_step} is outside the recording")
+        self.step_cap = int(step_cap)
+        self.reset()
+
+    def reset(self) -> State:
+        self.t = self.episode.start_step
+        self.robot = tuple(int(v) for v in self.episode.start)
+        self.steps = 0
+        self.collisions = Collisions()
+        self.done = self.robot == tuple(self.episode.goal)
+        self.reached = self.done
+        self.timeout = False
+        self.refused_moves = 0
+        self._peds = self.scene.pedestrians(self.t)
+        return self.state()
+
+    def state(self) -> State:
+        return State(self.t, self.robot, tuple(self.episode.goal), self.steps)
+
+    def target(self, action: int) -> tuple[int, int]:
+        """The cell an action leads to; the robot's own cell when the move
+        would leave the grid or enter a non-walkable cell."""
+        if not 0 <= int(action) < len(grid.MOVES):
+            raise ValueError(f"action must be 0..8, got {action!r}")
+        r, c = (a + int(d) for a, d in zip(self.robot, grid.MOVES[int(action)]))
+        if 0 <= r < grid.N_ROWS and 0 <= c < grid.N_COLS and self.walkable[r, c]:
+            return (r, c)
+        return self.robot
+
+    def step(self, action: int) -> Collisions:
+        """Advance one step with a grid action; returns the step's collisions."""
+        if self.done:
+            raise RuntimeError("the episode is over; call reset()")
+        after = self.target(action)
+        self.refused_moves += int(int(action) != 0 and after == self.robot)
+        return self._advance(after)
+
+    def move_to(self, cell) -> Collisions:
+        """Advance one step to ``cell`` (a continuous move already mapped to its
+        cell); it must be at most one king move away and walkable."""
+        cell = tuple(int(v) for v in cell)
+        if grid.chebyshev(cell, self.robot) > 1:
+            raise ValueError(f"{cell} is more than one move from {self.robot}")
+        for action, move in enumerate(grid.MOVES):
+            if tuple(np.add(self.robot, move)) == cell:
+                return self.step(action)
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _advance(self, after) -> Collisions:
+        before_ids, before_cells = self._peds
+        self.t += 1
+        self.steps += 1
+        ids, cells = self._peds = self.scene.pedestrians(self.t)
+        hits = classify_collisions(self.robot, after, before_ids, before_cells, ids, cells)
+        self.robot = after
+        self.collisions = self.collisions + hits
+        if self.robot == tuple(self.episode.goal):
+            self.done = self.reached = True
+        elif self.t >= self.scene.n_steps - 1:
+            self.done = True
+        elif self.steps >= self.step_cap:
+            self.done = self.timeout = True
+        return hits
+
+
+def run_episode(policy, scene: Scene, episode: Episode, walkable=None,
+                step_cap: int = DEFAULT_STEP_CAP, rng=None, trace: bool = False) -> dict:
+    """Run one episode with a policy and return its record.
+
+    The policy is reset with ``policy.reset(scene, episode, walkable, rng)``
+    and asked ``policy.act(state)`` for an action each step.
+
+    Returns
+    -------
+    dict
+        ``start_step, steps, optimal_steps, reached, timeout,
+        end_of_recording, SR, SP, MRP, held, swaps, refused_moves`` (and
+        ``robot_cells``, the path, when ``trace``).
+    """
+    sim = Simulator(scene, episode, walkable, step_cap)
+    policy.reset(scene, episode, sim.walkable, rng)
+    path = [sim.robot]
+    while not sim.done:
+        sim.step(policy.act(sim.state()))
+        path.append(sim.robot)
+    record = {
+        "start_step": episode.start_step,
+        "steps": sim.steps,
+        "optimal_steps": episode.optimal_steps,
+        "reached": sim.reached,
+        "timeout": sim.timeout,
+        "end_of_recording": sim.done and not sim.reached and not sim.timeout,
+        **sim.collisions._asdict(),
+        "refused_moves": sim.refused_moves,
+    }
+    if trace:
+        record["robot_cells"] = path
+    return record
+
+
+# ---------------------------------------------------------------------- episode sets
+
+@dataclass(frozen=True, eq=False)
+class EpisodeSet:
+    """Episodes as arrays, with where they came from.
+
+    Attributes
+    ----------
+    start_step : ndarray of int, shape (n,)
+    start, goal : ndarray of int, shape (n, 2)
+        ``(row, col)`` cells.
+    optimal_steps : ndarray of int, shape (n,)
+    seed : int or None
+        The seed they were generated from (None for the authors' set).
+    window : (int, int) or None
+        ``[first, stop)`` steps the start steps were drawn from.
+    open_grid : bool
+        Replay them with every cell walkable (the authors' protocol, whose
+        optimal steps ignore walls).
+    source : str
+    """
+
+    start_step: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    optimal_steps: np.ndarray
+    seed: int | None = None
+    window: tuple[int, int] | None = None
+    open_grid: bool = False
+    source: str = "generated"
+    notes: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.start_step)
+
+    def __getitem__(self, i: int) -> Episode:
+        return Episode(int(self.start_step[i]), tuple(int(v) for v in self.start[i]),
+                       tuple(int(v) for v in self.goal[i]), int(self.optimal_steps[i]))
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+    def __repr__(self) -> str:
+        return (f"EpisodeSet({len(self)} episodes, source={self.source!r}, seed={self.seed}, "
+                f"window={self.window}, open_grid={self.open_grid})")
+
+    def walkable_for(self, scene: Scene) -> np.ndarray:
+        return np.ones(grid.SHAPE, bool) if self.open_grid else scene.walkable
+
+    def head(self, n: int) -> EpisodeSet:
+        """The first ``n`` episodes."""
+        return EpisodeSet(self.start_step[:n], self.start[:n], self.goal[:n],
+                          self.optimal_steps[:n], self.seed, self.window, self.open_grid,
+                          self.source, self.notes)
+
+    @classmethod
+    def generate(cls, scene: Scene, n: int, seed: int, window: tuple[int, int],
+                 min_distance: int = 10) -> EpisodeSet:
+        """Draw ``n`` episodes from a seed (DESIGN.md, "Episodes").
+
+        Start steps are uniform in ``window``; start and goal are uniform
+        over walkable cells with nobody in them at the start step, at least
+        ``min_distance`` king moves apart.
+        """
+        first, stop = (int(v) for v in window)
+        if not 0 <= first < stop <= scene.n_steps - 1:
+            raise ValueError(f"window {window} must lie inside 0..{scene.n_steps - 1}")
+        if n < 0:
+            raise ValueError("n must be non-negative")
+        rng = np.random.default_rng(np.random.SeedSequence(seed))
+        walk = np.argwhere(scene.walkable)
+        out = []
+        while len(out) < n:
+            t = int(rng.integers(first, stop))
+            free = walk[~scene.occupied(t)[walk[:, 0], walk[:, 1]]]
+            a, b = free[rng.integers(len(free), size=2)]
+            if grid.chebyshev(a, b) < min_distance:
+                continue
+            optimal = scene.optimal_steps(a, b)
+            if np.isfinite(optimal):
+                out.append((t, *a, *b, int(optimal)))
+        rows = np.array(out, dtype=np.int64).reshape(-1, 6)
+        return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], int(seed),
+                   (first, stop), False, "generated", {"min_distance": min_distance})
+
+    @classmethod
+    def from_authors(cls, data_home=None, scene: Scene | None = None) -> EpisodeSet:
+        """The paper authors' 975 episodes (``paper-episodes/gen_paths.npy``).
+
+        Their optimal steps equal the Chebyshev distance for every episode:
+        the authors planned on the open grid, with no walls.  The set is
+        therefore replayed on the open grid (``open_grid=True``).  With a
+        ``scene``, ``notes`` records how many endpoints fall on cells its
+        walkable mask rejects and how many optimal paths would be longer with
+        walls.
+        """
+        from crowdnav.data import DataError
+        from crowdnav.data import data_home as locate
+
+        path = locate(data_home) / "paper-episodes" / "gen_paths.npy"
+        try:
+            rows = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise DataError(f"{path} is missing; run `crowdnav fetch paper-episodes` or set "
+                            "CROWDNAV_DATA.", path) from None
+        except ValueError as err:
+            raise DataError(f"{path}: not a NumPy array file ({err})", path) from None
+        if rows.ndim != 2 or rows.shape[1] != 6:
+            raise DataError(f"{path}: expected rows of 6 integers, got shape {rows.shape}", path)
+        rows = rows.astype(np.int64)
+        notes = {}
+        if scene is not None:
+            w = scene.walkable
+            off = ~w[rows[:, 1], rows[:, 2]] | ~w[rows[:, 3], rows[:, 4]]
+            notes["endpoints off the walkable mask"] = int(off.sum())
+            notes["optimal steps = Chebyshev distance"] = int(
+                (grid.chebyshev(rows[:, 1:3], rows[:, 3:5]) == rows[:, 5]).sum())
+        return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], None, None, True,
+                   "authors (gen_paths.npy)", notes)
+
+    def save(self, path: os.PathLike | str) -> Path:
+        """CSV with a header line that records seed, window and source."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as f:
+            window = "" if self.window is None else f"{self.window[0]}:{self.window[1]}"
+            seed = "" if self.seed is None else self.seed
+            f.write(f"# crowdnav episodes; seed={seed}; window={window}; "
+                    f"open_grid={int(self.open_grid)}; source={self.source}\n")
+            w = csv.writer(f)
+            w.writerow(["start_step", "start_row", "start_col", "goal_row", "goal_col",
+                        "optimal_steps"])
+            w.writerows(np.column_stack([self.start_step, self.start, self.goal,
+                                         self.optimal_steps]).tolist())
+        return path
+
+    @classmethod
+    def load(cls, path: os.PathLike | str) -> EpisodeSet:
+        path = Path(path)
+        with open(path) as f:
+            header = f.readline()
+            if not header.startswith("# crowdnav episodes"):
+                raise ValueError(f"{path}: not a crowdnav episode file (no header line)")
+            meta = dict(part.strip().split("=", 1) for part in header[1:].split(";")[1:])
+            reader = csv.reader(f)
+            next(reader)
+            rows = np.array([[int(v) for v in row] for row in reader], dtype=np.int64)
+        rows = rows.reshape(-1, 6)
+        window = tuple(int(v) for v in meta["window"].split(":")) if meta.get("window") else None
+        seed = int(meta["seed"]) if meta.get("seed") else None
+        return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], seed, window,
+                   meta.get("open_grid") == "1", meta.get("source", "generated"))

@@ -1,0 +1,46 @@
+import pandas as pd
+import pytest
+
+from crowdnav import splits
+from crowdnav.data import load_grand_central
+from crowdnav.evaluate import evaluate, summarise
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.predictors import Baseline, ConstantVelocity, Perfect
+from crowdnav.sim import EpisodeSet, Scene
+
+
+@pytest.fixture(scope="module")
+def held_out(real_data_home):
+    everyone = load_grand_central(real_data_home, min_length=1)
+    annotated = load_grand_central(real_data_home, min_length=1, fill_gaps="none")
+    scene = Scene(everyone)
+    window = splits.TimeSplit.from_recording(annotated).window("test")
+    return everyone, scene, EpisodeSet.generate(scene, 24, seed=1, window=window)
+
+
+def test_same_records_with_one_and_two_workers(held_out):
+    everyone, scene, episodes = held_out
+    policy = DStarLitePolicy(ConstantVelocity())
+    one = evaluate(policy, scene, episodes, n_jobs=1, seed=3)
+    two = evaluate(policy, scene, episodes, n_jobs=2, seed=3)
+    pd.testing.assert_frame_equal(one, two)
+    assert one["episode"].tolist() == list(range(len(episodes)))
+
+
+def test_perfect_prediction_never_walks_into_an_occupied_cell(held_out):
+    everyone, scene, episodes = held_out
+    records = evaluate(DStarLitePolicy(Perfect().fit(everyone)), scene, episodes)
+    s = summarise(records)
+    assert s["SP"] == 0 and s["MRP"] == 0
+    assert s["success rate"] == 1.0 and 0 <= s["delay (%)"] < 50
+
+
+def test_ignoring_pedestrians_is_fastest_and_collides(held_out):
+    everyone, scene, episodes = held_out
+    s = summarise(evaluate(DStarLitePolicy(None), scene, episodes))
+    assert s["delay (%)"] == 0 and s["SP"] + s["MRP"] > 0
+
+
+def test_horizon_is_validated():
+    with pytest.raises(ValueError, match="horizon"):
+        DStarLitePolicy(Baseline(), horizon=6)
