@@ -1,8 +1,9 @@
-"""The ``crowdnav`` command: ``fetch``, ``reproduce``."""
+"""The ``crowdnav`` command: ``fetch``, ``reproduce``, ``evaluate``."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from crowdnav.data import DataError
@@ -47,6 +48,29 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _evaluate(args) -> int:
+    from pathlib import Path
+
+    from crowdnav import experiment
+    from crowdnav.evaluate import evaluate, summarise
+    from crowdnav.policies import DStarLitePolicy
+
+    scene = experiment.load_scene(args.data_home)
+    episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
+    predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
+                                          Path(args.model) if args.model else None, args.radius)
+    policy = DStarLitePolicy(predictor, horizon=args.horizon)
+    records = evaluate(policy, scene, episodes, n_jobs=args.n_jobs, seed=args.seed,
+                       progress=not args.quiet)
+    print(f"{policy.name} (horizon {args.horizon}) on {episodes}")
+    print(experiment.summary_line(summarise(records)))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        records.to_csv(args.out, index=False)
+        print(f"records: {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="crowdnav",
@@ -69,13 +93,32 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--smoke", action="store_true", help="the fast configuration (minutes)")
     r.add_argument("--only", nargs="+", metavar="NN", help="notebook prefixes, e.g. 01 03")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--n-jobs", type=int, default=1,
-                   help="parallel workers where a notebook uses them")
+    r.add_argument("--n-jobs", type=int, default=os.cpu_count() or 1,
+                   help="parallel workers where a notebook uses them (default: all cores)")
     r.add_argument("--output", help="folder for executed notebooks (default build/notebooks)")
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
                    "or build/smoke/figures with --smoke)")
     r.add_argument("--no-fetch", action="store_true", help="fail instead of fetching missing data")
     r.set_defaults(func=_reproduce)
+
+    from crowdnav.experiment import PREDICTORS
+
+    e = sub.add_parser("evaluate", help="run a policy over an episode set and summarise it")
+    e.add_argument("--policy", choices=["dstar"], default="dstar",
+                   help="D* Lite with a predictor (the RL policies come with their issue)")
+    e.add_argument("--predictor", choices=PREDICTORS, default="perfect")
+    e.add_argument("--horizon", type=int, default=5, help="steps of prediction used (1..5)")
+    e.add_argument("--radius", type=int, default=1, help="Baseline block radius")
+    e.add_argument("--model", help="a saved random forest (default: notebook 03's)")
+    e.add_argument("--episodes", default="held-out",
+                   help="'held-out' (generated in the test window), 'authors', or a CSV file")
+    e.add_argument("--n", type=int, default=1000, help="episodes (held-out: generated; "
+                   "authors: the first n, 0 for all)")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--n-jobs", type=int, default=1)
+    e.add_argument("--out", help="write the per-episode records as CSV")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(func=_evaluate)
     return parser
 
 

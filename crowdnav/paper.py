@@ -26,3 +26,13 @@ AUTHORS_CODE_RFR_SKILL = {20: 0.246, 30: 0.259, 40: 0.265}
 """The skill score the authors' published code reports for random forests of
 20 / 30 / 40 trees: the paper's "0.27" is this number rounded, not its
 NMSE formula."""
+
+TABLE_I = {
+    "Perfect prediction": {"delay (%)": 1.44, "SR": 0, "SP": 0, "MRP": 0},
+    "Baseline": {"delay (%)": 7.57, "SR": 0, "SP": 0, "MRP": 143},
+    "RFR": {"delay (%)": 1.39, "SR": 0, "SP": 0, "MRP": 67},
+    "Behavior-CNN": {"delay (%)": 1.42, "SR": 0, "SP": 0, "MRP": 25},
+    "SA-CADRL (checkpoint)": {"delay (%)": 1.57, "SR": 183, "SP": 0, "MRP": 8},
+    "Grid-SA-CADRL": {"delay (%)": 1.46, "SR": 51, "SP": 0, "MRP": 3},
+}
+"""Table I, "taken over 1000 paths"."""

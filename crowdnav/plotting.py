@@ -269,7 +269,7 @@ def draw_paths(ax, past, true, predicted: dict, colors: dict | None = None):
     colors = colors or {}
     cycle = iter(STYLE["axes.prop_cycle"].by_key()["color"])
     for i in range(len(past)):
-        ax.plot(*past[i].T, "-", color="0.85", lw=2)
+        ax.plot(*past[i].T, "-", color="0.45", lw=2, alpha=0.7, label="past" if i == 0 else None)
         ax.plot(*np.vstack([past[i, -1:], true[i]]).T, "-o", color="black", ms=2, lw=1.2,
                 label="recorded" if i == 0 else None)
     for name, pred in predicted.items():
@@ -278,3 +278,94 @@ def draw_paths(ax, past, true, predicted: dict, colors: dict | None = None):
             ax.plot(*np.vstack([past[i, -1:], pred[i]]).T, "--", color=color, lw=1.2,
                     label=name if i == 0 else None)
     return ax
+
+
+def collision_diagram(ax, robot_before, robot_after, ped_before, ped_after, title: str = ""):
+    """One panel of the paper's Fig. 7: robot (red) and pedestrian (blue) at
+    ``t`` (hollow) and ``t+1`` (filled) on a small patch of grid cells."""
+    from matplotlib.patches import FancyArrowPatch, Rectangle
+
+    cells = np.array([robot_before, robot_after] + [c for c in (ped_before, ped_after) if c])
+    r0, c0 = cells.min(axis=0) - 1
+    r1, c1 = cells.max(axis=0) + 1
+    for r in range(r0, r1 + 2):
+        ax.plot([c0, c1 + 1], [r, r], color="0.8", lw=0.8)
+    for c in range(c0, c1 + 2):
+        ax.plot([c, c], [r0, r1 + 1], color="0.8", lw=0.8)
+    for before, after, color, inset in ((robot_before, robot_after, COLORS["robot"], 0.12),
+                                        (ped_before, ped_after, COLORS["pedestrian"], 0.26)):
+        size = 1 - 2 * inset
+        if before:
+            ax.add_patch(Rectangle((before[1] + inset, before[0] + inset), size, size,
+                                   fill=False, ec=color, lw=2, ls="--"))
+        ax.add_patch(Rectangle((after[1] + inset, after[0] + inset), size, size,
+                               fc=color, alpha=0.8))
+        if before and tuple(before) != tuple(after):
+            ax.add_patch(FancyArrowPatch((before[1] + 0.5, before[0] + 0.5),
+                                         (after[1] + 0.5, after[0] + 0.5),
+                                         arrowstyle="->", mutation_scale=12, color=color))
+    ax.set_xlim(c0, c1 + 1)
+    ax.set_ylim(r1 + 1, r0)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.set_title(title)
+    return ax
+
+
+def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, data_home=None,
+                    interval: int = 250, max_frames: int | None = None):
+    """An episode as a :class:`matplotlib.animation.FuncAnimation`.
+
+    Parameters
+    ----------
+    scene : crowdnav.sim.Scene
+    robot_cells : list of (int, int)
+        The robot's cell at each step (``run_episode(..., trace=True)``).
+    goal : (int, int)
+    start_step : int
+    blocked : list of ndarray (36, 64), optional
+        The cells the policy treated as obstacles at each step.
+
+    max_frames : int, optional
+        Animate only the first steps (keeps a notebook small).
+    Show it in a notebook with ``IPython.display.HTML(animation_html(anim))``.
+    """
+    from matplotlib import animation
+
+    fig, ax = subplots(figsize=(8, 4.7))
+    show_frame(ax, data_home, alpha=0.45)
+    shade = np.zeros((*grid.SHAPE, 4))
+    overlay = ax.imshow(shade, extent=(0, grid.WIDTH_PX, grid.HEIGHT_PX, 0),
+                        interpolation="nearest")
+    people = ax.scatter([], [], s=14, color=COLORS["pedestrian"])
+    centre = grid.cell_center_px(np.array(robot_cells))
+    trail, = ax.plot([], [], "-", color=COLORS["robot"], lw=1.5)
+    robot = ax.scatter([], [], s=60, marker="s", color=COLORS["robot"], zorder=5)
+    g = grid.cell_center_px(goal)
+    ax.scatter([g[0]], [g[1]], s=90, marker="*", color=COLORS["goal"], zorder=5)
+    title = ax.set_title("")
+
+    def draw(i):
+        t = start_step + i
+        people.set_offsets(scene.trajectories.at_step(t).xy)
+        robot.set_offsets(centre[i : i + 1])
+        trail.set_data(centre[: i + 1, 0], centre[: i + 1, 1])
+        rgba = np.zeros((*grid.SHAPE, 4))
+        if blocked is not None and i < len(blocked):
+            rgba[..., :3] = mpl.colors.to_rgb(COLORS["prediction"])
+            rgba[..., 3] = 0.55 * blocked[i]
+        overlay.set_data(rgba)
+        title.set_text(f"step {t} (robot step {i})")
+        return people, robot, trail, overlay, title
+
+    frames = len(robot_cells) if max_frames is None else min(max_frames, len(robot_cells))
+    anim = animation.FuncAnimation(fig, draw, frames=frames, interval=interval, blit=False)
+    plt.close(fig)
+    return anim
+
+
+def animation_html(anim, dpi: int = 72, bbox: str = "standard") -> str:
+    """An animation as self-contained HTML (``to_jshtml``; no ffmpeg needed),
+    with its frames at ``dpi`` so the notebook stays small."""
+    with mpl.rc_context({"savefig.dpi": dpi, "savefig.bbox": bbox}):
+        return anim.to_jshtml()

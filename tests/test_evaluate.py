@@ -44,3 +44,26 @@ def test_ignoring_pedestrians_is_fastest_and_collides(held_out):
 def test_horizon_is_validated():
     with pytest.raises(ValueError, match="horizon"):
         DStarLitePolicy(Baseline(), horizon=6)
+
+
+def test_cli_evaluate_prints_the_summary_and_writes_records(real_data_home, tmp_path, capsys):
+    from crowdnav import cli
+
+    out = tmp_path / "records.csv"
+    code = cli.main(["--data-home", str(real_data_home), "evaluate", "--predictor",
+                     "constant-velocity", "--episodes", "authors", "--n", "5", "--horizon", "1",
+                     "--quiet", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0 and "D* Lite + ConstantVelocity (horizon 1)" in text and "MRP=" in text
+    records = pd.read_csv(out)
+    assert len(records) == 5 and {"SR", "SP", "MRP", "swaps", "reached"} <= set(records.columns)
+
+
+def test_cli_evaluate_without_a_trained_forest_says_what_to_run(real_data_home, tmp_path,
+                                                                monkeypatch, capsys):
+    from crowdnav import cli
+
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "no-models"))
+    code = cli.main(["--data-home", str(real_data_home), "evaluate", "--predictor",
+                     "random-forest", "--episodes", "authors", "--n", "2", "--quiet"])
+    assert code == 2 and "crowdnav reproduce --only 03" in capsys.readouterr().err

@@ -52,9 +52,10 @@ def test_interface_conformance(name, scene):
     assert np.isfinite(pred[:, 0]).all()
     occ = p.occupancy(past, ped_id=ids, step=10)
     assert occ.shape == (5, *grid.SHAPE) and occ.dtype == bool and occ[0].any()
+    # No pedestrians present (step 200 is after the recording, for Perfect's look-up).
     empty = np.empty((0, 5, 2))
-    assert p.predict(empty, ped_id=np.empty(0, int), step=10).shape == (0, 5, 2)
-    assert not p.occupancy(empty, ped_id=np.empty(0, int), step=10).any()
+    assert p.predict(empty, ped_id=np.empty(0, int), step=200).shape == (0, 5, 2)
+    assert not p.occupancy(empty, ped_id=np.empty(0, int), step=200).any()
     with pytest.raises(ValueError, match=r"shape \(n, 5, 2\)"):
         p.predict(past[:, :3], ped_id=ids, step=10)
 
@@ -142,3 +143,11 @@ def test_random_forest_beats_constant_position_on_validation(real_data_home):
     val = make_windows(split.select(t, "val")).sample(5000, 1)
     model = RandomForest(n_estimators=10, n_jobs=2).fit_windows(train)
     assert metrics.skill_score(val.future, model.predict(val.past), val.current) > 0.5
+
+
+def test_perfect_occupancy_includes_people_who_enter_within_the_horizon(scene):
+    ids, past = scene_history(scene, 8)  # pedestrian 3 enters at step 10
+    assert 3 not in ids.tolist()
+    occ = Perfect().fit(scene).occupancy(past, ped_id=ids, step=8)
+    entering = grid.px_to_cell([1500, 200])
+    assert occ[1, entering[0], entering[1]] and not occ[0, entering[0], entering[1]]

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from crowdnav import grid
 from crowdnav.planning import DStarLite
 from crowdnav.policies.base import Policy, action_towards
 
-__all__ = ["DStarLitePolicy"]
+__all__ = ["DStarLitePolicy", "replanning_trace"]
 
 _ROWS, _COLS = np.indices(grid.SHAPE)
 
@@ -35,13 +37,14 @@ class DStarLitePolicy(Policy):
         1..5.
     """
 
-    def __init__(self, predictor=None, horizon: int = 5):
+    def __init__(self, predictor=None, horizon: int = 5, record: bool = False):
         if not 1 <= int(horizon) <= 5:
             raise ValueError(
                 f"horizon must be 1..5 (the predictors look 5 steps ahead), got {horizon}"
             )
         self.predictor = predictor
         self.horizon = int(horizon)
+        self.record = bool(record)
         self.name = f"D* Lite + {getattr(predictor, 'name', 'no prediction')}"
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
@@ -50,6 +53,8 @@ class DStarLitePolicy(Policy):
         self._blocked = np.zeros(grid.SHAPE, dtype=bool)
         self._at = tuple(episode.start)
         self.expansions_per_step: list[int] = []
+        self.plan_seconds_per_step: list[float] = []
+        self.blocked_history: list[np.ndarray] = []  # filled when record=True
 
     def blocked_cells(self, state) -> np.ndarray:
         """The cells this policy treats as obstacles at ``state``, ``(36, 64)``."""
@@ -72,12 +77,52 @@ class DStarLitePolicy(Policy):
         freed = np.argwhere(self._blocked & ~blocked)
         added = np.argwhere(blocked & ~self._blocked)
         self._blocked = blocked
-        before = self.planner.expansions
+        if self.record:
+            self.blocked_history.append(blocked)
+        before, started = self.planner.expansions, time.perf_counter()
         self.planner.set_blocked(freed, False)
         self.planner.set_blocked(added, True)
         self.planner.compute()
+        self.plan_seconds_per_step.append(time.perf_counter() - started)
         self.expansions_per_step.append(self.planner.expansions - before)
         nxt = self.planner.next_cell()
         if nxt is None or nxt == tuple(state.robot):
             return 0
         return action_towards(state.robot, nxt)
+
+
+def replanning_trace(policy: DStarLitePolicy, scene, episodes, walkable=None):
+    """D* Lite's work per step against A* replanning from scratch on the same obstacles.
+
+    Runs ``policy`` over ``episodes``; after every step it also solves the
+    same blocked grid from scratch with :func:`crowdnav.planning.astar`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per step: ``episode, step, dstar_expansions, dstar_seconds,
+        astar_expansions, astar_seconds, same_cost``.
+    """
+    import pandas as pd
+
+    from crowdnav.planning import astar
+    from crowdnav.sim import Simulator
+
+    rows = []
+    for i, episode in enumerate(episodes):
+        sim = Simulator(scene, episode, walkable)
+        policy.reset(scene, episode, sim.walkable)
+        while not sim.done:
+            state = sim.state()
+            action = policy.act(state)
+            start = time.perf_counter()
+            cost, _, expansions = astar(sim.walkable & ~policy._blocked, state.robot,
+                                        episode.goal)
+            astar_seconds = time.perf_counter() - start
+            rows.append({"episode": i, "step": sim.steps,
+                         "dstar_expansions": policy.expansions_per_step[-1],
+                         "dstar_seconds": policy.plan_seconds_per_step[-1],
+                         "astar_expansions": expansions, "astar_seconds": astar_seconds,
+                         "same_cost": cost == policy.planner.cost()})
+            sim.step(action)
+    return pd.DataFrame(rows)

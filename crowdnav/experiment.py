@@ -1,0 +1,90 @@
+"""The shared set-up of the navigation experiments, by name.
+
+The notebooks and ``crowdnav evaluate`` build the same objects: the replayed
+scene, the held-out episodes, a predictor and a policy.  This module builds
+them from short names, so a notebook cell and a command line give the same
+result for the same arguments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav import data, splits
+from crowdnav.sim import EpisodeSet, Scene
+
+__all__ = ["PREDICTORS", "forest_path", "held_out_episodes", "load_scene", "make_predictor",
+           "time_split"]
+
+PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "none")
+
+
+def forest_path(protocol: str = "time split", smoke: bool = False):
+    """Where notebook 03 saves its random forest for a protocol (smoke runs apart,
+    so a quick run never replaces the full-scale model)."""
+    name = f"random_forest_{protocol.replace(' ', '_')}{'_smoke' if smoke else ''}.joblib"
+    return data.models_dir() / name
+
+
+def load_scene(data_home=None) -> Scene:
+    """Everyone in the recording, gap-filled, on the default walkable mask."""
+    return Scene(data.load_grand_central(data_home, min_length=1))
+
+
+def time_split(data_home=None) -> splits.TimeSplit:
+    annotated = data.load_grand_central(data_home, min_length=1, fill_gaps="none")
+    return splits.TimeSplit.from_recording(annotated)
+
+
+def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None) -> EpisodeSet:
+    """``n`` episodes starting in the time split's test window (DESIGN.md, "Splits")."""
+    return EpisodeSet.generate(scene, n, seed=seed, window=time_split(data_home).window("test"))
+
+
+def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, radius: int = 1):
+    """A fitted predictor by name (see :data:`PREDICTORS`); None for ``"none"``.
+
+    ``random-forest`` loads the forest trained on the time split by notebook
+    03 (``models_dir()/random_forest_time_split.joblib``), or ``model_path``.
+    """
+    from crowdnav.predictors import Baseline, ConstantVelocity, Perfect, RandomForest
+
+    if name == "perfect":
+        return Perfect().fit(scene.trajectories)
+    if name == "baseline":
+        return Baseline(radius=radius)
+    if name == "constant-velocity":
+        return ConstantVelocity()
+    if name == "random-forest":
+        path = model_path or forest_path("time split")
+        if not path.exists():
+            raise FileNotFoundError(
+                f"no trained random forest at {path}; run `crowdnav reproduce --only 03` "
+                "(it trains and saves it) or pass --model"
+            )
+        return RandomForest.load(path)
+    if name == "none":
+        return None
+    raise ValueError(f"unknown predictor {name!r}; known: {', '.join(PREDICTORS)}")
+
+
+def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None) -> EpisodeSet:
+    """``"held-out"`` (generated), ``"authors"`` (gen_paths.npy) or a CSV path."""
+    from pathlib import Path
+
+    if name == "held-out":
+        return held_out_episodes(scene, n, seed, data_home)
+    if name == "authors":
+        episodes = EpisodeSet.from_authors(data_home, scene)
+        return episodes.head(n) if n else episodes
+    path = Path(name)
+    if path.suffix == ".csv" and path.is_file():
+        return EpisodeSet.load(path)
+    raise ValueError(f"--episodes must be 'held-out', 'authors' or an episode CSV, got {name!r}")
+
+
+def summary_line(summary: dict) -> str:
+    keys = ["episodes", "delay (%)", "mean delay per episode (%)", "success rate", "timeouts",
+            "SR", "SP", "MRP", "held", "swaps"]
+    return "  ".join(f"{k}={summary[k]:.4g}" if isinstance(summary[k], float)
+                     and not np.isnan(summary[k]) else f"{k}={summary[k]}" for k in keys)
