@@ -57,12 +57,19 @@ def _evaluate(args) -> int:
 
     scene = experiment.load_scene(args.data_home)
     episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
-    predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
-                                          Path(args.model) if args.model else None, args.radius)
-    policy = DStarLitePolicy(predictor, horizon=args.horizon)
+    if args.policy == "sacadrl":
+        from crowdnav.policies.cadrl import SACADRLPolicy
+
+        policy = SACADRLPolicy(data_home=args.data_home)
+    else:
+        predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
+                                              Path(args.model) if args.model else None,
+                                              args.radius)
+        policy = DStarLitePolicy(predictor, horizon=args.horizon)
     records = evaluate(policy, scene, episodes, n_jobs=args.n_jobs, seed=args.seed,
                        progress=not args.quiet)
-    print(f"{policy.name} (horizon {args.horizon}) on {episodes}")
+    horizon = f" (horizon {args.horizon})" if args.policy == "dstar" else ""
+    print(f"{policy.name}{horizon} on {episodes}")
     print(experiment.summary_line(summarise(records)))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
@@ -104,8 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     from crowdnav.experiment import PREDICTORS
 
     e = sub.add_parser("evaluate", help="run a policy over an episode set and summarise it")
-    e.add_argument("--policy", choices=["dstar"], default="dstar",
-                   help="D* Lite with a predictor (the RL policies come with their issue)")
+    e.add_argument("--policy", choices=["dstar", "sacadrl"], default="dstar",
+                   help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
+                   "GA3C-CADRL checkpoint (the paper's 'SA-CADRL')")
     e.add_argument("--predictor", choices=PREDICTORS, default="perfect")
     e.add_argument("--horizon", type=int, default=5, help="steps of prediction used (1..5)")
     e.add_argument("--radius", type=int, default=1, help="Baseline block radius")

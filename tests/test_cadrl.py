@@ -100,3 +100,60 @@ def test_network_checks_its_input(real_data_home):
     nobody[0, 1:5] = [3.0, 0.0, 1.0, 0.5]
     policy, _ = net(nobody)
     assert policy.shape == (1, len(ACTIONS)) and torch.allclose(policy.sum(), torch.tensor(1.0))
+
+
+@pytest.fixture
+def two_walker_scene(write_annotations):
+    from crowdnav import grid
+    from crowdnav.sim import Scene
+
+    def line(x0, y0, dx):
+        return "".join(f"{x0 + dx * t} {y0} {20 * t}\n" for t in range(60))
+
+    files = {"000001.txt": line(915, 315, 0), "000002.txt": line(975, 315, 10),
+             "000003.txt": line(1800, 1000, 0)}
+    t = load_grand_central_(write_annotations(files))
+    return Scene(t, np.ones(grid.SHAPE, bool))
+
+
+def load_grand_central_(home):
+    from crowdnav.data import load_grand_central
+
+    return load_grand_central(home, min_length=1, cache=False)
+
+
+def test_observation_follows_cadrl_ros(real_data_home, two_walker_scene):
+    from crowdnav.policies.cadrl import SACADRLPolicy
+    from crowdnav.sim import Episode, State
+
+    policy = SACADRLPolicy(data_home=real_data_home, subgoal_distance=100)
+    episode = Episode(0, (10, 25), (10, 45), 20)  # goal straight ahead in +x
+    policy.reset(two_walker_scene, episode, two_walker_scene.walkable)
+    obs = policy.observation(State(1, (10, 25), (10, 45), 0))
+    assert obs[0] == 2  # the one far down-right is beyond the 8-cell horizon
+    np.testing.assert_allclose(obs[1:5], [20.0, 0.0, 1.0, 0.5])
+    first, second = obs[5:12], obs[12:19]
+    # Farthest first, the closest last: pedestrian 2 (7.3 cells ahead), then pedestrian 1.
+    assert first[6] > second[6]
+    np.testing.assert_allclose(second[:2], [5.0, 0.0])  # pedestrian 1, 5 cells ahead, on the axis
+    np.testing.assert_allclose(second[2:4], [0.0, 0.0])  # standing
+    np.testing.assert_allclose(first[2:4], [10 / 30, 0.0], atol=1e-9)  # walking +x
+    np.testing.assert_allclose(second[4:7], [0.5, 1.0, 4.0])
+
+
+def test_sacadrl_reaches_a_goal_across_an_empty_hall(real_data_home, write_annotations):
+    from crowdnav import grid
+    from crowdnav.policies.cadrl import SACADRLPolicy
+    from crowdnav.sim import Episode, Scene, run_episode
+
+    files = {"000001.txt": "".join(f"15 15 {20 * t}\n" for t in range(80))}
+    scene = Scene(load_grand_central_(write_annotations(files)), np.ones(grid.SHAPE, bool))
+    walls = np.ones(grid.SHAPE, bool)
+    walls[5:15, 20] = False  # a wall between start and goal
+    policy = SACADRLPolicy(data_home=real_data_home)
+    record = run_episode(policy, scene, Episode(0, (10, 10), (10, 30), 20), walkable=walls,
+                         trace=True)
+    assert record["reached"] and record["steps"] < 60
+    cells = np.array(record["robot_cells"])
+    assert walls[cells[:, 0], cells[:, 1]].all()
+    assert (grid.chebyshev(cells[1:], cells[:-1]) <= 1).all()

@@ -27,6 +27,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from crowdnav import grid
+from crowdnav.policies.base import Policy, action_towards
 from crowdnav.tfbundle import read_bundle
 
 __all__ = [
@@ -34,6 +36,7 @@ __all__ = [
     "GA3CNetwork",
     "INPUT_MEAN",
     "INPUT_STD",
+    "SACADRLPolicy",
     "load_ga3c_network",
 ]
 
@@ -155,3 +158,154 @@ def load_ga3c_network(prefix) -> GA3CNetwork:
             module.weight.copy_(t(f"{layer}/kernel").T)  # TF dense kernels are (in, out)
             module.bias.copy_(t(f"{layer}/bias"))
     return net.eval()
+
+
+# ---------------------------------------------------------------------- the policy
+
+def _wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+class SACADRLPolicy(Policy):
+    """The cadrl_ros network driving the robot on the grid (paper, section IV-B, Fig. 6).
+
+    The paper calls it "SA-CADRL (checkpoint)"; the checkpoint is GA3C-CADRL
+    (Everett et al. 2018).  The robot keeps a continuous position and
+    heading in cell units; each step the network picks one of its 11
+    actions (a fraction of the preferred speed and a heading change), the
+    robot moves that far, and the move is mapped to the cell it ends in --
+    a move that stays inside the cell is a stationary step (Fig. 6).  A move
+    into a non-walkable cell is not taken; the robot turns in place towards
+    its sub-goal instead (the network cannot see walls).
+
+    Units: one cell is the network's metre and one step its second, so the
+    preferred speed of 1 cell per step is the paper's "preferred speed set
+    to match the grid cell size".  The constants:
+
+    * ``radius = 0.5`` and ``pedestrian_radius = 0.5`` cells: two agents in
+      neighbouring cells just touch, so the network's notion of contact is
+      the grid's;
+    * ``sensing_horizon = 8`` cells: cadrl_ros's 8 (metres);
+    * ``subgoal_distance = 8`` cells: the network was trained on goals a
+      few metres away (its distance-to-goal input is scaled by 5), so a
+      farther goal is replaced by a cell at most ``subgoal_distance`` steps
+      along the shortest walkable path and in straight sight of the robot,
+      which also steers it around walls it cannot see.
+
+    Observation (cadrl_ros ``agent.observe``): the host frame's x axis
+    points at the (sub)goal; other agents within the horizon, at most 10,
+    ordered farthest first so the closest comes last; a pedestrian's
+    velocity is its last step.
+
+    Parameters
+    ----------
+    network : GA3CNetwork, optional
+        Default: loaded from the data home's ``cadrl_ros/network_01900000``.
+    """
+
+    name = "SA-CADRL (GA3C-CADRL checkpoint)"
+
+    def __init__(self, network=None, data_home=None, radius: float = 0.5,
+                 pedestrian_radius: float = 0.5, pref_speed: float = 1.0,
+                 sensing_horizon: float = 8.0, subgoal_distance: int = 8):
+        if network is None:
+            from crowdnav.data import data_home as locate
+
+            network = load_ga3c_network(locate(data_home) / "cadrl_ros" / "network_01900000")
+        self.network = network.eval()
+        self.radius, self.pedestrian_radius = float(radius), float(pedestrian_radius)
+        self.pref_speed, self.sensing_horizon = float(pref_speed), float(sensing_horizon)
+        self.subgoal_distance = int(subgoal_distance)
+
+    def reset(self, scene, episode, walkable, rng=None) -> None:
+        from crowdnav.planning.reference import distances_to
+
+        super().reset(scene, episode, walkable, rng)
+        self._to_goal = distances_to(self.walkable, episode.goal)
+        self.cell = tuple(episode.start)
+        self.position = _centre(self.cell)
+        goal = self.subgoal(self.cell)
+        d = goal - self.position
+        self.heading = float(np.arctan2(d[1], d[0])) if d.any() else 0.0
+        self.positions = [self.position.copy()]
+
+    def subgoal(self, cell) -> np.ndarray:
+        """The (sub)goal in continuous cell units ``(x, y)``: the farthest cell,
+        at most ``subgoal_distance`` steps along the shortest walkable path,
+        that the robot can see in a straight line of walkable cells."""
+        start = cell = tuple(cell)
+        best = cell
+        for _ in range(self.subgoal_distance):
+            if self._to_goal[cell] <= 0 or not np.isfinite(self._to_goal[cell]):
+                break
+            options = [tuple(c) for c in grid.neighbours(cell, self.walkable)]
+            cell = min(options, key=lambda c: (self._to_goal[c], c))
+            line = grid.rasterise_segment(start, cell)
+            if not self.walkable[line[:, 0], line[:, 1]].all():
+                break
+            best = cell
+        return _centre(best)
+
+    def observation(self, state) -> np.ndarray:
+        """cadrl_ros's 75-value observation of the robot and the pedestrians at ``state.t``."""
+        goal = self.subgoal(state.robot)
+        to_goal = goal - self.position
+        distance = float(np.hypot(*to_goal))
+        parallel = to_goal / distance if distance > 1e-8 else np.array([1.0, 0.0])
+        orthogonal = np.array([-parallel[1], parallel[0]])
+        obs = np.zeros(INPUT_SIZE)
+        obs[1:5] = (distance, _wrap(self.heading - np.arctan2(parallel[1], parallel[0])),
+                    self.pref_speed, self.radius)
+        _, past = self.scene.history(state.t)
+        if len(past):
+            position = past[:, -1] / 30.0  # px -> cell units, (x, y)
+            velocity = (past[:, -1] - past[:, -2]) / 30.0
+            relative = position - self.position
+            centres = np.hypot(relative[:, 0], relative[:, 1])
+            gap = centres - self.radius - self.pedestrian_radius
+            seen = np.flatnonzero(centres <= self.sensing_horizon)
+            # Farthest first, the closest last: keep the 10 closest.
+            seen = seen[np.argsort(-gap[seen], kind="stable")][-N_OTHER:]
+            block = np.column_stack([
+                relative[seen] @ parallel, relative[seen] @ orthogonal,
+                velocity[seen] @ parallel, velocity[seen] @ orthogonal,
+                np.full(len(seen), self.pedestrian_radius),
+                np.full(len(seen), self.radius + self.pedestrian_radius), gap[seen],
+            ])
+            obs[0] = len(seen)
+            obs[1 + HOST_SIZE : 1 + HOST_SIZE + block.size] = block.ravel()
+        return obs
+
+    def act(self, state) -> int:
+        if tuple(state.robot) != self.cell:  # the simulator refused the last move
+            self.cell = tuple(state.robot)
+            self.position = _centre(self.cell)
+        with torch.no_grad():
+            policy, _ = self.network(self.observation(state)[None])
+        speed, turn = ACTIONS[int(torch.argmax(policy[0]))]
+        heading = float(_wrap(self.heading + turn))
+        moved = self.position + speed * self.pref_speed * np.array([np.cos(heading),
+                                                                    np.sin(heading)])
+        cell = _cell_of(moved)
+        self.heading = heading
+        if cell != self.cell and not self.walkable[cell]:
+            # The network cannot see walls: the move is not taken and the
+            # robot turns in place towards its sub-goal, which it can see.
+            d = self.subgoal(self.cell) - self.position
+            self.heading = float(np.arctan2(d[1], d[0])) if d.any() else heading
+            return 0
+        self.position = moved
+        previous, self.cell = self.cell, cell
+        self.positions.append(moved.copy())
+        return action_towards(previous, cell) if cell != previous else 0
+
+
+def _centre(cell) -> np.ndarray:
+    return np.array([cell[1] + 0.5, cell[0] + 0.5])
+
+
+def _cell_of(position) -> tuple[int, int]:
+    col = int(np.clip(np.floor(position[0]), 0, grid.N_COLS - 1))
+    row = int(np.clip(np.floor(position[1]), 0, grid.N_ROWS - 1))
+    return (row, col)
+
