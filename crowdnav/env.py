@@ -26,7 +26,17 @@ from gymnasium import spaces
 from crowdnav import grid
 from crowdnav.sim import DEFAULT_STEP_CAP, Simulator
 
-__all__ = ["CrowdNavEnv"]
+__all__ = ["CrowdNavEnv", "REWARD_WEIGHTS", "reward"]
+
+REWARD_WEIGHTS = {"goal": 1.0, "caused": -0.25, "suffered": -0.1, "step": -0.01}
+"""Default reward weights (module docstring)."""
+
+
+def reward(hits, reached: bool, weights=None) -> float:
+    """The step reward for a step's :class:`~crowdnav.sim.Collisions`."""
+    w = {**REWARD_WEIGHTS, **(weights or {})}
+    return float(w["step"] + w["caused"] * (hits.SP + hits.MRP + hits.swaps)
+                 + w["suffered"] * (hits.SR + hits.held) + w["goal"] * bool(reached))
 
 
 class CrowdNavEnv(gym.Env):
@@ -83,11 +93,11 @@ class CrowdNavEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         hits = self.sim.step(int(action))
         goal, caused, suffered, step = self.weights
-        reward = (step + caused * (hits.SP + hits.MRP + hits.swaps)
-                  + suffered * (hits.SR + hits.held) + goal * self.sim.reached)
+        r = reward(hits, self.sim.reached,
+                   {"goal": goal, "caused": caused, "suffered": suffered, "step": step})
         terminated = bool(self.sim.reached)
         truncated = bool(self.sim.done and not self.sim.reached)
-        return self._observation(), float(reward), terminated, truncated, self._info(hits)
+        return self._observation(), r, terminated, truncated, self._info(hits)
 
     def _observation(self):
         sim = self.sim

@@ -1,0 +1,51 @@
+"""Grid-SA-CADRL: goal-relative grid actions, seeded deterministic training, saved weights."""
+
+import numpy as np
+import pytest
+import torch
+
+from crowdnav import grid
+from crowdnav.policies.cadrl import load_ga3c_network
+from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy, train_grid_sacadrl
+from crowdnav.sim import EpisodeSet, Scene
+
+
+@pytest.fixture(scope="module")
+def small(real_data_home, grand_central):
+    scene = Scene(grand_central)
+    episodes = EpisodeSet.generate(scene, 4, seed=2, window=(100, 400))
+    return scene, episodes, real_data_home / "cadrl_ros" / "network_01900000"
+
+
+def test_actions_are_relative_to_the_goal(small):
+    scene, _, prefix = small
+    policy = GridSACADRLPolicy(GridNetwork(load_ga3c_network(prefix)))
+    for goal, forward in [((10, 40), (0, 1)), ((10, 10), (0, -1)), ((30, 25), (1, 0))]:
+        policy._goal_angle = float(np.arctan2(goal[0] - 10, goal[1] - 25))
+        assert tuple(grid.MOVES[policy.move((10, 25), 1)]) == forward
+        assert tuple(grid.MOVES[policy.move((10, 25), 5)]) == (-forward[0], -forward[1])
+        assert policy.move((10, 25), 0) == 0
+
+
+def test_the_head_starts_from_the_checkpoint(small):
+    _, _, prefix = small
+    base = load_ga3c_network(prefix)
+    net = GridNetwork(base)
+    torch.testing.assert_close(net.grid_head.weight[1], base.logits_p.weight[2])  # straight on
+    torch.testing.assert_close(net.grid_head.weight[0], base.logits_p.weight[9])  # stay
+
+
+def test_same_seed_same_weights(small, tmp_path):
+    scene, episodes, prefix = small
+    a, history = train_grid_sacadrl(scene, episodes, prefix, n_episodes=3, seed=5, step_cap=15)
+    b, _ = train_grid_sacadrl(scene, episodes, prefix, n_episodes=3, seed=5, step_cap=15)
+    for (name, x), (_, y) in zip(a.network.state_dict().items(), b.network.state_dict().items()):
+        assert torch.equal(x, y), name
+    assert len(history) == 3 and {"return", "reached", "caused"} <= set(history.columns)
+    before = GridNetwork(load_ga3c_network(prefix)).state_dict()["grid_head.weight"]
+    assert not torch.equal(before, a.network.state_dict()["grid_head.weight"])
+    path = a.save(tmp_path / "grid.pt")
+    again = GridSACADRLPolicy.load(path, expect={"n_episodes": 3, "seed": 5})
+    torch.testing.assert_close(again.network.grid_head.weight, a.network.grid_head.weight)
+    with pytest.raises(ValueError, match="seed is 5, expected 6"):
+        GridSACADRLPolicy.load(path, expect={"seed": 6})
