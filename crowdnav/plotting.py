@@ -369,3 +369,65 @@ def animation_html(anim, dpi: int = 72, bbox: str = "standard") -> str:
     with its frames at ``dpi`` so the notebook stays small."""
     with mpl.rc_context({"savefig.dpi": dpi, "savefig.bbox": bbox}):
         return anim.to_jshtml()
+
+
+def network_diagram(ax, layers, title: str = ""):
+    """Draw a feed-forward network as a column of labelled boxes (paper, Figs. 4-5).
+
+    Parameters
+    ----------
+    layers : list of (str, str)
+        ``(name, size)`` from input to output; a name containing ``|``
+        splits a row into side-by-side boxes (e.g. two heads).
+    """
+    from matplotlib.patches import FancyBboxPatch
+
+    n = len(layers)
+    for i, (name, size) in enumerate(layers):
+        y = n - 1 - i
+        parts = name.split("|")
+        sizes = size.split("|")
+        width = 0.9 / len(parts)
+        for j, (part, part_size) in enumerate(zip(parts, sizes)):
+            x = 0.05 + j * width
+            ax.add_patch(FancyBboxPatch((x + 0.02, y + 0.15), width - 0.04, 0.6,
+                                        boxstyle="round,pad=0.02", fc="#E8F1F8",
+                                        ec=COLORS["pedestrian"]))
+            ax.text(x + width / 2, y + 0.45, f"{part.strip()}\n{part_size.strip()}",
+                    ha="center", va="center", fontsize=9)
+        if i < n - 1:
+            ax.annotate("", (0.5, y + 0.12), (0.5, y - 0.22),
+                        arrowprops={"arrowstyle": "<-", "color": "0.4"})
+    ax.set_xlim(0, 1)
+    ax.set_ylim(-0.2, n)
+    ax.set_axis_off()
+    ax.set_title(title)
+    return ax
+
+
+def continuous_to_grid(ax, positions, cells, title: str = ""):
+    """The paper's Fig. 6: a continuous path (cell units, ``(x, y)``) and the
+    grid cells it is mapped to; a step that stays inside its cell is marked
+    as a stationary step."""
+    from matplotlib.patches import Rectangle
+
+    positions = np.asarray(positions)
+    cells = np.asarray(cells)
+    c0, r0 = np.floor(positions.min(axis=0)).astype(int) - 1
+    c1, r1 = np.floor(positions.max(axis=0)).astype(int) + 2
+    for r in range(r0, r1 + 1):
+        ax.plot([c0, c1], [r, r], color="0.85", lw=0.8)
+    for c in range(c0, c1 + 1):
+        ax.plot([c, c], [r0, r1], color="0.85", lw=0.8)
+    for i, (r, c) in enumerate(cells):
+        stayed = i > 0 and tuple(cells[i]) == tuple(cells[i - 1])
+        ax.add_patch(Rectangle((c, r), 1, 1, fc=COLORS["robot"], alpha=0.12 if not stayed else 0.35,
+                               ec="none"))
+        if stayed:
+            ax.text(c + 0.5, r + 0.5, "stay", ha="center", va="center", fontsize=7)
+    ax.plot(positions[:, 0], positions[:, 1], "-o", color=COLORS["robot"], ms=3, lw=1.2)
+    ax.set_xlim(c0, c1)
+    ax.set_ylim(r1, r0)
+    ax.set_aspect("equal")
+    ax.set(xlabel="x (cells)", ylabel="y (cells)", title=title)
+    return ax

@@ -227,7 +227,7 @@ class SACADRLPolicy(Policy):
         goal = self.subgoal(self.cell)
         d = goal - self.position
         self.heading = float(np.arctan2(d[1], d[0])) if d.any() else 0.0
-        self.positions = [self.position.copy()]
+        self.positions = [self.position.copy()]  # one per step, beside the robot's cells
 
     def subgoal(self, cell) -> np.ndarray:
         """The (sub)goal in continuous cell units ``(x, y)``: the farthest cell,
@@ -277,6 +277,11 @@ class SACADRLPolicy(Policy):
         return obs
 
     def act(self, state) -> int:
+        action = self._act(state)
+        self.positions.append(self.position.copy())
+        return action
+
+    def _act(self, state) -> int:
         if tuple(state.robot) != self.cell:  # the simulator refused the last move
             self.cell = tuple(state.robot)
             self.position = _centre(self.cell)
@@ -296,7 +301,6 @@ class SACADRLPolicy(Policy):
             return 0
         self.position = moved
         previous, self.cell = self.cell, cell
-        self.positions.append(moved.copy())
         return action_towards(previous, cell) if cell != previous else 0
 
 
