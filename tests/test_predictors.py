@@ -15,6 +15,7 @@ from crowdnav.predictors import (
     RandomForest,
     occupancy_from_paths,
 )
+from crowdnav.predictors.behavior_cnn import BehaviorCNN
 from crowdnav.predictors.random_forest import RandomForest as RF
 
 
@@ -35,10 +36,12 @@ def make(name, scene):
         return Perfect().fit(scene)
     if name == "RandomForest":
         return RandomForest(n_estimators=3, min_samples_leaf=2).fit(scene)
+    if name == "BehaviorCNN":
+        return BehaviorCNN(filters=4, epochs=1).fit(scene)
     return {"Baseline": Baseline(), "ConstantVelocity": ConstantVelocity()}[name]
 
 
-ALL = ["Perfect", "Baseline", "ConstantVelocity", "RandomForest"]
+ALL = ["Perfect", "Baseline", "ConstantVelocity", "RandomForest", "BehaviorCNN"]
 
 
 @pytest.mark.parametrize("name", ALL)
@@ -60,7 +63,7 @@ def test_interface_conformance(name, scene):
         p.predict(past[:, :3], ped_id=ids, step=10)
 
 
-@pytest.mark.parametrize("cls", [Perfect, RandomForest])
+@pytest.mark.parametrize("cls", [Perfect, RandomForest, BehaviorCNN])
 def test_predict_before_fit_is_refused(cls):
     with pytest.raises(NotFittedError, match="call fit"):
         cls().predict(np.zeros((1, 5, 2)), ped_id=[1], step=0)
@@ -151,3 +154,14 @@ def test_perfect_occupancy_includes_people_who_enter_within_the_horizon(scene):
     occ = Perfect().fit(scene).occupancy(past, ped_id=ids, step=8)
     entering = grid.px_to_cell([1500, 200])
     assert occ[1, entering[0], entering[1]] and not occ[0, entering[0], entering[1]]
+
+
+def test_behavior_cnn_round_trip_and_format_check(scene, tmp_path):
+    model = BehaviorCNN(filters=4, epochs=2).fit(scene)
+    path = model.save(tmp_path / "bcnn.pt")
+    again = BehaviorCNN.load(path, expect={"n_windows": model.metadata["n_windows"]})
+    _, past = scene_history(scene, 20)
+    np.testing.assert_array_equal(again.predict(past, step=20), model.predict(past, step=20))
+    assert len(again.history) == 2
+    with pytest.raises(ValueError, match="n_windows is"):
+        BehaviorCNN.load(path, expect={"n_windows": -1})

@@ -9,12 +9,14 @@ in one file and implement ``predict`` (and ``fit`` if it learns).
 
 from crowdnav.predictors.base import NotFittedError, Predictor, occupancy_from_paths
 from crowdnav.predictors.baseline import Baseline
+from crowdnav.predictors.behavior_cnn import BehaviorCNN
 from crowdnav.predictors.constant_velocity import ConstantVelocity
 from crowdnav.predictors.perfect import Perfect
 from crowdnav.predictors.random_forest import RandomForest
 
 __all__ = [
     "Baseline",
+    "BehaviorCNN",
     "ConstantVelocity",
     "NotFittedError",
     "Perfect",

@@ -1,8 +1,8 @@
 """Behavior-CNN (Yi, Li, Wang, ECCV 2016; paper, section IV-A-3), in PyTorch.
 
-Work in progress: the encoding, the network and its masked loss are here
-and tested; training on the splits and the predictor wrapper come with the
-rest of the Behavior-CNN issue.
+The encoding, the network, its masked loss and the :class:`BehaviorCNN`
+predictor (training with Adam and early stopping on validation scenes) are
+here; its rows in notebook 03 come with the rest of the Behavior-CNN issue.
 
 Encoding
 --------
@@ -32,9 +32,12 @@ import torch
 from torch import nn
 
 from crowdnav import grid
-from crowdnav.features import N_FUTURE, N_PAST
+from crowdnav.features import N_FUTURE, N_PAST, _check_past, make_windows
+from crowdnav.predictors.base import Predictor
 
-__all__ = ["BehaviorCNNNetwork", "decode", "encode", "masked_loss"]
+__all__ = ["BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss"]
+
+MODEL_FORMAT = 1
 
 SCALE = np.array([grid.WIDTH_PX, grid.HEIGHT_PX], dtype=np.float64)
 CHANNELS = 2 * N_PAST
@@ -95,10 +98,18 @@ def decode(output, past) -> np.ndarray:
     return current[:, None] + (values - 1) * SCALE
 
 
+OUTPUT_SCALE = 0.02
+"""The output layer predicts ``(value - 1) / OUTPUT_SCALE``: per-step moves are
+about 0.01 of the frame, so the paper's ``1 + offset`` targets are learned as
+offsets of order one (a reparametrisation; the volumes keep the paper's form)."""
+
+
 class BehaviorCNNNetwork(nn.Module):
     """conv1-conv3 (64 filters, 3x3, zero padding, ReLU), 2x2 max-pooling, a learned
     location bias map added to every channel, conv4-conv6, and a transposed
-    convolution back to the input resolution with 10 output channels."""
+    convolution back to the input resolution with 10 output channels
+    (``1 + OUTPUT_SCALE * raw``, see :data:`OUTPUT_SCALE`; the input is
+    rescaled the same way)."""
 
     def __init__(self, filters: int = 64, shape=grid.SHAPE):
         super().__init__()
@@ -113,8 +124,12 @@ class BehaviorCNNNetwork(nn.Module):
         self.upsample = nn.ConvTranspose2d(filters, CHANNELS, kernel_size=2, stride=2)
 
     def forward(self, volume):
+        # The same reparametrisation on the way in: occupied cells carry
+        # (value - 1) / OUTPUT_SCALE, so the moves are not drowned by the 1s.
+        occupied = (volume != 0).any(dim=1, keepdim=True).to(volume.dtype)
+        volume = (volume - occupied) / OUTPUT_SCALE
         h = self.encoder(volume) + self.location_bias
-        return self.upsample(self.decoder(h))
+        return 1.0 + OUTPUT_SCALE * self.upsample(self.decoder(h))
 
 
 def masked_loss(prediction, target) -> torch.Tensor:
@@ -122,3 +137,171 @@ def masked_loss(prediction, target) -> torch.Tensor:
     mask = (target != 0).any(dim=1, keepdim=True).to(prediction.dtype)
     cells = mask.sum().clamp(min=1)
     return (((prediction - target) ** 2) * mask).sum() / (cells * prediction.shape[1])
+
+
+def _scenes(step) -> list[np.ndarray]:
+    """Indices of the windows of each step, in step order."""
+    step = np.asarray(step)
+    order = np.argsort(step, kind="stable")
+    cuts = np.flatnonzero(np.diff(step[order])) + 1
+    return np.split(order, cuts) if len(order) else []
+
+
+class BehaviorCNN(Predictor):
+    """Behavior-CNN as a predictor: one displacement volume per step, the whole scene at once.
+
+    ``predict`` groups the histories it is given by ``step`` (all of them
+    form one scene when ``step`` is a single value or None), encodes each
+    scene, runs the network and decodes every pedestrian's five positions.
+
+    Parameters
+    ----------
+    filters : int, default 64
+    epochs : int, default 6
+    batch_size : int, default 16
+        Scenes per update.
+    lr : float, default 1e-3
+    patience : int, default 2
+        Epochs without a better validation loss before stopping.
+    seed : int, default 0
+    """
+
+    name = "BehaviorCNN"
+    needs_fit = True
+
+    def __init__(self, filters: int = 64, epochs: int = 6, batch_size: int = 16,
+                 lr: float = 1e-3, patience: int = 2, seed: int = 0):
+        self._params = {"filters": int(filters), "epochs": int(epochs),
+                        "batch_size": int(batch_size), "lr": float(lr),
+                        "patience": int(patience), "seed": int(seed)}
+        self.network = BehaviorCNNNetwork(filters)
+        self.metadata: dict = {}
+        self.history = None
+
+    def fit(self, trajectories) -> BehaviorCNN:
+        """Fit on every window of ``trajectories`` (no validation: fixed epochs)."""
+        return self.fit_windows(make_windows(trajectories), digest=trajectories.digest)
+
+    def _batch(self, windows, scenes):
+        pairs = [encode(windows.past[i], windows.future[i])[:2] for i in scenes]
+        x = torch.tensor(np.stack([p[0] for p in pairs]))
+        y = torch.tensor(np.stack([p[1] for p in pairs]))
+        return x, y
+
+    def _loss(self, windows, scenes) -> float:
+        self.network.eval()
+        total, weight = 0.0, 0
+        with torch.no_grad():
+            for k in range(0, len(scenes), 32):
+                chunk = scenes[k : k + 32]
+                x, y = self._batch(windows, chunk)
+                total += masked_loss(self.network(x), y).item() * len(chunk)
+                weight += len(chunk)
+        return total / max(weight, 1)
+
+    def fit_windows(self, train, val=None, digest: str = "", progress: bool = False):
+        """Train on :class:`~crowdnav.features.Windows`, early-stopping on ``val``."""
+        import copy
+        import time
+
+        import pandas as pd
+
+        p = self._params
+        torch.manual_seed(p["seed"])
+        rng = np.random.default_rng(p["seed"])
+        self.network = BehaviorCNNNetwork(p["filters"])
+        optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
+        train_scenes = _scenes(train.step)
+        val_scenes = _scenes(val.step) if val is not None else []
+        best, best_state, stale, rows = np.inf, None, 0, []
+        start = time.perf_counter()
+        epochs = range(p["epochs"])
+        if progress:
+            from tqdm.auto import tqdm
+
+            epochs = tqdm(epochs, desc="training Behavior-CNN")
+        previous = torch.are_deterministic_algorithms_enabled()
+        torch.use_deterministic_algorithms(True)
+        try:
+            for epoch in epochs:
+                self.network.train()
+                order = rng.permutation(len(train_scenes))
+                losses = []
+                for k in range(0, len(order), p["batch_size"]):
+                    chosen = order[k : k + p["batch_size"]]
+                    x, y = self._batch(train, [train_scenes[i] for i in chosen])
+                    loss = masked_loss(self.network(x), y)
+                    optimiser.zero_grad()
+                    loss.backward()
+                    optimiser.step()
+                    losses.append(loss.item())
+                val_loss = self._loss(val, val_scenes) if val_scenes else np.nan
+                rows.append({"epoch": epoch + 1, "train loss": float(np.mean(losses)),
+                             "validation loss": val_loss,
+                             "seconds": time.perf_counter() - start})
+                if val_scenes:
+                    if val_loss < best:
+                        best, best_state, stale = val_loss, copy.deepcopy(
+                            self.network.state_dict()), 0
+                    else:
+                        stale += 1
+                        if stale >= p["patience"]:
+                            break
+        finally:
+            torch.use_deterministic_algorithms(previous)
+        if best_state is not None:
+            self.network.load_state_dict(best_state)
+        self.network.eval()
+        self.history = pd.DataFrame(rows)
+        self._fitted = True
+        self.metadata = {"format": MODEL_FORMAT, "params": dict(p), "torch": torch.__version__,
+                         "n_windows": len(train), "n_scenes": len(train_scenes),
+                         "annotation_digest": digest,
+                         "fit_seconds": time.perf_counter() - start}
+        return self
+
+    def predict(self, past, ped_id=None, step=None) -> np.ndarray:
+        self._check_fitted()
+        past = _check_past(past)
+        out = np.empty((len(past), N_FUTURE, 2))
+        steps = np.zeros(len(past), int) if step is None else np.broadcast_to(
+            np.asarray(step), (len(past),))
+        self.network.eval()
+        with torch.no_grad():
+            for scene in _scenes(steps):
+                volume, _, _ = encode(past[scene])
+                output = self.network(torch.tensor(volume[None]))[0].numpy()
+                out[scene] = decode(output, past[scene])
+        return out
+
+    def save(self, path):
+        from pathlib import Path
+
+        self._check_fitted()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save({"metadata": self.metadata, "state_dict": self.network.state_dict(),
+                    "history": None if self.history is None else self.history.to_dict("list")},
+                   path)
+        return path
+
+    @classmethod
+    def load(cls, path, expect: dict | None = None) -> BehaviorCNN:
+        """Weights written by :meth:`save`; refused (``ValueError``) when their
+        format or any ``expect``-ed metadata differ, so they are retrained."""
+        import pandas as pd
+
+        saved = torch.load(path, weights_only=False)
+        meta = saved.get("metadata", {})
+        if meta.get("format") != MODEL_FORMAT:
+            raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
+                             f"{MODEL_FORMAT}; retrain it")
+        for key, value in (expect or {}).items():
+            if meta.get(key) != value:
+                raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
+        model = cls(**meta["params"])
+        model.network.load_state_dict(saved["state_dict"])
+        model.network.eval()
+        model.metadata, model._fitted = meta, True
+        model.history = pd.DataFrame(saved["history"]) if saved.get("history") else None
+        return model
