@@ -229,6 +229,10 @@ class SACADRLPolicy(Policy):
         self.heading = float(np.arctan2(d[1], d[0])) if d.any() else 0.0
         self.positions = [self.position.copy()]  # one per step, beside the robot's cells
 
+    def steps_to_goal(self, cell) -> float:
+        """Shortest walkable path from ``cell`` to the goal, in steps (no pedestrians)."""
+        return float(self._to_goal[tuple(cell)])
+
     def subgoal(self, cell) -> np.ndarray:
         """The (sub)goal in continuous cell units ``(x, y)``: the farthest cell,
         at most ``subgoal_distance`` steps along the shortest walkable path,

@@ -56,6 +56,11 @@ class DStarLitePolicy(Policy):
         self.plan_seconds_per_step: list[float] = []
         self.blocked_history: list[np.ndarray] = []  # filled when record=True
 
+    @property
+    def blocked(self) -> np.ndarray:
+        """The obstacles D* Lite is planning around now, ``(36, 64)``."""
+        return self._blocked
+
     def blocked_cells(self, state) -> np.ndarray:
         """The cells this policy treats as obstacles at ``state``, ``(36, 64)``."""
         if self.predictor is None:
@@ -116,7 +121,7 @@ def replanning_trace(policy: DStarLitePolicy, scene, episodes, walkable=None):
             state = sim.state()
             action = policy.act(state)
             start = time.perf_counter()
-            cost, _, expansions = astar(sim.walkable & ~policy._blocked, state.robot,
+            cost, _, expansions = astar(sim.walkable & ~policy.blocked, state.robot,
                                         episode.goal)
             astar_seconds = time.perf_counter() - start
             rows.append({"episode": i, "step": sim.steps,

@@ -105,6 +105,10 @@ class GridSACADRLPolicy(Policy):
         obs.heading = self._goal_angle
         return obs.observation(state)
 
+    def steps_to_goal(self, cell) -> float:
+        """Shortest walkable path from ``cell`` to the episode's goal, in steps."""
+        return self._observer.steps_to_goal(cell)
+
     def move(self, robot, action: int) -> int:
         """The simulator action (index into ``grid.MOVES``) of a goal-relative grid action."""
         if action == 0:
@@ -209,8 +213,7 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
                 action = int(policy.rng.choice(len(p), p=p / p.sum()))
                 hits = sim.step(policy.move(state.robot, action))
                 actions.append(action)
-                to_goal = policy._observer._to_goal
-                progress_made = to_goal[state.robot] - to_goal[sim.robot]
+                progress_made = policy.steps_to_goal(state.robot) - policy.steps_to_goal(sim.robot)
                 rewards.append(reward(hits, sim.reached) + shaping * progress_made)
                 caused += hits.SP + hits.MRP + hits.swaps
                 suffered += hits.SR + hits.held
