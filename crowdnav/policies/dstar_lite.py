@@ -49,6 +49,8 @@ class DStarLitePolicy(Policy):
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         super().reset(scene, episode, walkable, rng)
+        if hasattr(self.predictor, "reset"):  # a stochastic predictor draws from this episode
+            self.predictor.reset(self.rng)
         self.planner = DStarLite(self.walkable, episode.start, episode.goal)
         self._blocked = np.zeros(grid.SHAPE, dtype=bool)
         self._at = tuple(episode.start)

@@ -11,16 +11,21 @@ from crowdnav.predictors.base import NotFittedError, Predictor, occupancy_from_p
 from crowdnav.predictors.baseline import Baseline
 from crowdnav.predictors.behavior_cnn import BehaviorCNN
 from crowdnav.predictors.constant_velocity import ConstantVelocity
+from crowdnav.predictors.noisy_oracle import NoisyOracle
 from crowdnav.predictors.perfect import Perfect
+from crowdnav.predictors.precomputed import Precomputed, precompute
 from crowdnav.predictors.random_forest import RandomForest
 
 __all__ = [
     "Baseline",
     "BehaviorCNN",
     "ConstantVelocity",
+    "NoisyOracle",
     "NotFittedError",
     "Perfect",
+    "Precomputed",
     "Predictor",
     "RandomForest",
     "occupancy_from_paths",
+    "precompute",
 ]

@@ -82,6 +82,11 @@ class Predictor:
                 f"{type(self).__name__} is not fitted yet; call fit(trajectories) first"
             )
 
+    def reset(self, rng=None) -> None:
+        """Called by a policy at the start of every episode with that episode's
+        :class:`numpy.random.Generator`; a stochastic predictor draws from it.
+        The default does nothing."""
+
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 

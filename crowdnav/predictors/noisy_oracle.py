@@ -1,0 +1,59 @@
+"""The noisy oracle: perfect prediction with each occupied cell kept with probability p.
+
+A dial on prediction quality.  At ``p = 1`` it is :class:`Perfect`; below
+that, every cell the recording says will be occupied is forgotten with
+probability ``1 - p``, independently at every step of the horizon and at
+every call, so a planner meets people it was not warned about at the rate
+of a predictor that misses ``1 - p`` of the next cells.  Issue #7 of this
+project records it as the stand-in the authors' navigation code used for
+a learned predictor; notebook 05 sweeps ``p`` and places the real
+predictors on the same axis by their next-cell hit rate.
+
+Its randomness comes from the generator the policy is reset with (one per
+episode, spawned by :func:`crowdnav.evaluate.evaluate`), so the records are
+the same for a seed whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav.predictors.base import Predictor
+
+__all__ = ["NoisyOracle"]
+
+
+class NoisyOracle(Predictor):
+    """Keep each truly occupied cell with probability ``p``.
+
+    Parameters
+    ----------
+    oracle : crowdnav.predictors.Predictor
+        A fitted :class:`~crowdnav.predictors.Perfect` (or its
+        :func:`~crowdnav.predictors.precomputed.precompute` table).
+    p : float
+        In ``[0, 1]``.
+    """
+
+    def __init__(self, oracle, p: float):
+        p = float(p)
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"p must be a probability in [0, 1], got {p}")
+        self.oracle = oracle
+        self.p = p
+        self.name = f"noisy oracle p={p:g}"
+        self._params = {"p": p}
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, rng=None) -> None:
+        """Draw from ``rng`` from now on (the policy calls this at every episode)."""
+        self.rng = np.random.default_rng(rng)
+
+    def predict(self, past, ped_id=None, step=None):
+        raise NotImplementedError("the noisy oracle forecasts occupied cells, not positions")
+
+    def occupancy(self, past=None, ped_id=None, step=None) -> np.ndarray:
+        truth = self.oracle.occupancy(past, ped_id=ped_id, step=step)
+        if self.p == 1.0:
+            return truth
+        return truth & (self.rng.random(truth.shape) < self.p)

@@ -1,0 +1,109 @@
+"""Forecasts computed once per step, shared by every episode that passes that step.
+
+The recorded pedestrians never react to the robot, so what a predictor
+forecasts at step ``t`` depends on ``t`` alone, not on where the robot is.
+A thousand episodes in the same window ask about the same few hundred steps
+many times over; :func:`precompute` asks each step once and
+:class:`Precomputed` answers from that table.  The answers are the
+predictor's own, bit for bit (a test checks it), so an evaluation gives the
+same records with or without it, only faster, and a worker process receives
+a few megabytes of packed bits instead of a trained model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crowdnav import grid
+from crowdnav.features import N_FUTURE
+from crowdnav.predictors.base import Predictor
+
+__all__ = ["Precomputed", "precompute", "steps_for"]
+
+_CELLS = N_FUTURE * grid.N_ROWS * grid.N_COLS
+
+
+def steps_for(episodes, scene, step_cap: int) -> range:
+    """Every step at which an episode of ``episodes`` can ask for a forecast."""
+    if len(episodes) == 0:
+        return range(0)
+    first = int(np.min(episodes.start_step))
+    last = min(int(np.max(episodes.start_step)) + step_cap, scene.n_steps - 1)
+    return range(first, last + 1)
+
+
+class Precomputed(Predictor):
+    """A predictor's occupancy forecasts for a range of steps, looked up by step.
+
+    Built by :func:`precompute`.  Only :meth:`occupancy` is available: the
+    point forecasts are not kept.
+
+    Parameters
+    ----------
+    packed : ndarray of uint8, shape (n_steps, 5 * 36 * 64 / 8)
+        ``np.packbits`` of each step's ``(5, 36, 64)`` forecast.
+    first_step : int
+        The step of ``packed[0]``.
+    name : str
+        Shown in tables: the wrapped predictor's name.
+    """
+
+    def __init__(self, packed, first_step: int, name: str):
+        self.packed = np.asarray(packed, dtype=np.uint8)
+        self.first_step = int(first_step)
+        self.name = name
+
+    @property
+    def steps(self) -> range:
+        return range(self.first_step, self.first_step + len(self.packed))
+
+    def predict(self, past, ped_id=None, step=None):
+        raise NotImplementedError(
+            "a Precomputed predictor keeps occupancy forecasts only; call the wrapped "
+            "predictor for positions"
+        )
+
+    def occupancy(self, past=None, ped_id=None, step=None) -> np.ndarray:
+        if step is None or int(step) not in self.steps:
+            raise KeyError(
+                f"step {step} was not precomputed for {self.name} (steps {self.steps.start}.."
+                f"{self.steps.stop - 1}); precompute the steps of these episodes"
+            )
+        bits = np.unpackbits(self.packed[int(step) - self.first_step], count=_CELLS)
+        return bits.reshape(N_FUTURE, *grid.SHAPE).astype(bool)
+
+    def __repr__(self) -> str:
+        return f"Precomputed({self.name}, steps {self.steps.start}..{self.steps.stop - 1})"
+
+
+def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
+    """Ask ``predictor`` for its forecast at every step of ``steps``, once.
+
+    Parameters
+    ----------
+    predictor : crowdnav.predictors.Predictor
+        Fitted; called as the policies call it,
+        ``occupancy(past, ped_id=ids, step=t)`` with ``scene.history(t)``.
+    scene : crowdnav.sim.Scene
+    steps : range
+        Consecutive steps, e.g. :func:`steps_for` of an episode set.
+    progress : bool
+        A progress bar over the steps.
+
+    Returns
+    -------
+    Precomputed
+    """
+    steps = range(steps.start, steps.stop) if isinstance(steps, range) else None
+    if steps is None:
+        raise TypeError("steps must be a range of consecutive steps")
+    packed = np.zeros((len(steps), (_CELLS + 7) // 8), dtype=np.uint8)
+    loop = steps
+    if progress:
+        from tqdm.auto import tqdm
+
+        loop = tqdm(steps, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
+    for i, t in enumerate(loop):
+        ids, past = scene.history(t)
+        packed[i] = np.packbits(predictor.occupancy(past, ped_id=ids, step=t).ravel())
+    return Precomputed(packed, steps.start, getattr(predictor, "name", type(predictor).__name__))
