@@ -17,7 +17,7 @@ import numpy as np
 
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
-__all__ = ["evaluate", "summarise"]
+__all__ = ["bootstrap", "evaluate", "summarise"]
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
 
@@ -29,6 +29,22 @@ def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
                              rng=np.random.default_rng(seed))
         out.append({"episode": int(i), **record})
     return out
+
+
+def _sent_once(backend, *shared):
+    """On a Dask cluster, scatter the big read-only arguments (the scene is tens
+    of MB) to the workers once instead of shipping them with every chunk.  Never
+    the policy: it keeps per-episode state, and the threads of one worker would
+    share a scattered copy."""
+    import contextlib
+
+    import joblib
+    from joblib.parallel import get_active_backend
+
+    active, _ = get_active_backend()
+    if backend is None and type(active).__name__ == "DaskDistributedBackend":
+        return joblib.parallel_config(backend="dask", scatter=list(shared))
+    return contextlib.nullcontext()
 
 
 def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_STEP_CAP,
@@ -68,13 +84,14 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     chunks = [c for c in np.array_split(np.arange(n), n_chunks)] if n else []
     tasks = (joblib.delayed(_run_chunk)(policy, scene, episodes, c.tolist(), walkable, step_cap,
                                         [seeds[i] for i in c]) for c in chunks)
-    parallel = joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator")
-    results = parallel(tasks)
-    if progress:
-        from tqdm.auto import tqdm
+    with _sent_once(backend, scene, episodes):
+        parallel = joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator")
+        results = parallel(tasks)
+        if progress:
+            from tqdm.auto import tqdm
 
-        results = tqdm(results, total=len(chunks), desc=getattr(policy, "name", "episodes"))
-    records = [r for chunk in results for r in chunk]
+            results = tqdm(results, total=len(chunks), desc=getattr(policy, "name", "episodes"))
+        records = [r for chunk in results for r in chunk]
     columns = ["episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
                "end_of_recording", *COUNTS, "refused_moves"]
     return pd.DataFrame(records, columns=columns)
@@ -106,3 +123,68 @@ def summarise(records) -> dict:
     }
     summary.update({k: int(records[k].sum()) for k in COUNTS})
     return summary
+
+
+def _resampled_summaries(records, weights) -> dict:
+    """The statistics of :func:`summarise` for each row of episode ``weights``
+    (how many times each episode is drawn), all at once."""
+    reached = records["reached"].to_numpy(bool)
+    steps = records["steps"].to_numpy(float) * reached
+    optimal = records["optimal_steps"].to_numpy(float) * reached
+    positive = reached & (records["optimal_steps"].to_numpy() > 0)
+    ratio = np.zeros(len(records))
+    ratio[positive] = (records["steps"].to_numpy(float)[positive]
+                       / records["optimal_steps"].to_numpy(float)[positive] - 1) * 100
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = {
+            "delay (%)": (weights @ steps / (weights @ optimal) - 1) * 100,
+            "mean delay per episode (%)": weights @ ratio / (weights @ positive),
+            "success rate": weights @ reached / weights.sum(axis=1),
+        }
+    for key in ("timeouts", *COUNTS):
+        column = "timeout" if key == "timeouts" else key
+        out[key] = weights @ records[column].to_numpy(float)
+    return out
+
+
+def bootstrap(records, n_resamples: int = 2000, level: float = 0.95, seed: int = 0):
+    """Percentile bootstrap intervals of the summary statistics, over episodes.
+
+    Each resample draws as many episodes as there are, with replacement, and
+    recomputes the statistic from the drawn records (the delay as a ratio of
+    sums, the collision counts as totals over the resample), so an interval
+    says how much a statistic would move on another set of episodes from the
+    same distribution.
+
+    Parameters
+    ----------
+    records : pandas.DataFrame
+        From :func:`evaluate`.
+    n_resamples : int
+    level : float
+        Coverage of the interval, in ``(0, 1)``.
+    seed : int
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by statistic (``delay (%)``, ``mean delay per episode (%)``,
+        ``success rate``, ``timeouts``, ``SR``, ``SP``, ``MRP``, ``held``,
+        ``swaps``), columns ``low`` and ``high``.
+    """
+    import pandas as pd
+
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if len(records) == 0:
+        raise ValueError("no records to resample")
+    rng = np.random.default_rng(seed)
+    n = len(records)
+    weights = rng.multinomial(n, np.full(n, 1 / n), size=int(n_resamples)).astype(float)
+    tail = (1 - level) / 2 * 100
+    rows = {}
+    for key, values in _resampled_summaries(records, weights).items():
+        low, high = np.nanpercentile(values, [tail, 100 - tail]) if np.isfinite(values).any() \
+            else (np.nan, np.nan)
+        rows[key] = {"low": float(low), "high": float(high)}
+    return pd.DataFrame(rows).T

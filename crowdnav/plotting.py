@@ -24,6 +24,9 @@ __all__ = [
     "draw_grid",
     "draw_mask",
     "figures_dir",
+    "horizon_lines",
+    "quality_vs_navigation",
+    "results_bars",
     "save_table",
     "savefig",
     "set_figures_dir",
@@ -430,4 +433,94 @@ def continuous_to_grid(ax, positions, cells, title: str = ""):
     ax.set_ylim(r1, r0)
     ax.set_aspect("equal")
     ax.set(xlabel="x (cells)", ylabel="y (cells)", title=title)
+    return ax
+
+
+def _error_bars(results, stat):
+    values = results[stat].to_numpy(float)
+    low = results[f"{stat} low"].to_numpy(float)
+    high = results[f"{stat} high"].to_numpy(float)
+    return values, np.vstack([values - low, high - values])
+
+
+def results_bars(axes, results, title: str = ""):
+    """Delay and collisions per method, from :func:`crowdnav.results.table`.
+
+    ``axes``: two axes.  Left, the delay with its 95% interval and the paper's
+    delay as a black tick; right, SR, SP and MRP side by side with their
+    intervals, on a log scale (they span four orders of magnitude), with the
+    paper's counts as ticks.
+    """
+    names = list(results.index)
+    y = np.arange(len(names))
+    ax = axes[0]
+    values, err = _error_bars(results, "delay (%)")
+    ax.barh(y, values, xerr=err, color="#4C72B0", alpha=0.85, capsize=2)
+    ax.plot(results["delay (%) (paper)"].to_numpy(float), y, "|", color="black", ms=14, mew=2,
+            label="paper")
+    ax.set_yticks(y, names)
+    ax.invert_yaxis()
+    ax.set(xlabel="delay (%)", title=title)
+    ax.legend(loc="lower right")
+    ax = axes[1]
+    kinds = [("SR", "#55A868"), ("SP", "#C44E52"), ("MRP", "#8172B2")]
+    width = 0.27
+    for i, (kind, color) in enumerate(kinds):
+        offset = (i - 1) * width
+        values, err = _error_bars(results, kind)
+        ax.barh(y + offset, values + 1, xerr=err, height=width, color=color, label=kind,
+                capsize=1.5)
+        ax.plot(results[f"{kind} (paper)"].to_numpy(float) + 1, y + offset, "|", color="black",
+                ms=6, mew=1.5)
+    ax.set_xscale("log")
+    ax.set_yticks(y, [""] * len(names))
+    ax.invert_yaxis()
+    ax.set(xlabel="collisions + 1 (black ticks: paper)")
+    ax.legend(loc="lower right", fontsize=8)
+    return axes
+
+
+def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)")):
+    """Navigation against prediction quality: the noisy oracle as a curve with
+    its 95% band, the real predictors as labelled points.
+
+    Parameters
+    ----------
+    axes : sequence of matplotlib axes, one per statistic
+    sweep, predictors : pandas.DataFrame
+        :func:`crowdnav.results.table` rows with a ``hit rate`` column: the
+        oracle at each ``p``, and the real predictors.
+    """
+    sweep = sweep.sort_values("hit rate")
+    for ax, stat in zip(axes, stats):
+        ax.fill_between(sweep["hit rate"].astype(float), sweep[f"{stat} low"].astype(float),
+                        sweep[f"{stat} high"].astype(float), color="0.8", label="95% interval")
+        ax.plot(sweep["hit rate"], sweep[stat], "-o", color="0.3", ms=4,
+                label="noisy oracle (p = hit rate)")
+        for i, (name, row) in enumerate(predictors.iterrows()):
+            color = f"C{i}"
+            ax.errorbar(row["hit rate"], row[stat],
+                        yerr=[[row[stat] - row[f"{stat} low"]], [row[f"{stat} high"] - row[stat]]],
+                        fmt="s", color=color, ms=6, capsize=2, label=name)
+        ax.set(xlabel="next-step hit rate (share of occupied cells forecast)", ylabel=stat)
+        if stat != "delay (%)":
+            ax.set_yscale("symlog", linthresh=10)
+    axes[0].legend(fontsize=8)
+    return axes
+
+
+def horizon_lines(ax, results, stat: str):
+    """A statistic against the horizon, one line per predictor.
+
+    ``results``: :func:`crowdnav.results.table` rows with ``predictor`` and
+    ``horizon`` columns.
+    """
+    for name, rows in results.groupby("predictor", sort=False):
+        rows = rows.sort_values("horizon")
+        h = rows["horizon"].astype(int)
+        ax.errorbar(h, rows[stat].astype(float),
+                    yerr=[rows[stat] - rows[f"{stat} low"], rows[f"{stat} high"] - rows[stat]],
+                    fmt="-o", capsize=3, label=name)
+    ax.set(xlabel="horizon (steps of prediction used)", ylabel=stat, xticks=[1, 2, 3, 4, 5])
+    ax.legend(fontsize=8)
     return ax

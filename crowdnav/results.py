@@ -1,0 +1,138 @@
+"""Table I and the studies around it (paper, section VI; notebook 05).
+
+The navigation results as tables: every method on an episode set, each
+statistic with a bootstrap 95% interval over episodes and the paper's number
+beside ours; the noisy-oracle sweep that ties prediction quality to
+navigation; and how well a predictor's occupancy forecast covers the cells
+that really are occupied next step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import paper
+from crowdnav.evaluate import bootstrap, evaluate, summarise
+from crowdnav.sim import DEFAULT_STEP_CAP
+
+__all__ = ["PAPER_STATS", "STATS", "formatted", "occupancy_agreement", "run", "table"]
+
+STATS = ("delay (%)", "SR", "SP", "MRP", "held", "swaps", "success rate", "timeouts",
+         "mean delay per episode (%)")
+"""The columns of the results table, in order: the paper's four, then crowdnav's."""
+
+PAPER_STATS = ("delay (%)", "SR", "SP", "MRP")
+"""The statistics Table I reports."""
+
+
+def run(policies: dict, scene, episodes, n_jobs: int = 1, seed: int = 0,
+        step_cap: int = DEFAULT_STEP_CAP, progress: bool = False) -> dict:
+    """:func:`crowdnav.evaluate.evaluate` for each policy on the same episodes.
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        The per-episode records of each policy, in the order given.
+    """
+    return {name: evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap,
+                           seed=seed, progress=progress)
+            for name, policy in policies.items()}
+
+
+def table(records: dict, paper_rows: dict | None = None, n_resamples: int = 2000,
+          seed: int = 0) -> pd.DataFrame:
+    """One row per method: every statistic, its 95% interval and the paper's value.
+
+    Parameters
+    ----------
+    records : dict of str to pandas.DataFrame
+        Per-episode records by method (:func:`run`).
+    paper_rows : dict of str to str, optional
+        Method name to its row in :data:`crowdnav.paper.TABLE_I`; methods
+        without one get no paper values.
+    n_resamples, seed : int
+        Of the bootstrap (:func:`crowdnav.evaluate.bootstrap`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by method; for each statistic ``s`` of :data:`STATS` the
+        columns ``s``, ``s low``, ``s high``, then ``s (paper)`` for the
+        statistics of :data:`PAPER_STATS`, and ``episodes``.
+    """
+    paper_rows = paper_rows or {}
+    unknown = {v for v in paper_rows.values() if v is not None} - set(paper.TABLE_I)
+    if unknown:
+        raise ValueError(f"no such rows in paper.TABLE_I: {sorted(unknown)}")
+    rows = {}
+    for name, rec in records.items():
+        summary = summarise(rec)
+        ci = bootstrap(rec, n_resamples=n_resamples, seed=seed)
+        row = {"episodes": summary["episodes"]}
+        for stat in STATS:
+            row[stat] = summary[stat]
+            row[f"{stat} low"], row[f"{stat} high"] = ci.loc[stat, "low"], ci.loc[stat, "high"]
+        reference = paper.TABLE_I.get(paper_rows.get(name), {})
+        for stat in PAPER_STATS:
+            row[f"{stat} (paper)"] = reference.get(stat, np.nan)
+        rows[name] = row
+    return pd.DataFrame(rows).T.rename_axis("method")
+
+
+def _with_interval(value, low, high, digits: int) -> str:
+    if not np.isfinite(value):
+        return ""
+    if float(value).is_integer() and float(low).is_integer() and float(high).is_integer():
+        return f"{value:.0f} [{low:.0f}, {high:.0f}]"
+    return f"{value:.{digits}g} [{low:.{digits}g}, {high:.{digits}g}]"
+
+
+def formatted(results: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
+    """:func:`table` for reading: ``value [low, high]`` cells, the paper's value
+    right after each of its statistics."""
+    out = {}
+    for stat in STATS:
+        out[stat] = [_with_interval(*results.loc[m, [stat, f"{stat} low", f"{stat} high"]],
+                                    digits) for m in results.index]
+        if stat in PAPER_STATS:
+            out[f"{stat} (paper)"] = ["" if not np.isfinite(v) else f"{v:g}"
+                                      for v in results[f"{stat} (paper)"]]
+    return pd.DataFrame(out, index=results.index)
+
+
+def occupancy_agreement(forecast, truth, steps, ahead: int = 1) -> dict:
+    """How well one occupancy forecast covers what really is occupied.
+
+    Parameters
+    ----------
+    forecast, truth : crowdnav.predictors.Predictor
+        Anything with ``occupancy(step=t)``, typically
+        :class:`~crowdnav.predictors.precomputed.Precomputed` tables of a
+        predictor and of :class:`~crowdnav.predictors.Perfect`.
+    steps : iterable of int
+    ahead : int
+        Which step of the horizon, 1..5.
+
+    Returns
+    -------
+    dict
+        ``hit rate``: the share of truly occupied cells ``ahead`` steps on
+        that the forecast marks (the noisy oracle's ``p`` by construction);
+        ``false alarms``: the share of marked cells that are empty;
+        ``marked per step`` and ``occupied per step``.
+    """
+    hits = marked = occupied = n = 0
+    for t in steps:
+        f = forecast.occupancy(step=t)[ahead - 1]
+        o = truth.occupancy(step=t)[ahead - 1]
+        hits += int((f & o).sum())
+        marked += int(f.sum())
+        occupied += int(o.sum())
+        n += 1
+    return {
+        "hit rate": hits / occupied if occupied else np.nan,
+        "false alarms": (marked - hits) / marked if marked else np.nan,
+        "marked per step": marked / n if n else np.nan,
+        "occupied per step": occupied / n if n else np.nan,
+    }
