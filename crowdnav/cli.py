@@ -39,6 +39,8 @@ def _reproduce(args) -> int:
             figures_dir=args.figures,
             data_home=args.data_home,
             fetch_missing=not args.no_fetch,
+            backend=args.backend,
+            scheduler=args.scheduler,
         )
     except reproduce.NotebookFailed as err:
         print(f"crowdnav reproduce: {err}", file=sys.stderr)
@@ -51,23 +53,37 @@ def _reproduce(args) -> int:
 def _evaluate(args) -> int:
     from pathlib import Path
 
-    from crowdnav import experiment
+    from crowdnav import experiment, parallel
     from crowdnav.evaluate import evaluate, summarise
     from crowdnav.policies import DStarLitePolicy
+    from crowdnav.predictors.precomputed import precompute, steps_for
 
+    config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
     if args.policy == "sacadrl":
         from crowdnav.policies.cadrl import SACADRLPolicy
 
         policy = SACADRLPolicy(data_home=args.data_home)
+    elif args.policy == "grid-sacadrl":
+        from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
+
+        path = Path(args.model) if args.model else experiment.grid_policy_path()
+        if not path.exists():
+            raise FileNotFoundError(f"no trained Grid-SA-CADRL at {path}; run "
+                                    "`crowdnav reproduce --only 04` or pass --model")
+        policy = GridSACADRLPolicy.load(path)
     else:
         predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
                                               Path(args.model) if args.model else None,
                                               args.radius)
+        if predictor is not None:  # same forecasts, asked once per step (see precomputed.py)
+            predictor = precompute(predictor, scene, steps_for(episodes, scene, 200),
+                                   progress=not args.quiet)
         policy = DStarLitePolicy(predictor, horizon=args.horizon)
-    records = evaluate(policy, scene, episodes, n_jobs=args.n_jobs, seed=args.seed,
-                       progress=not args.quiet)
+    with config:
+        records = evaluate(policy, scene, episodes, n_jobs=args.n_jobs, seed=args.seed,
+                           progress=not args.quiet)
     horizon = f" (horizon {args.horizon})" if args.policy == "dstar" else ""
     print(f"{policy.name}{horizon} on {episodes}")
     print(experiment.summary_line(summarise(records)))
@@ -76,6 +92,16 @@ def _evaluate(args) -> int:
         records.to_csv(args.out, index=False)
         print(f"records: {args.out}")
     return 0
+
+
+def _add_backend(parser) -> None:
+    from crowdnav.parallel import BACKENDS
+
+    parser.add_argument("--backend", choices=BACKENDS, default=None,
+                        help="where parallel episodes run: loky (local processes, the "
+                        "default) or dask (a Dask cluster, with --scheduler)")
+    parser.add_argument("--scheduler", help="the Dask scheduler's address, e.g. "
+                        "tcp://10.0.0.1:8786")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -106,18 +132,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
                    "or build/smoke/figures with --smoke)")
     r.add_argument("--no-fetch", action="store_true", help="fail instead of fetching missing data")
+    _add_backend(r)
     r.set_defaults(func=_reproduce)
 
     from crowdnav.experiment import PREDICTORS
 
     e = sub.add_parser("evaluate", help="run a policy over an episode set and summarise it")
-    e.add_argument("--policy", choices=["dstar", "sacadrl"], default="dstar",
+    e.add_argument("--policy", choices=["dstar", "sacadrl", "grid-sacadrl"], default="dstar",
                    help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
-                   "GA3C-CADRL checkpoint (the paper's 'SA-CADRL')")
+                   "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: notebook "
+                   "04's trained grid variant")
     e.add_argument("--predictor", choices=PREDICTORS, default="perfect")
     e.add_argument("--horizon", type=int, default=5, help="steps of prediction used (1..5)")
     e.add_argument("--radius", type=int, default=1, help="Baseline block radius")
-    e.add_argument("--model", help="a saved random forest (default: notebook 03's)")
+    e.add_argument("--model", help="a saved model for --predictor random-forest or "
+                   "behavior-cnn, or --policy grid-sacadrl (default: the notebooks')")
     e.add_argument("--episodes", default="held-out",
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
     e.add_argument("--n", type=int, default=1000, help="episodes (held-out: generated; "
@@ -126,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--n-jobs", type=int, default=1)
     e.add_argument("--out", help="write the per-episode records as CSV")
     e.add_argument("--quiet", action="store_true")
+    _add_backend(e)
     e.set_defaults(func=_evaluate)
     return parser
 
@@ -134,7 +164,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (DataError, ValueError, FileNotFoundError) as err:
+    except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
 

@@ -13,17 +13,41 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["PREDICTORS", "forest_path", "held_out_episodes", "load_scene", "make_predictor",
-           "time_split"]
+__all__ = ["PREDICTORS", "cnn_path", "forest_path", "grid_policy_path", "held_out_episodes",
+           "load_scene", "make_predictor", "time_split"]
 
-PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "none")
+PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
+              "none")
+
+
+def _model_path(kind: str, protocol: str | None, smoke: bool, suffix: str):
+    # Smoke models apart, so a quick run never replaces a full-scale model.
+    name = kind + (f"_{protocol.replace(' ', '_')}" if protocol else "")
+    return data.models_dir() / f"{name}{'_smoke' if smoke else ''}{suffix}"
 
 
 def forest_path(protocol: str = "time split", smoke: bool = False):
-    """Where notebook 03 saves its random forest for a protocol (smoke runs apart,
-    so a quick run never replaces the full-scale model)."""
-    name = f"random_forest_{protocol.replace(' ', '_')}{'_smoke' if smoke else ''}.joblib"
-    return data.models_dir() / name
+    """Where notebook 03 saves its random forest for a protocol."""
+    return _model_path("random_forest", protocol, smoke, ".joblib")
+
+
+def cnn_path(protocol: str = "time split", smoke: bool = False):
+    """Where notebook 03 saves its Behavior-CNN for a protocol."""
+    return _model_path("behavior_cnn", protocol, smoke, ".pt")
+
+
+def grid_policy_path(smoke: bool = False):
+    """Where notebook 04 saves the trained Grid-SA-CADRL."""
+    return _model_path("grid_sacadrl", None, smoke, ".pt")
+
+
+def _trained(path, notebook: str):
+    if not path.exists():
+        raise FileNotFoundError(
+            f"no trained model at {path}; run `crowdnav reproduce --only {notebook}` "
+            "(it trains and saves it)"
+        )
+    return path
 
 
 def load_scene(data_home=None) -> Scene:
@@ -44,10 +68,11 @@ def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None
 def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, radius: int = 1):
     """A fitted predictor by name (see :data:`PREDICTORS`); None for ``"none"``.
 
-    ``random-forest`` loads the forest trained on the time split by notebook
-    03 (``models_dir()/random_forest_time_split.joblib``), or ``model_path``.
+    ``random-forest`` and ``behavior-cnn`` load the models notebook 03
+    trained on the time split (:func:`forest_path`, :func:`cnn_path`), or
+    ``model_path``.
     """
-    from crowdnav.predictors import Baseline, ConstantVelocity, Perfect, RandomForest
+    from crowdnav.predictors import Baseline, BehaviorCNN, ConstantVelocity, Perfect, RandomForest
 
     if name == "perfect":
         return Perfect().fit(scene.trajectories)
@@ -56,13 +81,9 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
     if name == "constant-velocity":
         return ConstantVelocity()
     if name == "random-forest":
-        path = model_path or forest_path("time split")
-        if not path.exists():
-            raise FileNotFoundError(
-                f"no trained random forest at {path}; run `crowdnav reproduce --only 03` "
-                "(it trains and saves it) or pass --model"
-            )
-        return RandomForest.load(path)
+        return RandomForest.load(model_path or _trained(forest_path("time split"), "03"))
+    if name == "behavior-cnn":
+        return BehaviorCNN.load(model_path or _trained(cnn_path("time split"), "03"))
     if name == "none":
         return None
     raise ValueError(f"unknown predictor {name!r}; known: {', '.join(PREDICTORS)}")

@@ -103,6 +103,8 @@ def run(
     data_home: os.PathLike | str | None = None,
     fetch_missing: bool = True,
     notebooks: os.PathLike | str | None = None,
+    backend: str | None = None,
+    scheduler: str | None = None,
     log=print,
 ) -> list[Result]:
     """Execute the notebooks in order.
@@ -123,6 +125,10 @@ def run(
     data_home : path-like, optional
         The data home; missing data sets are fetched first unless
         ``fetch_missing`` is False.
+    backend, scheduler : str, optional
+        Passed to the notebooks that declare them, which hand them to
+        :func:`crowdnav.parallel.use` (``"dask"`` and a scheduler address run
+        their episodes on a Dask cluster).
 
     Raises
     ------
@@ -158,7 +164,12 @@ def run(
     figures.mkdir(parents=True, exist_ok=True)
 
     started = time.time()
-    values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs}
+    if backend or scheduler:
+        from crowdnav import parallel
+
+        parallel.use(backend, scheduler)  # fail here, before any notebook, if unreachable
+    values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
+              "scheduler": scheduler}
     results = []
     for notebook in todo:
         declared = _declared_parameters(notebook)
