@@ -41,6 +41,7 @@ def _reproduce(args) -> int:
             fetch_missing=not args.no_fetch,
             backend=args.backend,
             scheduler=args.scheduler,
+            extra=args.extra,
         )
     except reproduce.NotebookFailed as err:
         print(f"crowdnav reproduce: {err}", file=sys.stderr)
@@ -55,13 +56,21 @@ def _evaluate(args) -> int:
 
     from crowdnav import experiment, parallel
     from crowdnav.evaluate import evaluate, summarise
-    from crowdnav.policies import DStarLitePolicy
+    from crowdnav.policies import DStarLitePolicy, Policy
     from crowdnav.predictors.precomputed import precompute, steps_for
+    from crowdnav.sim import DEFAULT_STEP_CAP
 
+    if args.policy not in ("dstar", "sacadrl", "grid-sacadrl") and ":" not in args.policy:
+        raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, grid-sacadrl, "
+                         "or module:ClassName")
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
-    if args.policy == "sacadrl":
+    if ":" in args.policy:
+        policy = experiment.load_extension(args.policy)
+        if not isinstance(policy, Policy):
+            raise ValueError(f"{args.policy} is a predictor, not a policy; pass it as --predictor")
+    elif args.policy == "sacadrl":
         from crowdnav.policies.cadrl import SACADRLPolicy
 
         policy = SACADRLPolicy(data_home=args.data_home)
@@ -78,7 +87,7 @@ def _evaluate(args) -> int:
                                               Path(args.model) if args.model else None,
                                               args.radius)
         if predictor is not None:  # same forecasts, asked once per step (see precomputed.py)
-            predictor = precompute(predictor, scene, steps_for(episodes, scene, 200),
+            predictor = precompute(predictor, scene, steps_for(episodes, scene, DEFAULT_STEP_CAP),
                                    progress=not args.quiet)
         policy = DStarLitePolicy(predictor, horizon=args.horizon)
     with config:
@@ -132,17 +141,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
                    "or build/smoke/figures with --smoke)")
     r.add_argument("--no-fetch", action="store_true", help="fail instead of fetching missing data")
+    r.add_argument("--extra", nargs="+", metavar="MODULE:CLASS", default=[],
+                   help="predictors or policies of your own, added to notebook 05's tables")
     _add_backend(r)
     r.set_defaults(func=_reproduce)
 
     from crowdnav.experiment import PREDICTORS
 
     e = sub.add_parser("evaluate", help="run a policy over an episode set and summarise it")
-    e.add_argument("--policy", choices=["dstar", "sacadrl", "grid-sacadrl"], default="dstar",
+    e.add_argument("--policy", default="dstar",
                    help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
                    "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: notebook "
-                   "04's trained grid variant")
-    e.add_argument("--predictor", choices=PREDICTORS, default="perfect")
+                   "04's trained grid variant; or module:ClassName, a Policy of your own")
+    e.add_argument("--predictor", default="perfect",
+                   help=f"{', '.join(PREDICTORS)}, or module:ClassName, a Predictor of your own")
     e.add_argument("--horizon", type=int, default=5, help="steps of prediction used (1..5)")
     e.add_argument("--radius", type=int, default=1, help="Baseline block radius")
     e.add_argument("--model", help="a saved model for --predictor random-forest or "

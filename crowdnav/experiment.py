@@ -14,7 +14,7 @@ from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
 __all__ = ["PREDICTORS", "cnn_path", "forest_path", "grid_policy_path", "held_out_episodes",
-           "load_scene", "make_predictor", "time_split"]
+           "load_extension", "load_scene", "make_predictor", "time_split"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
               "none")
@@ -72,7 +72,14 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
     trained on the time split (:func:`forest_path`, :func:`cnn_path`), or
     ``model_path``.
     """
-    from crowdnav.predictors import Baseline, BehaviorCNN, ConstantVelocity, Perfect, RandomForest
+    from crowdnav.predictors import (
+        Baseline,
+        BehaviorCNN,
+        ConstantVelocity,
+        Perfect,
+        Predictor,
+        RandomForest,
+    )
 
     if name == "perfect":
         return Perfect().fit(scene.trajectories)
@@ -86,7 +93,49 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
         return BehaviorCNN.load(model_path or _trained(cnn_path("time split"), "03"))
     if name == "none":
         return None
-    raise ValueError(f"unknown predictor {name!r}; known: {', '.join(PREDICTORS)}")
+    if ":" in name:
+        predictor = load_extension(name)
+        if not isinstance(predictor, Predictor):
+            raise ValueError(f"{name} is a policy, not a predictor; pass it as --policy")
+        return predictor
+    raise ValueError(f"unknown predictor {name!r}; known: {', '.join(PREDICTORS)}, "
+                     "or module:ClassName")
+
+
+def load_extension(spec: str):
+    """A predictor or policy of your own, from ``"module:ClassName"``.
+
+    ``module`` is imported (the current folder is searched first, so a file
+    ``my_predictor.py`` beside you is found) and ``ClassName()`` is called
+    with no arguments: a learned predictor loads or trains its model in its
+    constructor.
+
+    Returns
+    -------
+    crowdnav.predictors.Predictor or crowdnav.policies.Policy
+    """
+    import importlib
+    import os
+    import sys
+
+    from crowdnav.policies import Policy
+    from crowdnav.predictors import Predictor
+
+    module_name, _, class_name = spec.partition(":")
+    if not module_name or not class_name:
+        raise ValueError(f"an extension is given as 'module:ClassName', got {spec!r}")
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ValueError(f"cannot import {module_name!r} for {spec!r}: {err}") from err
+    cls = getattr(module, class_name, None)
+    if cls is None:
+        raise ValueError(f"{module_name!r} has no {class_name!r}")
+    if not (isinstance(cls, type) and issubclass(cls, (Predictor, Policy))):
+        raise ValueError(f"{spec} is neither a crowdnav Predictor nor a Policy subclass")
+    return cls()
 
 
 def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None) -> EpisodeSet:

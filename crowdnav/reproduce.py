@@ -105,6 +105,7 @@ def run(
     notebooks: os.PathLike | str | None = None,
     backend: str | None = None,
     scheduler: str | None = None,
+    extra=(),
     log=print,
 ) -> list[Result]:
     """Execute the notebooks in order.
@@ -129,6 +130,10 @@ def run(
         Passed to the notebooks that declare them, which hand them to
         :func:`crowdnav.parallel.use` (``"dask"`` and a scheduler address run
         their episodes on a Dask cluster).
+    extra : sequence of str
+        ``"module:ClassName"`` predictors or policies of your own, for the
+        notebooks that declare ``extra`` (05 adds them to its tables); the
+        current folder is put on the kernels' ``PYTHONPATH`` so they import.
 
     Raises
     ------
@@ -168,8 +173,11 @@ def run(
         from crowdnav import parallel
 
         parallel.use(backend, scheduler)  # fail here, before any notebook, if unreachable
+    if extra:
+        os.environ["PYTHONPATH"] = os.pathsep.join(
+            p for p in [os.getcwd(), os.environ.get("PYTHONPATH")] if p)
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
-              "scheduler": scheduler}
+              "scheduler": scheduler, "extra": list(extra)}
     results = []
     for notebook in todo:
         declared = _declared_parameters(notebook)

@@ -93,7 +93,17 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     Returns
     -------
     Precomputed
+
+    Raises
+    ------
+    ValueError
+        For a predictor that draws anew in every episode (it overrides
+        ``reset``, as :class:`~crowdnav.predictors.NoisyOracle` does): one
+        table would freeze a single draw for all of them.
     """
+    if type(predictor).reset is not Predictor.reset:
+        raise ValueError(f"{getattr(predictor, 'name', predictor)} draws anew in every episode "
+                         "(it overrides reset); its forecasts cannot be precomputed")
     steps = range(steps.start, steps.stop) if isinstance(steps, range) else None
     if steps is None:
         raise TypeError("steps must be a range of consecutive steps")
