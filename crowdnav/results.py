@@ -80,12 +80,17 @@ def table(records: dict, paper_rows: dict | None = None, n_resamples: int = 2000
     return pd.DataFrame(rows).T.rename_axis("method")
 
 
+def _number(value, digits: int) -> str:
+    # Counts and large values in full (no 1.27e+03), the rest to `digits` significant digits.
+    if float(value).is_integer() or abs(value) >= 10 ** digits:
+        return f"{value:.0f}"
+    return f"{value:.{digits}g}"
+
+
 def _with_interval(value, low, high, digits: int) -> str:
     if not np.isfinite(value):
         return ""
-    if float(value).is_integer() and float(low).is_integer() and float(high).is_integer():
-        return f"{value:.0f} [{low:.0f}, {high:.0f}]"
-    return f"{value:.{digits}g} [{low:.{digits}g}, {high:.{digits}g}]"
+    return f"{_number(value, digits)} [{_number(low, digits)}, {_number(high, digits)}]"
 
 
 def formatted(results: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
