@@ -457,7 +457,7 @@ def results_bars(axes, results, title: str = ""):
     values, err = _error_bars(results, "delay (%)")
     ax.barh(y, values, xerr=err, color="#4C72B0", alpha=0.85, capsize=2)
     ax.plot(results["delay (%) (paper)"].to_numpy(float), y, "|", color="black", ms=14, mew=2,
-            label="paper")
+            label="paper", linestyle="none")
     ax.set_yticks(y, names)
     ax.invert_yaxis()
     ax.set(xlabel="delay (%)", title=title)
@@ -476,7 +476,7 @@ def results_bars(axes, results, title: str = ""):
     ax.set_yticks(y, [""] * len(names))
     ax.invert_yaxis()
     ax.set(xlabel="collisions + 1 (black ticks: paper)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return axes
 
 
