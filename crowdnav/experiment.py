@@ -135,7 +135,17 @@ def load_extension(spec: str):
         raise ValueError(f"{module_name!r} has no {class_name!r}")
     if not (isinstance(cls, type) and issubclass(cls, (Predictor, Policy))):
         raise ValueError(f"{spec} is neither a crowdnav Predictor nor a Policy subclass")
+    _pickle_by_value(module)
     return cls()
+
+
+def _pickle_by_value(module) -> None:
+    """Send the module's code along with its objects, so that worker processes
+    (loky's, which may have started before the module was found, or a Dask
+    cluster's) need not be able to import it."""
+    import cloudpickle  # what loky and Dask serialise with
+
+    cloudpickle.register_pickle_by_value(module)
 
 
 def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None) -> EpisodeSet:
