@@ -24,6 +24,7 @@ __all__ = [
     "draw_grid",
     "draw_mask",
     "figures_dir",
+    "format_number",
     "horizon_lines",
     "quality_vs_navigation",
     "results_bars",
@@ -137,13 +138,13 @@ def save_table(df, name: str, digits: int = 4, index: bool = False) -> list[Path
     """
     csv, md, tex = (_target(name, s) for s in (".csv", ".md", ".tex"))
     df.to_csv(csv, index=index)
-    shown = df.map(lambda v: _format_number(v, digits))
+    shown = df.map(lambda v: format_number(v, digits))
     md.write_text(shown.to_markdown(index=index, disable_numparse=True) + "\n")
     tex.write_text(shown.to_latex(index=index))
     return [csv, md, tex]
 
 
-def _format_number(value, digits: int):
+def format_number(value, digits: int):
     """Integers as integers; other floats to ``digits`` significant digits
     but never in exponent form for numbers a table would print in full."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):

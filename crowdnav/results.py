@@ -14,6 +14,7 @@ import pandas as pd
 
 from crowdnav import paper
 from crowdnav.evaluate import bootstrap, evaluate, summarise
+from crowdnav.plotting import format_number
 from crowdnav.sim import DEFAULT_STEP_CAP
 
 __all__ = ["PAPER_STATS", "STATS", "formatted", "occupancy_agreement", "run", "table"]
@@ -80,17 +81,11 @@ def table(records: dict, paper_rows: dict | None = None, n_resamples: int = 2000
     return pd.DataFrame(rows).T.rename_axis("method")
 
 
-def _number(value, digits: int) -> str:
-    # Counts and large values in full (no 1.27e+03), the rest to `digits` significant digits.
-    if float(value).is_integer() or abs(value) >= 10 ** digits:
-        return f"{value:.0f}"
-    return f"{value:.{digits}g}"
-
-
 def _with_interval(value, low, high, digits: int) -> str:
     if not np.isfinite(value):
         return ""
-    return f"{_number(value, digits)} [{_number(low, digits)}, {_number(high, digits)}]"
+    low, high = format_number(low, digits), format_number(high, digits)
+    return f"{format_number(value, digits)} [{low}, {high}]"
 
 
 def formatted(results: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
