@@ -64,7 +64,8 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     progress : bool
         A progress bar over chunks of episodes.
     backend : str, optional
-        A joblib backend name (``"loky"`` by default).
+        A joblib backend name; by default the one :func:`crowdnav.parallel.use`
+        set, else ``"loky"`` (local processes).
 
     Returns
     -------

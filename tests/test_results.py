@@ -125,6 +125,18 @@ def test_bootstrap_intervals_hold_the_estimate_and_shrink_with_more_episodes():
     pd.testing.assert_frame_equal(bootstrap(small, 300, seed=4), bootstrap(small, 300, seed=4))
 
 
+def test_resampling_all_episodes_once_gives_the_summary():
+    # bootstrap() recomputes summarise()'s statistics by weights; the two must not drift.
+    from crowdnav.evaluate import _resampled_summaries
+
+    rec = _records(np.array([True, True, False, True]), [12, 11, 200, 9], [10, 10, 30, 9],
+                   [1, 0, 2, 5])
+    once = _resampled_summaries(rec, np.ones((1, len(rec))))
+    expected = summarise(rec)
+    for stat, values in once.items():
+        assert values[0] == pytest.approx(expected[stat]), stat
+
+
 def test_bootstrap_of_a_constant_is_a_point():
     rec = _records(np.ones(20, bool), np.full(20, 12), np.full(20, 10), np.full(20, 2))
     ci = bootstrap(rec, 200)
