@@ -104,8 +104,7 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     if type(predictor).reset is not Predictor.reset:
         raise ValueError(f"{getattr(predictor, 'name', predictor)} draws anew in every episode "
                          "(it overrides reset); its forecasts cannot be precomputed")
-    steps = range(steps.start, steps.stop) if isinstance(steps, range) else None
-    if steps is None:
+    if not isinstance(steps, range) or steps.step != 1:
         raise TypeError("steps must be a range of consecutive steps")
     packed = np.zeros((len(steps), (_CELLS + 7) // 8), dtype=np.uint8)
     loop = steps
