@@ -1,0 +1,141 @@
+"""The evaluator gives the records the notebooks committed, episode for episode.
+
+A deterministic sample of episodes is replayed through
+:func:`crowdnav.evaluate.evaluate` and compared with the per-episode records
+notebooks 04 and 05 wrote into ``figures/`` (the D* Lite rows: every column
+but the episode number, which counts within the sample).  The noisy oracle
+and horizon 3 have no committed per-episode records; their sample was frozen
+in ``tests/data/frozen_records.csv`` by ``tests/data/freeze_records.py`` from
+the evaluator before it was made faster, so any change of behaviour shows up
+here too.  The learned predictors need the models notebook 03 trains; without
+them their cases skip and say so.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from crowdnav import experiment, sim
+from crowdnav.evaluate import evaluate
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.predictors import Baseline, ConstantVelocity, NoisyOracle, Perfect, precompute
+from crowdnav.predictors.precomputed import steps_for
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ROOT / "figures"
+FROZEN = Path(__file__).parent / "data" / "frozen_records.csv"
+HELD_OUT_SAMPLE = np.arange(3, 1000, 40)  # 25 of notebook 04's 1000 held-out episodes
+AUTHORS_SAMPLE = np.arange(5, 975, 39)  # 25 of the authors' 975
+COMPARED = ["start_step", "steps", "optimal_steps", "reached", "timeout", "end_of_recording",
+            "SR", "SP", "MRP", "held", "swaps", "refused_moves"]
+
+
+def subset(episodes: sim.EpisodeSet, indices) -> sim.EpisodeSet:
+    return sim.EpisodeSet(episodes.start_step[indices], episodes.start[indices],
+                          episodes.goal[indices], episodes.optimal_steps[indices],
+                          episodes.seed, episodes.window, episodes.open_grid, episodes.source)
+
+
+@pytest.fixture(scope="module")
+def setting(real_data_home):
+    scene = experiment.load_scene(real_data_home)
+    held_out = sim.EpisodeSet.load(FIGURES / "04_held_out_episodes.csv")
+    authors = experiment.episodes_by_name("authors", scene, 0, 0, real_data_home)
+    sets = {"held-out": subset(held_out, HELD_OUT_SAMPLE),
+            "authors' 975": subset(authors, AUTHORS_SAMPLE)}
+    samples = {"held-out": HELD_OUT_SAMPLE, "authors' 975": AUTHORS_SAMPLE}
+    perfect = Perfect().fit(scene.trajectories)
+    steps = {name: steps_for(e, scene, sim.DEFAULT_STEP_CAP) for name, e in sets.items()}
+    return scene, sets, samples, perfect, steps
+
+
+def learned(name):
+    from crowdnav.predictors import BehaviorCNN, RandomForest
+
+    path = (experiment.forest_path("time split") if name == "RandomForest"
+            else experiment.cnn_path("time split"))
+    if not path.exists():
+        pytest.skip(f"no trained {name} at {path} (notebook 03 trains it)")
+    return (RandomForest if name == "RandomForest" else BehaviorCNN).load(path)
+
+
+def predictor(name, perfect):
+    if name in ("RandomForest", "BehaviorCNN"):
+        return learned(name)
+    return {"Perfect": perfect, "Baseline": Baseline(), "ConstantVelocity": ConstantVelocity(),
+            "none": None}[name]
+
+
+def replay(setting, set_name, predictor, horizon, precomputed):
+    scene, sets, _, _, steps = setting
+    if predictor is not None and precomputed:
+        predictor = precompute(predictor, scene, steps[set_name])
+    records = evaluate(DStarLitePolicy(predictor, horizon), scene, sets[set_name], seed=0)
+    return records[COMPARED].reset_index(drop=True)
+
+
+def committed(path, sample, **where):
+    table = pd.read_csv(path)
+    for column, value in where.items():
+        table = table[table[column] == value]
+    table = table.set_index("episode").loc[sample]
+    return table[COMPARED].reset_index(drop=True)
+
+
+@pytest.mark.parametrize("name", ["Perfect", "Baseline", "ConstantVelocity", "none",
+                                  "RandomForest"])
+def test_notebook_04_held_out_records(setting, name):
+    """Notebook 04: horizon 5, forecasts precomputed."""
+    got = replay(setting, "held-out", predictor(name, setting[3]), 5, precomputed=True)
+    want = committed(FIGURES / f"04_records_{name}.csv", HELD_OUT_SAMPLE)
+    pd.testing.assert_frame_equal(got, want, check_dtype=False)
+
+
+@pytest.mark.parametrize("set_name,horizon", [("held-out", 5), ("authors' 975", 1)])
+@pytest.mark.parametrize("name", ["Perfect", "Baseline", "ConstantVelocity", "RandomForest",
+                                  "BehaviorCNN"])
+def test_notebook_05_table_one_records(setting, name, set_name, horizon):
+    """Notebook 05's D* Lite rows, forecasts precomputed."""
+    got = replay(setting, set_name, predictor(name, setting[3]), horizon, precomputed=True)
+    want = committed(FIGURES / "05_records.csv", setting[2][set_name],
+                     **{"episode set": set_name, "method": f"D* Lite + {name}"})
+    pd.testing.assert_frame_equal(got, want, check_dtype=False)
+
+
+@pytest.mark.parametrize("name", ["Perfect", "Baseline"])
+def test_asking_the_predictor_every_step_gives_the_same_records(setting, name):
+    """Notebook 04's authors' rows ask the predictor itself, not a table."""
+    got = replay(setting, "authors' 975", predictor(name, setting[3]), 1, precomputed=False)
+    want = committed(FIGURES / "05_records.csv", AUTHORS_SAMPLE,
+                     **{"episode set": "authors' 975", "method": f"D* Lite + {name}"})
+    pd.testing.assert_frame_equal(got, want, check_dtype=False)
+
+
+FROZEN_CASES = [  # (case, episode set, predictor, horizon)
+    ("noisy oracle p=0.4", "held-out", 0.4, 5),
+    ("noisy oracle p=0.9", "held-out", 0.9, 5),
+    ("noisy oracle p=0.73", "authors' 975", 0.73, 1),
+    ("Perfect h3", "held-out", "Perfect", 3),
+    ("ConstantVelocity h3", "held-out", "ConstantVelocity", 3),
+    ("Baseline h1", "held-out", "Baseline", 1),
+]
+
+
+def frozen_case(setting, set_name, which, horizon):
+    """The records of one frozen case (also what ``freeze_records.py`` stores)."""
+    scene, _, _, perfect, steps = setting
+    if isinstance(which, float):  # notebook 05's sweep: the oracle over the Perfect table
+        which = NoisyOracle(precompute(perfect, scene, steps[set_name]), which)
+        return replay(setting, set_name, which, horizon, precomputed=False)
+    return replay(setting, set_name, predictor(which, perfect), horizon, precomputed=True)
+
+
+@pytest.mark.parametrize("case,set_name,which,horizon", FROZEN_CASES)
+def test_frozen_records(setting, case, set_name, which, horizon):
+    want = pd.read_csv(FROZEN)
+    want = want[want["case"] == case][COMPARED].reset_index(drop=True)
+    assert len(want) == len(setting[2][set_name])
+    got = frozen_case(setting, set_name, which, horizon)
+    pd.testing.assert_frame_equal(got, want, check_dtype=False)
