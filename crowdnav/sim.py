@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import NamedTuple
 
@@ -119,19 +120,51 @@ class Scene:
         self.n_steps = trajectories.n_steps
         self._cells = trajectories.cells
 
+    def __getstate__(self):
+        # The per-step tables are rebuilt on demand (tens of ms) rather than
+        # shipped to every worker process with the scene.
+        return {k: v for k, v in self.__dict__.items() if k != "_by_step"}
+
+    @cached_property
+    def _by_step(self):
+        """Everyone's rows ordered by (step, pedestrian id), indexed once.
+
+        Returns ``bounds`` (step ``t`` is ``bounds[t]:bounds[t + 1]``), the
+        ids, the ``(row, col)`` cells and the flat cell numbers, read-only:
+        a step's pedestrians are then slices, with no sorting per step.
+        """
+        t = self.trajectories
+        ids = t.ped_id[t.row_trajectory]
+        order = np.lexsort((ids, t.step))
+        bounds = np.searchsorted(t.step[order], np.arange(self.n_steps + 1))
+        cells = np.ascontiguousarray(self._cells[order])
+        flat = cells[:, 0] * grid.N_COLS + cells[:, 1]
+        tables = (bounds, np.ascontiguousarray(ids[order]), cells, flat)
+        for table in tables:
+            table.setflags(write=False)
+        return tables
+
     def pedestrians(self, t: int) -> tuple[np.ndarray, np.ndarray]:
-        """Ids (sorted) and cells of the pedestrians present at step ``t``."""
-        rows = self.trajectories.rows_at(t)
-        ids = self.trajectories.ped_id[self.trajectories.row_trajectory[rows]]
-        order = np.argsort(ids, kind="stable")
-        return ids[order], self._cells[rows[order]]
+        """Ids (sorted) and cells of the pedestrians present at step ``t``
+        (read-only views)."""
+        bounds, ids, cells, _ = self._by_step
+        if not 0 <= t < self.n_steps:
+            return ids[:0], cells[:0]
+        lo, hi = bounds[t], bounds[t + 1]
+        return ids[lo:hi], cells[lo:hi]
+
+    def flat_cells(self, t: int) -> np.ndarray:
+        """``row * 64 + col`` of each pedestrian of :meth:`pedestrians` at ``t``."""
+        bounds, _, _, flat = self._by_step
+        if not 0 <= t < self.n_steps:
+            return flat[:0]
+        return flat[bounds[t]:bounds[t + 1]]
 
     def occupied(self, t: int) -> np.ndarray:
         """Cells holding at least one pedestrian at step ``t``, ``(36, 64)``."""
-        _, cells = self.pedestrians(t)
-        out = np.zeros(grid.SHAPE, dtype=bool)
-        out[cells[:, 0], cells[:, 1]] = True
-        return out
+        out = np.zeros(grid.N_ROWS * grid.N_COLS, dtype=bool)
+        out[self.flat_cells(t)] = True
+        return out.reshape(grid.SHAPE)
 
     def history(self, t: int) -> tuple[np.ndarray, np.ndarray]:
         """Ids and padded ``(n, 5, 2)`` px histories of the pedestrians at step ``t``."""
@@ -191,17 +224,19 @@ class Simulator:
     def reset(self) -> State:
         self.t = self.episode.start_step
         self.robot = tuple(int(v) for v in self.episode.start)
+        self._goal = tuple(int(v) for v in self.episode.goal)
         self.steps = 0
         self.collisions = Collisions()
-        self.done = self.robot == tuple(self.episode.goal)
+        self.done = self.robot == self._goal
         self.reached = self.done
         self.timeout = False
         self.refused_moves = 0
         self._peds = self.scene.pedestrians(self.t)
+        self._flat = self.scene.flat_cells(self.t)
         return self.state()
 
     def state(self) -> State:
-        return State(self.t, self.robot, tuple(self.episode.goal), self.steps)
+        return State(self.t, self.robot, self._goal, self.steps)
 
     def target(self, action: int) -> tuple[int, int]:
         """The cell an action leads to; the robot's own cell when the move
@@ -234,19 +269,32 @@ class Simulator:
 
     def _advance(self, after) -> Collisions:
         before_ids, before_cells = self._peds
+        before_flat = self._flat
         self.t += 1
         self.steps += 1
         ids, cells = self._peds = self.scene.pedestrians(self.t)
-        hits = classify_collisions(self.robot, after, before_ids, before_cells, ids, cells)
+        self._flat = flat = self.scene.flat_cells(self.t)
+        # Most steps collide with nobody: nobody ends in the robot's new cell
+        # and (for a swap) nobody stood in it before.  Only the rest are
+        # classified in full.
+        target = after[0] * grid.N_COLS + after[1]
+        moved = after != self.robot
+        if (target == flat).any() or (moved and (target == before_flat).any()):
+            hits = classify_collisions(self.robot, after, before_ids, before_cells, ids, cells)
+            self.collisions = self.collisions + hits
+        else:
+            hits = _NO_COLLISION
         self.robot = after
-        self.collisions = self.collisions + hits
-        if self.robot == tuple(self.episode.goal):
+        if after == self._goal:
             self.done = self.reached = True
         elif self.t >= self.scene.n_steps - 1:
             self.done = True
         elif self.steps >= self.step_cap:
             self.done = self.timeout = True
         return hits
+
+
+_NO_COLLISION = Collisions()
 
 
 def run_episode(policy, scene: Scene, episode: Episode, walkable=None,

@@ -28,6 +28,7 @@ Example
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 
@@ -63,8 +64,11 @@ class DStarLite:
             raise ValueError(f"walkable must be a 2-D boolean mask, got shape {walkable.shape}")
         self.shape = walkable.shape
         self._cols = walkable.shape[1]
-        self._walkable = walkable.ravel().copy()
-        self._blocked = np.zeros_like(self._walkable)
+        # Plain lists: the search reads them cell by cell, where a list index
+        # is several times cheaper than a numpy scalar.
+        self._walkable = walkable.ravel().tolist()
+        self._blocked = [False] * walkable.size
+        self._open = list(self._walkable)  # walkable and not blocked
         self._start = self._index(start, "start")
         self._goal = self._index(goal, "goal")
         self._last = self._start
@@ -98,10 +102,10 @@ class DStarLite:
         return float(max(abs(ra - rb), abs(ca - cb)))
 
     def _passable(self, i: int) -> bool:
-        return self._walkable[i] and not self._blocked[i]
+        return self._open[i]
 
     def _cost(self, u: int, v: int) -> float:
-        return 1.0 if self._passable(u) and self._passable(v) else INF
+        return 1.0 if self._open[u] and self._open[v] else INF
 
     # ------------------------------------------------------------------ queue
     def _calculate_key(self, s: int) -> tuple[float, float]:
@@ -130,12 +134,12 @@ class DStarLite:
             del self._key[u]
 
     def _best_rhs(self, u: int) -> float:
-        if not self._passable(u):
+        if not self._open[u]:
             return INF
         best = INF
         g = self._g
         for s in self._neighbours[u]:
-            if self._passable(s) and g[s] + 1.0 < best:
+            if self._open[s] and g[s] + 1.0 < best:
                 best = g[s] + 1.0
         return best
 
@@ -161,10 +165,10 @@ class DStarLite:
             self.expansions += 1
             if g[u] > rhs[u]:
                 g[u] = rhs[u]
-                if not self._passable(u):
+                if not self._open[u]:
                     continue
                 for s in nbrs[u]:
-                    if s != self._goal and self._passable(s) and g[u] + 1.0 < rhs[s]:
+                    if s != self._goal and self._open[s] and g[u] + 1.0 < rhs[s]:
                         rhs[s] = g[u] + 1.0
                         self._update_vertex(s)
             else:
@@ -183,9 +187,22 @@ class DStarLite:
             if not (0 <= r < self.shape[0] and 0 <= c < self._cols):
                 raise ValueError(f"cell {tuple(cell)} is off the {self.shape} grid")
             v = r * self._cols + c
-            if bool(self._blocked[v]) == bool(blocked) or not self._walkable[v]:
+            if self._blocked[v] == bool(blocked) or not self._walkable[v]:
                 continue
             self._blocked[v] = bool(blocked)
+            self._open[v] = not blocked
+            self._edges_changed(v, freed=not blocked)
+
+    def set_blocked_flat(self, cells, blocked: bool) -> None:
+        """:meth:`set_blocked` for flat cell numbers ``row * cols + col``, in bounds
+        (the policies' per-step updates, without converting cells back and forth)."""
+        state, walkable, passable = self._blocked, self._walkable, self._open
+        blocked = bool(blocked)
+        for v in cells:
+            if state[v] == blocked or not walkable[v]:
+                continue
+            state[v] = blocked
+            passable[v] = not blocked
             self._edges_changed(v, freed=not blocked)
 
     def _edges_changed(self, v: int, freed: bool) -> None:
@@ -194,7 +211,7 @@ class DStarLite:
         if freed:
             # Costs only fell: a lookahead can only improve (the optimised update).
             for u in affected:
-                if u == self._goal or not self._passable(u):
+                if u == self._goal or not self._open[u]:
                     continue
                 better = self._best_rhs(u) if u == v else g[v] + 1.0
                 if better < rhs[u]:
@@ -223,7 +240,7 @@ class DStarLite:
         start is no longer underconsistent, and may leave ``g(start)`` above
         its one-step lookahead (Koenig & Likhachev use ``rhs`` the same way).
         """
-        return self._rhs[self._start] if self._passable(self._start) else INF
+        return self._rhs[self._start] if self._open[self._start] else INF
 
     def path(self) -> list[tuple[int, int]]:
         """Cells from the start to the goal (empty when unreachable); after :meth:`compute`."""
@@ -231,12 +248,12 @@ class DStarLite:
             return []
         s, out = self._start, [self._cell(self._start)]
         g = self._g
-        for _ in range(self._walkable.size):
+        for _ in range(len(self._walkable)):
             if s == self._goal:
                 return out
             best, nxt = INF, -1
             for t in self._neighbours[s]:
-                if self._passable(t) and g[t] + 1.0 < best:
+                if self._open[t] and g[t] + 1.0 < best:
                     best, nxt = g[t] + 1.0, t
             if nxt < 0:
                 return []
@@ -250,7 +267,11 @@ class DStarLite:
         return p[1] if len(p) > 1 else (p[0] if p else None)
 
 
-def _neighbour_table(shape) -> list[tuple[int, ...]]:
+@functools.lru_cache(maxsize=8)
+def _neighbour_table(shape) -> tuple[tuple[int, ...], ...]:
+    # Built once per grid shape: an episode's planner is constructed in
+    # microseconds instead of rebuilding 2,304 neighbour lists (that was two
+    # thirds of an evaluation).  Tuples, so the shared table cannot be mutated.
     rows, cols = shape
     table = []
     for i in range(rows * cols):
@@ -261,4 +282,4 @@ def _neighbour_table(shape) -> list[tuple[int, ...]]:
             if 0 <= rr < rows and 0 <= cc < cols:
                 out.append(rr * cols + cc)
         table.append(tuple(out))
-    return table
+    return tuple(table)

@@ -12,7 +12,15 @@ from crowdnav.policies.base import Policy, action_towards
 
 __all__ = ["DStarLitePolicy", "replanning_trace"]
 
-_ROWS, _COLS = np.indices(grid.SHAPE)
+_CELLS = grid.N_ROWS * grid.N_COLS
+# Chebyshev distance from the centre of a grid twice the size: the rings
+# around any robot cell are one slice of it, with no arithmetic per step.
+_RING = np.maximum(*np.abs(np.indices((2 * grid.N_ROWS - 1, 2 * grid.N_COLS - 1))
+                            - np.array([grid.N_ROWS - 1, grid.N_COLS - 1])[:, None, None]))
+# Per cell of the big grid: where to read its occupancy in a flattened
+# (5, 36, 64) forecast (the layer of its ring), before adding the cell number.
+_LAYER = (np.clip(_RING, 1, 5) - 1) * _CELLS
+_FLAT = np.arange(_CELLS).reshape(grid.SHAPE)
 
 
 class DStarLitePolicy(Policy):
@@ -53,7 +61,7 @@ class DStarLitePolicy(Policy):
             self.predictor.reset(self.rng)
         self.planner = DStarLite(self.walkable, episode.start, episode.goal)
         self._blocked = np.zeros(grid.SHAPE, dtype=bool)
-        self._at = tuple(episode.start)
+        self._at = tuple(int(v) for v in episode.start)
         self.expansions_per_step: list[int] = []
         self.plan_seconds_per_step: list[float] = []
         self.blocked_history: list[np.ndarray] = []  # filled when record=True
@@ -67,13 +75,18 @@ class DStarLitePolicy(Policy):
         """The cells this policy treats as obstacles at ``state``, ``(36, 64)``."""
         if self.predictor is None:
             return np.zeros(grid.SHAPE, dtype=bool)
-        ids, past = self.scene.history(state.t)
+        if getattr(self.predictor, "uses_history", True):
+            ids, past = self.scene.history(state.t)
+        else:  # a table of forecasts by step: building the histories would be wasted
+            ids = past = None
         occupied = self.predictor.occupancy(past, ped_id=ids, step=state.t)
         r, c = state.robot
-        ring = np.maximum(np.abs(_ROWS - r), np.abs(_COLS - c))
-        blocked = np.zeros(grid.SHAPE, dtype=bool)
-        for k in range(1, self.horizon + 1):
-            blocked |= occupied[k - 1] & (ring == k)
+        window = (slice(grid.N_ROWS - 1 - r, 2 * grid.N_ROWS - 1 - r),
+                  slice(grid.N_COLS - 1 - c, 2 * grid.N_COLS - 1 - c))
+        ring = _RING[window]
+        # Each cell reads the forecast k = ring steps ahead; 1 <= k <= horizon.
+        blocked = occupied.reshape(-1)[_LAYER[window] + _FLAT]
+        blocked &= (ring >= 1) & (ring <= self.horizon)
         return blocked & self.walkable
 
     def act(self, state) -> int:
@@ -81,14 +94,17 @@ class DStarLitePolicy(Policy):
             self.planner.move_start(state.robot)
             self._at = tuple(state.robot)
         blocked = self.blocked_cells(state)
-        freed = np.argwhere(self._blocked & ~blocked)
-        added = np.argwhere(blocked & ~self._blocked)
+        changed = blocked != self._blocked
         self._blocked = blocked
         if self.record:
             self.blocked_history.append(blocked)
         before, started = self.planner.expansions, time.perf_counter()
-        self.planner.set_blocked(freed, False)
-        self.planner.set_blocked(added, True)
+        if changed.any():
+            # Freed cells first, then the newly blocked (the order D* Lite was fed in).
+            flat = np.flatnonzero(changed)
+            now = blocked.reshape(-1)[flat]
+            self.planner.set_blocked_flat(flat[~now].tolist(), False)
+            self.planner.set_blocked_flat(flat[now].tolist(), True)
         self.planner.compute()
         self.plan_seconds_per_step.append(time.perf_counter() - started)
         self.expansions_per_step.append(self.planner.expansions - before)

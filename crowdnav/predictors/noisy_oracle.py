@@ -45,6 +45,11 @@ class NoisyOracle(Predictor):
         self._params = {"p": p}
         self.rng = np.random.default_rng(0)
 
+    @property
+    def uses_history(self) -> bool:
+        """Whether its oracle needs the pedestrians' histories (a precomputed table does not)."""
+        return getattr(self.oracle, "uses_history", True)
+
     def reset(self, rng=None) -> None:
         """Draw from ``rng`` from now on (the policy calls this at every episode)."""
         self.rng = np.random.default_rng(rng)

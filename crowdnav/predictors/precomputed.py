@@ -48,6 +48,9 @@ class Precomputed(Predictor):
         Shown in tables: the wrapped predictor's name.
     """
 
+    uses_history = False
+    """The policies need not build the pedestrians' histories to ask it."""
+
     def __init__(self, packed, first_step: int, name: str):
         self.packed = np.asarray(packed, dtype=np.uint8)
         self.first_step = int(first_step)
@@ -70,7 +73,7 @@ class Precomputed(Predictor):
                 f"{self.steps.stop - 1}); precompute the steps of these episodes"
             )
         bits = np.unpackbits(self.packed[int(step) - self.first_step], count=_CELLS)
-        return bits.reshape(N_FUTURE, *grid.SHAPE).astype(bool)
+        return bits.view(bool).reshape(N_FUTURE, *grid.SHAPE)  # 0/1 bytes: no copy needed
 
     def __repr__(self) -> str:
         return f"Precomputed({self.name}, steps {self.steps.start}..{self.steps.stop - 1})"
