@@ -47,6 +47,7 @@ __all__ = [
 ]
 
 COLLISION_TYPES = ("SR", "SP", "MRP", "held")
+_MOVES = tuple(tuple(int(v) for v in move) for move in grid.MOVES)  # ints, not numpy scalars
 DEFAULT_STEP_CAP = 200
 """Steps before an episode times out: 160 s, over three times the longest
 optimal path on the grid (63 steps)."""
@@ -243,7 +244,8 @@ class Simulator:
         would leave the grid or enter a non-walkable cell."""
         if not 0 <= int(action) < len(grid.MOVES):
             raise ValueError(f"action must be 0..8, got {action!r}")
-        r, c = (a + int(d) for a, d in zip(self.robot, grid.MOVES[int(action)]))
+        dr, dc = _MOVES[int(action)]
+        r, c = self.robot[0] + dr, self.robot[1] + dc
         if 0 <= r < grid.N_ROWS and 0 <= c < grid.N_COLS and self.walkable[r, c]:
             return (r, c)
         return self.robot

@@ -73,6 +73,7 @@ class DStarLite:
         self._goal = self._index(goal, "goal")
         self._last = self._start
         self._neighbours = _neighbour_table(self.shape)
+        self._rc = _coordinates(self.shape)
         n = walkable.size
         self._g = [INF] * n
         self._rhs = [INF] * n
@@ -97,8 +98,8 @@ class DStarLite:
         return divmod(i, self._cols)
 
     def _h(self, a: int, b: int) -> float:
-        ra, ca = divmod(a, self._cols)
-        rb, cb = divmod(b, self._cols)
+        ra, ca = self._rc[a]
+        rb, cb = self._rc[b]
         return float(max(abs(ra - rb), abs(ca - cb)))
 
     def _passable(self, i: int) -> bool:
@@ -109,8 +110,12 @@ class DStarLite:
 
     # ------------------------------------------------------------------ queue
     def _calculate_key(self, s: int) -> tuple[float, float]:
-        m = min(self._g[s], self._rhs[s])
-        return (m + self._h(self._start, s) + self._km, m)
+        g, rhs = self._g[s], self._rhs[s]
+        m = g if g < rhs else rhs
+        ra, ca = self._rc[self._start]
+        rb, cb = self._rc[s]
+        dr, dc = abs(ra - rb), abs(ca - cb)
+        return (m + float(dr if dr > dc else dc) + self._km, m)  # _h, inlined: the hot path
 
     def _push(self, s: int, key) -> None:
         self._key[s] = key
@@ -265,6 +270,11 @@ class DStarLite:
         """The first move of :meth:`path`, or None when there is no path."""
         p = self.path()
         return p[1] if len(p) > 1 else (p[0] if p else None)
+
+
+@functools.lru_cache(maxsize=8)
+def _coordinates(shape) -> tuple[tuple[int, int], ...]:
+    return tuple(divmod(i, shape[1]) for i in range(shape[0] * shape[1]))
 
 
 @functools.lru_cache(maxsize=8)
