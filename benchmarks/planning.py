@@ -15,7 +15,7 @@ Everything on one core (no joblib workers), in one run.  Three Markdown tables:
    the same planner, whose records must equal the evaluator's.  Set-up (data
    tables, forecasts) is timed with each.
 2. Episodes per second of D* Lite with Perfect and Baseline on held-out
-   episodes, horizons 5 and 1.
+   episodes, horizons 5 and 1, forecasts precomputed (their time included).
 3. Expansions and planning time per step of D* Lite against an A* search from
    scratch on the same obstacles.
 
@@ -112,18 +112,24 @@ def against_plain_loops(scene, perfect, n, repeat):
 
 def held_out_rates(scene, perfect, n, seed):
     episodes = experiment.held_out_episodes(scene, n, seed=seed)
+    steps = steps_for(episodes, scene, DEFAULT_STEP_CAP)
     print()
-    print(f"{len(episodes)} held-out episodes, forecasts asked every step:")
+    print(f"{len(episodes)} held-out episodes, forecasts precomputed as the notebooks do "
+          "(their time included):")
     print()
     print("| policy | horizon | episodes/s | steps/s | delay (%) | MRP |")
     print("|---|---:|---:|---:|---:|---:|")
-    for name, predictor, horizon in [("Perfect", perfect, 5), ("Perfect", perfect, 1),
-                                     ("Baseline", Baseline(), 5), ("Baseline", Baseline(), 1)]:
-        policy = DStarLitePolicy(predictor, horizon)
-        records, seconds = timed(lambda p=policy: evaluate(p, scene, episodes, n_jobs=1))
-        s = summarise(records)
-        print(f"| D* Lite + {name} | {horizon} | {len(episodes) / seconds:.1f} | "
-              f"{records['steps'].sum() / seconds:.0f} | {s['delay (%)']:.2f} | {s['MRP']} |")
+    tables = {}
+    for name, predictor in [("Perfect", perfect), ("Baseline", Baseline())]:
+        tables[name], setup = timed(lambda p=predictor: precompute(p, scene, steps))
+        for horizon in (5, 1):
+            policy = DStarLitePolicy(tables[name], horizon)
+            records, seconds = timed(lambda p=policy: evaluate(p, scene, episodes, n_jobs=1))
+            seconds += setup
+            s = summarise(records)
+            print(f"| D* Lite + {name} | {horizon} | {len(episodes) / seconds:.1f} | "
+                  f"{records['steps'].sum() / seconds:.0f} | {s['delay (%)']:.2f} | "
+                  f"{s['MRP']} |")
     return episodes
 
 
@@ -159,7 +165,8 @@ def main():
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}; one core")
     print()
-    against_plain_loops(scene, perfect, args.authors, args.repeat)
+    if args.authors:
+        against_plain_loops(scene, perfect, args.authors, args.repeat)
     episodes = held_out_rates(scene, perfect, args.episodes, args.seed) if args.episodes else None
     if args.trace:
         episodes = episodes or experiment.held_out_episodes(scene, args.trace, seed=args.seed)

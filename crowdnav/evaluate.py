@@ -17,9 +17,11 @@ import numpy as np
 
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
-__all__ = ["bootstrap", "evaluate", "summarise"]
+__all__ = ["bootstrap", "evaluate", "run_reusing", "saved_records", "summarise"]
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
+COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
+           "end_of_recording", *COUNTS, "refused_moves")
 
 
 def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
@@ -93,9 +95,63 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
 
             results = tqdm(results, total=len(chunks), desc=getattr(policy, "name", "episodes"))
         records = [r for chunk in results for r in chunk]
-    columns = ["episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
-               "end_of_recording", *COUNTS, "refused_moves"]
-    return pd.DataFrame(records, columns=columns)
+    return pd.DataFrame(records, columns=list(COLUMNS))
+
+
+def saved_records(path, episodes):
+    """Records :func:`evaluate` returned and a notebook saved as CSV, if they are
+    of these ``episodes``; None otherwise (no file, or other episodes).
+
+    An evaluation is checked against the episodes by their number, start step
+    and optimal steps; the policy is the caller's to match (same policy, same
+    forecasts, same seed).  Notebook 05 takes notebook 04's held-out D* Lite
+    records this way instead of running the same evaluation again.
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        As :func:`evaluate` returned it (same columns and dtypes).
+    """
+    import pandas as pd
+
+    try:
+        records = pd.read_csv(path)
+    except FileNotFoundError:
+        return None
+    if list(records.columns) != list(COLUMNS) or len(records) != len(episodes):
+        return None
+    same = ((records["episode"].to_numpy() == np.arange(len(episodes))).all()
+            and (records["start_step"].to_numpy() == episodes.start_step).all()
+            and (records["optimal_steps"].to_numpy() == episodes.optimal_steps).all())
+    return records if same else None
+
+
+def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jobs: int = 1,
+                seed: int = 0, step_cap: int = DEFAULT_STEP_CAP) -> dict:
+    """:func:`evaluate` for each policy, except those with valid saved records.
+
+    Parameters
+    ----------
+    policies : dict of str to Policy
+    saved : dict of str to path, optional
+        For some policy names, a CSV of their records on these episodes
+        (:func:`saved_records`); the evaluation runs only where it is
+        missing or of other episodes.
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        The records of every policy, in the order given.
+    """
+    saved = saved or {}
+    out = {}
+    for name, policy in policies.items():
+        records = saved_records(saved[name], episodes) if name in saved else None
+        if records is None:
+            records = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap,
+                               seed=seed)
+        out[name] = records
+    return out
 
 
 def summarise(records) -> dict:
