@@ -121,6 +121,12 @@ def test_random_forest_round_trip_and_version_check(scene, tmp_path):
     _, past = scene_history(scene, 20)
     np.testing.assert_array_equal(again.predict(past), model.predict(past))
     assert again.metadata["n_windows"] == model.metadata["n_windows"] > 0
+    same = {"n_windows": model.metadata["n_windows"], "params": model.metadata["params"]}
+    assert RF.load(path, expect=same).metadata == model.metadata
+    with pytest.raises(ValueError, match="n_windows is"):
+        RF.load(path, expect={"n_windows": model.metadata["n_windows"] + 1})
+    with pytest.raises(FileNotFoundError, match="notebook 03"):
+        RF.load(tmp_path / "missing.joblib")
     import joblib
 
     saved = joblib.load(path)

@@ -107,19 +107,30 @@ class RandomForest(Predictor):
         return path
 
     @classmethod
-    def load(cls, path: os.PathLike | str, n_jobs: int = 1) -> RandomForest:
+    def load(cls, path: os.PathLike | str, n_jobs: int = 1,
+             expect: dict | None = None) -> RandomForest:
         """Read a model written by :meth:`save`.
+
+        ``expect`` names metadata the model must carry (e.g. ``params``,
+        ``n_windows``, ``annotation_digest``), so that notebook 03 reuses a
+        forest it fitted before on the same windows instead of fitting it
+        again (minutes of its full run) and refits a stale one.
 
         Raises
         ------
         ValueError
-            When the file is not a crowdnav random forest, or was written by
-            another model format or scikit-learn version.
+            When the file is not a crowdnav random forest, was written by
+            another model format or scikit-learn version, or differs from
+            ``expect``.
+        FileNotFoundError
+            When there is no file.
         """
         import joblib
         import sklearn
 
         path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no random forest at {path}; notebook 03 fits and saves it")
         try:
             saved = joblib.load(path)
         except Exception as err:
@@ -135,6 +146,9 @@ class RandomForest(Predictor):
                 f"{path}: written with scikit-learn {meta.get('sklearn')}, this is "
                 f"{sklearn.__version__}; retrain it (trees do not survive version changes)"
             )
+        for key, value in (expect or {}).items():
+            if meta.get(key) != value:
+                raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
         p = meta["params"]
         model = cls(p["n_estimators"], p["min_samples_leaf"], p["max_features"], p["seed"], n_jobs)
         model._model, model.metadata, model._fitted = saved["model"], meta, True
