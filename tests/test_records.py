@@ -192,3 +192,18 @@ def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path)
     assert list(got) == ["saved", "new"]
     pd.testing.assert_frame_equal(got["saved"], records)
     pd.testing.assert_frame_equal(got["new"], evaluate(DStarLitePolicy(None), scene, episodes))
+
+
+def test_a_rowwise_predictor_is_precomputed_in_blocks_with_the_same_forecasts(setting):
+    from crowdnav.features import make_windows
+    from crowdnav.predictors import RandomForest
+
+    scene = setting[0]
+    forest = RandomForest(n_estimators=3, seed=0).fit_windows(
+        make_windows(scene.trajectories).sample(3000, 0))
+    steps = range(4100, 4100 + 150)  # more than two blocks
+    table = precompute(forest, scene, steps)
+    for t in steps:
+        ids, past = scene.history(t)
+        np.testing.assert_array_equal(table.occupancy(step=t),
+                                      forest.occupancy(past, ped_id=ids, step=t), err_msg=t)

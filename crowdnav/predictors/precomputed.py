@@ -110,12 +110,46 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     if not isinstance(steps, range) or steps.step != 1:
         raise TypeError("steps must be a range of consecutive steps")
     packed = np.zeros((len(steps), (_CELLS + 7) // 8), dtype=np.uint8)
-    loop = steps
+    batched = (getattr(predictor, "rowwise", False)
+               and type(predictor).occupancy is Predictor.occupancy)
+    size = _BLOCK if batched else 1
+    blocks = [steps[i:i + size] for i in range(0, len(steps), size)]
     if progress:
         from tqdm.auto import tqdm
 
-        loop = tqdm(steps, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
-    for i, t in enumerate(loop):
-        ids, past = scene.history(t)
-        packed[i] = np.packbits(predictor.occupancy(past, ped_id=ids, step=t).ravel())
+        blocks = tqdm(blocks, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
+    i = 0
+    for block in blocks:
+        for occupied in (_batched(predictor, scene, block) if batched else
+                         [predictor.occupancy(past, ped_id=ids, step=t)
+                          for t in block for ids, past in [scene.history(t)]]):
+            packed[i] = np.packbits(occupied.ravel())
+            i += 1
     return Precomputed(packed, steps.start, getattr(predictor, "name", type(predictor).__name__))
+
+
+_BLOCK = 64
+"""Steps per call of a row-wise predictor in :func:`precompute`."""
+
+
+def _batched(predictor, scene, block):
+    """The default occupancy of each step of ``block``, from one ``predict`` call.
+
+    For a predictor whose forecast of a pedestrian depends on that
+    pedestrian's history alone (``rowwise = True``, e.g. the random forest),
+    predicting many steps' pedestrians at once gives each the very numbers of
+    predicting its step alone, and pays the model's fixed cost per call once
+    per block instead of once per step.
+    """
+    from crowdnav.features import _check_past
+    from crowdnav.predictors.base import occupancy_from_paths
+
+    histories = [scene.history(t) for t in block]
+    counts = [len(past) for _, past in histories]
+    ids = np.concatenate([h[0] for h in histories])
+    past = _check_past(np.concatenate([h[1] for h in histories]).reshape(-1, 5, 2))
+    when = np.repeat(np.asarray(block), counts)
+    future = predictor.predict(past, ped_id=ids, step=when)
+    bounds = np.cumsum([0, *counts])
+    return [occupancy_from_paths(past[lo:hi, -1], future[lo:hi])
+            for lo, hi in zip(bounds[:-1], bounds[1:])]

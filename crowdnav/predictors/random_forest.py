@@ -38,6 +38,9 @@ class RandomForest(Predictor):
 
     name = "RandomForest"
     needs_fit = True
+    rowwise = True
+    """Each pedestrian's forecast depends on its own history alone, so
+    :func:`~crowdnav.predictors.precompute` predicts many steps in one call."""
 
     def __init__(self, n_estimators: int = 40, min_samples_leaf: int = 5,
                  max_features=1.0, seed: int = 0, n_jobs: int = 1):
