@@ -121,11 +121,6 @@ class Scene:
         self.n_steps = trajectories.n_steps
         self._cells = trajectories.cells
 
-    def __getstate__(self):
-        # The per-step tables are rebuilt on demand (tens of ms) rather than
-        # shipped to every worker process with the scene.
-        return {k: v for k, v in self.__dict__.items() if k != "_by_step"}
-
     @cached_property
     def _by_step(self):
         """Everyone's rows ordered by (step, pedestrian id), indexed once.
@@ -133,6 +128,8 @@ class Scene:
         Returns ``bounds`` (step ``t`` is ``bounds[t]:bounds[t + 1]``), the
         ids, the ``(row, col)`` cells and the flat cell numbers, read-only:
         a step's pedestrians are then slices, with no sorting per step.
+        Pickled with the scene: joblib hands the arrays to its workers as
+        memory maps, cheaper than rebuilding them in every chunk (measured).
         """
         t = self.trajectories
         ids = t.ped_id[t.row_trajectory]
