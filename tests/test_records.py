@@ -207,3 +207,26 @@ def test_a_rowwise_predictor_is_precomputed_in_blocks_with_the_same_forecasts(se
         ids, past = scene.history(t)
         np.testing.assert_array_equal(table.occupancy(step=t),
                                       forest.occupancy(past, ped_id=ids, step=t), err_msg=t)
+
+
+def test_a_torch_predictor_is_precomputed_on_one_thread_with_the_same_forecasts(setting):
+    import torch
+
+    from crowdnav.features import make_windows
+    from crowdnav.predictors import BehaviorCNN
+
+    scene = setting[0]
+    cnn = BehaviorCNN(filters=8, epochs=1, seed=0).fit_windows(
+        make_windows(scene.trajectories).sample(40, 0))
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        steps = range(4300, 4340)
+        table = precompute(cnn, scene, steps)
+        assert torch.get_num_threads() == 2  # the caller's setting is back
+        for t in steps:
+            ids, past = scene.history(t)
+            np.testing.assert_array_equal(table.occupancy(step=t),
+                                          cnn.occupancy(past, ped_id=ids, step=t), err_msg=t)
+    finally:
+        torch.set_num_threads(before)

@@ -12,6 +12,9 @@ a few megabytes of packed bits instead of a trained model.
 
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import numpy as np
 
 from crowdnav import grid
@@ -119,13 +122,37 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
 
         blocks = tqdm(blocks, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
     i = 0
-    for block in blocks:
-        for occupied in (_batched(predictor, scene, block) if batched else
-                         [predictor.occupancy(past, ped_id=ids, step=t)
-                          for t in block for ids, past in [scene.history(t)]]):
-            packed[i] = np.packbits(occupied.ravel())
-            i += 1
+    with _one_torch_thread():
+        for block in blocks:
+            for occupied in (_batched(predictor, scene, block) if batched else
+                             [predictor.occupancy(past, ped_id=ids, step=t)
+                              for t in block for ids, past in [scene.history(t)]]):
+                packed[i] = np.packbits(occupied.ravel())
+                i += 1
     return Precomputed(packed, steps.start, getattr(predictor, "name", type(predictor).__name__))
+
+
+@contextlib.contextmanager
+def _one_torch_thread():
+    """Run a torch predictor (Behavior-CNN) on one thread while precomputing.
+
+    Each step is one small forward pass; splitting it over threads costs more
+    in synchronisation than it saves, and on a busy machine a descheduled
+    thread stalls every layer: one thread took 2.2 s where two took 20.4 s
+    over the same 50 steps of a 64-filter network, with identical forecasts
+    (a forward pass splits no sum over threads; tests check the equality).
+    The caller's setting is restored afterwards.  Torch is not imported here.
+    """
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 _BLOCK = 64
