@@ -142,6 +142,23 @@ class Scene:
         walkable = self.walkable if walkable is None else walkable
         return float(distances_to(walkable, goal)[tuple(start)])
 
+    def without_pedestrians(self) -> Scene:
+        """The same hall, walkable mask and length with nobody on the floor.
+
+        An empty scene separates what a policy loses to its own control loop
+        (sub-goals, wall handling, the continuous-to-grid mapping of the
+        paper's Fig. 6) from what it loses to the crowd: every policy should
+        reach every goal, and the grid policies in the optimal steps.
+        """
+        from crowdnav.data import Trajectories
+
+        nobody = Trajectories(
+            ped_id=np.empty(0, np.int64), offsets=np.zeros(1, np.int64),
+            step=np.empty(0, np.int64), xy=np.empty((0, 2), np.float64),
+            interpolated=np.empty(0, bool), n_steps=self.n_steps,
+            digest=self.trajectories.digest)
+        return Scene(nobody, self.walkable)
+
 
 @dataclass(frozen=True)
 class Episode:
