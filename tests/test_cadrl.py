@@ -126,7 +126,8 @@ def test_observation_follows_cadrl_ros(real_data_home, two_walker_scene):
     from crowdnav.policies.cadrl import SACADRLPolicy
     from crowdnav.sim import Episode, State
 
-    policy = SACADRLPolicy(data_home=real_data_home, subgoal_distance=100)
+    policy = SACADRLPolicy(data_home=real_data_home, subgoal_distance=100, radius=0.5,
+                           pedestrian_radius=0.5)
     episode = Episode(0, (10, 25), (10, 45), 20)  # goal straight ahead in +x
     policy.reset(two_walker_scene, episode, two_walker_scene.walkable)
     obs = policy.observation(State(1, (10, 25), (10, 45), 0))
@@ -157,3 +158,91 @@ def test_sacadrl_reaches_a_goal_across_an_empty_hall(real_data_home, write_annot
     cells = np.array(record["robot_cells"])
     assert walls[cells[:, 0], cells[:, 1]].all()
     assert (grid.chebyshev(cells[1:], cells[:-1]) <= 1).all()
+
+
+def test_without_pedestrians_keeps_the_hall_and_empties_it(two_walker_scene):
+    empty = two_walker_scene.without_pedestrians()
+    assert empty.n_steps == two_walker_scene.n_steps
+    np.testing.assert_array_equal(empty.walkable, two_walker_scene.walkable)
+    assert len(two_walker_scene.pedestrians(3)[0]) == 3
+    for t in (0, 3, empty.n_steps - 1):
+        ids, cells = empty.pedestrians(t)
+        assert len(ids) == 0 and cells.shape == (0, 2)
+        assert empty.history(t)[1].shape == (0, 5, 2)
+        assert not empty.occupied(t).any()
+
+
+def test_numpy_forward_matches_the_torch_network(real_data_home):
+    from crowdnav.policies.cadrl import NumpyForward
+
+    net = load_ga3c_network(real_data_home / "cadrl_ros" / NAME)
+    fast = NumpyForward(net)
+    with torch.no_grad():
+        logits = net.logits_p(net.body(REFERENCE["x"])).numpy()
+    ours = np.array([fast.logits(x) for x in REFERENCE["x"]])
+    np.testing.assert_allclose(ours, logits, atol=1e-4, rtol=0)
+
+
+def test_geometric_floor_on_the_open_grid():
+    from crowdnav import grid
+    from crowdnav.policies.cadrl import geometric_floor
+    from crowdnav.sim import EpisodeSet
+
+    start = np.array([[10, 10], [10, 10], [10, 10]])
+    goal = np.array([[10, 30], [30, 30], [20, 30]])
+    optimal = grid.chebyshev(start, goal)
+    episodes = EpisodeSet(np.zeros(3, int), start, goal, optimal)
+    floor = geometric_floor(episodes, np.ones(grid.SHAPE, bool))
+    # Straight: the optimum; diagonal: 20 * sqrt(2) less the corner of the goal cell.
+    assert floor[0] == 20 and floor[1] == int(np.ceil(20 * np.sqrt(2) - np.sqrt(0.5)))
+    assert 20 < floor[2] < floor[1]
+    walls = np.ones(grid.SHAPE, bool)
+    walls[0:25, 20] = False  # the straight line is blocked: the floor goes round
+    assert geometric_floor(episodes.head(1), walls)[0] > 20
+
+
+def test_subgoals_follow_the_straight_line(real_data_home):
+    from crowdnav import grid
+    from crowdnav.policies.cadrl import SACADRLPolicy
+    from crowdnav.sim import Episode
+
+    policy = SACADRLPolicy(data_home=real_data_home)
+    episode = Episode(0, (10, 10), (14, 30), 20)
+    walkable = np.ones(grid.SHAPE, bool)
+    policy.scene = None
+    policy.reset(None, episode, walkable)
+    path = np.array(policy._path((10, 10)))
+    # Ties broken towards the goal: rows never leave the band between start and goal.
+    assert ((path[:, 0] >= 10) & (path[:, 0] <= 14)).all()
+    old = SACADRLPolicy(network=policy.network, tie_break="index")
+    old.reset(None, episode, walkable)
+    assert np.array(old._path((10, 10)))[:, 0].min() < 10  # the old rule climbs away first
+
+
+@pytest.fixture(scope="module")
+def held_out_empty(real_data_home):
+    from crowdnav import experiment
+
+    scene = experiment.load_scene(real_data_home)
+    episodes = experiment.held_out_episodes(scene, 20, seed=0, data_home=real_data_home)
+    return scene.without_pedestrians(), episodes
+
+
+def test_empty_scene_contract(real_data_home, held_out_empty):
+    """Nobody on the floor: every policy reaches every goal, the grid policies in the
+    optimal steps, GA3C-CADRL within 2 points of its mapping's geometric floor."""
+    from crowdnav.evaluate import evaluate, summarise
+    from crowdnav.policies import DStarLitePolicy
+    from crowdnav.policies.cadrl import SACADRLPolicy, geometric_floor
+    from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy
+
+    empty, episodes = held_out_empty
+    net = load_ga3c_network(real_data_home / "cadrl_ros" / NAME)
+    for policy in (DStarLitePolicy(None), GridSACADRLPolicy(GridNetwork(net).eval())):
+        s = summarise(evaluate(policy, empty, episodes))
+        assert s["success rate"] == 1 and s["timeouts"] == 0 and s["delay (%)"] <= 1, s
+    s = summarise(evaluate(SACADRLPolicy(network=net), empty, episodes))
+    floor = geometric_floor(episodes, empty.walkable)
+    floor_delay = (floor.sum() / episodes.optimal_steps.sum() - 1) * 100
+    assert s["success rate"] == 1 and s["timeouts"] == 0, s
+    assert floor_delay <= s["delay (%)"] <= floor_delay + 2, (s, floor_delay)

@@ -36,7 +36,9 @@ __all__ = [
     "GA3CNetwork",
     "INPUT_MEAN",
     "INPUT_STD",
+    "NumpyForward",
     "SACADRLPolicy",
+    "geometric_floor",
     "load_ga3c_network",
 ]
 
@@ -119,6 +121,56 @@ class GA3CNetwork(nn.Module):
         return policy, self.logits_v(features).squeeze(1)
 
 
+class NumpyForward:
+    """A frozen copy of a :class:`GA3CNetwork`'s weights that evaluates one observation
+    in NumPy.
+
+    Driving the robot asks the network for one observation at a time,
+    several times per grid step; there torch's per-call overhead is most of
+    the cost, and this is several times faster with the same numbers (to
+    float32 rounding; a test compares them).  The LSTM runs over the first
+    ``count`` agents only, which is TensorFlow's ``sequence_length``.
+    """
+
+    def __init__(self, network: GA3CNetwork, head=None):
+        def a(t):
+            return t.detach().cpu().numpy().astype(np.float64)
+
+        self.mean, self.std = a(network.mean), a(network.std)
+        lstm = network.lstm
+        self.w_ih, self.w_hh = a(lstm.weight_ih_l0).T, a(lstm.weight_hh_l0).T
+        self.b = a(lstm.bias_ih_l0) + a(lstm.bias_hh_l0)
+        self.layers = [(a(m.weight).T, a(m.bias)) for m in
+                       (network.layer1, network.layer2, network.fullyconnected1)]
+        head = network.logits_p if head is None else head
+        self.head = (a(head.weight).T, a(head.bias))
+
+    def features(self, x) -> np.ndarray:
+        """``GA3CNetwork.body`` of one observation ``(75,)``: ``(256,)``."""
+        z = (np.asarray(x, np.float64) - self.mean) / self.std
+        count = int(round(float(x[0])))
+        h = np.zeros(HIDDEN)
+        c = np.zeros(HIDDEN)
+        others = z[1 + HOST_SIZE :].reshape(N_OTHER, OTHER_SIZE)
+        for k in range(count):
+            gates = others[k] @ self.w_ih + h @ self.w_hh + self.b
+            i, f, g, o = np.split(gates, 4)
+            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
+            h = _sigmoid(o) * np.tanh(c)
+        out = np.concatenate([z[1 : 1 + HOST_SIZE], h])
+        for w, b in self.layers:
+            out = np.maximum(out @ w + b, 0.0)
+        return out
+
+    def logits(self, x) -> np.ndarray:
+        w, b = self.head
+        return self.features(x) @ w + b
+
+
+def _sigmoid(v):
+    return 1.0 / (1.0 + np.exp(-v))
+
+
 def _tf_lstm_to_torch(kernel: np.ndarray, bias: np.ndarray, n_inputs: int, forget_bias=1.0):
     """TensorFlow's LSTMCell weights as PyTorch's.
 
@@ -171,26 +223,38 @@ class SACADRLPolicy(Policy):
 
     The paper calls it "SA-CADRL (checkpoint)"; the checkpoint is GA3C-CADRL
     (Everett et al. 2018).  The robot keeps a continuous position and
-    heading in cell units; each step the network picks one of its 11
-    actions (a fraction of the preferred speed and a heading change), the
-    robot moves that far, and the move is mapped to the cell it ends in --
-    a move that stays inside the cell is a stationary step (Fig. 6).  A move
-    into a non-walkable cell is not taken; the robot turns in place towards
-    its sub-goal instead (the network cannot see walls).
+    heading in cell units.  Each grid step is ``decisions_per_step``
+    network decisions, as cadrl_ros decides every 0.1 s with each decision
+    turning at most 30 degrees: a decision picks one of the 11 actions (a
+    fraction of the preferred speed and a heading change) and moves the
+    robot ``1 / decisions_per_step`` of that speed, with the pedestrians
+    extrapolated along their last step within the grid step.  The step is
+    mapped to the cell it ends in -- a step that stays inside the cell is a
+    stationary step (Fig. 6).
+
+    The network cannot see walls.  A decision that would end in a
+    non-walkable cell slides along the wall (the move's component parallel
+    to it), and only when both components are blocked does the robot stay
+    and turn towards its sub-goal; turning in place was a deadlock, because
+    the network would turn back into the wall.
 
     Units: one cell is the network's metre and one step its second, so the
     preferred speed of 1 cell per step is the paper's "preferred speed set
     to match the grid cell size".  The constants:
 
-    * ``radius = 0.5`` and ``pedestrian_radius = 0.5`` cells: two agents in
-      neighbouring cells just touch, so the network's notion of contact is
-      the grid's;
+    * ``radius = 0.55`` and ``pedestrian_radius = 0.33`` cells: radii of the
+      scale cadrl_ros gives its robot and the pedestrians it tracks (about
+      half and a third of a metre there); with ``0.5 + 0.5`` everyone within
+      a cell is already in contact, a state the network was never trained on;
     * ``sensing_horizon = 8`` cells: cadrl_ros's 8 (metres);
     * ``subgoal_distance = 8`` cells: the network was trained on goals a
       few metres away (its distance-to-goal input is scaled by 5), so a
-      farther goal is replaced by a cell at most ``subgoal_distance`` steps
-      along the shortest walkable path and in straight sight of the robot,
-      which also steers it around walls it cannot see.
+      farther goal is replaced by a sub-goal (:meth:`subgoal`): the farthest
+      of the next ``lookahead`` cells of the shortest walkable path in
+      straight sight of the robot's real position, pulled in to at most
+      ``subgoal_distance`` cells, which also steers it around walls.  Among
+      equally short king-move paths the one towards the goal is taken
+      (``tie_break="goal"``), so the sub-goals stay near the straight line.
 
     Observation (cadrl_ros ``agent.observe``): the host frame's x axis
     points at the (sub)goal; other agents within the horizon, at most 10,
@@ -201,27 +265,53 @@ class SACADRLPolicy(Policy):
     ----------
     network : GA3CNetwork, optional
         Default: loaded from the data home's ``cadrl_ros/network_01900000``.
+    decisions_per_step : int, default 5
+        Chosen from a sweep of 1, 5 and 10 on the authors' episodes (notebook 04).
+    tie_break : {"goal", "index"}
+        ``"index"`` is the earlier rule (smallest ``(row, col)``), kept for the ablation.
+    slide : bool, default True
+        ``False``: the earlier wall handling (turn in place, sight from the cell
+        centre), kept for the ablation.
+    lookahead : int, default 32
+        Path cells searched for the farthest visible one (see :meth:`subgoal`);
+        on 100 held-out episodes with nobody on the floor, 8, 16 and 32 gave
+        10.8%, 9.8% and 9.1% delay against a geometric floor of 8.3%.
     """
 
     name = "SA-CADRL (GA3C-CADRL checkpoint)"
 
-    def __init__(self, network=None, data_home=None, radius: float = 0.5,
-                 pedestrian_radius: float = 0.5, pref_speed: float = 1.0,
-                 sensing_horizon: float = 8.0, subgoal_distance: int = 8):
+    def __init__(self, network=None, data_home=None, radius: float = 0.55,
+                 pedestrian_radius: float = 0.33, pref_speed: float = 1.0,
+                 sensing_horizon: float = 8.0, subgoal_distance: int = 8,
+                 decisions_per_step: int = 5, tie_break: str = "goal", slide: bool = True,
+                 lookahead: int = 32):
         if network is None:
             from crowdnav.data import data_home as locate
 
             network = load_ga3c_network(locate(data_home) / "cadrl_ros" / "network_01900000")
+        if tie_break not in ("goal", "index"):
+            raise ValueError(f"tie_break must be 'goal' or 'index', got {tie_break!r}")
+        if int(decisions_per_step) < 1:
+            raise ValueError("decisions_per_step must be at least 1")
+        if not 0 < pref_speed <= 1:
+            # More than one cell per step could jump over a cell.
+            raise ValueError("pref_speed must lie in (0, 1] cells per step")
         self.network = network.eval()
         self.radius, self.pedestrian_radius = float(radius), float(pedestrian_radius)
         self.pref_speed, self.sensing_horizon = float(pref_speed), float(sensing_horizon)
         self.subgoal_distance = int(subgoal_distance)
+        self.lookahead = int(lookahead)
+        self.decisions_per_step = int(decisions_per_step)
+        self.tie_break, self.slide = tie_break, bool(slide)
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         from crowdnav.planning.reference import distances_to
 
         super().reset(scene, episode, walkable, rng)
+        self._forward = NumpyForward(self.network)  # the weights as they are now
         self._to_goal = distances_to(self.walkable, episode.goal)
+        self._paths = {}
+        self._subgoal_key = None
         self.cell = tuple(episode.start)
         self.position = _centre(self.cell)
         goal = self.subgoal(self.cell)
@@ -233,26 +323,76 @@ class SACADRLPolicy(Policy):
         """Shortest walkable path from ``cell`` to the goal, in steps (no pedestrians)."""
         return float(self._to_goal[tuple(cell)])
 
-    def subgoal(self, cell) -> np.ndarray:
-        """The (sub)goal in continuous cell units ``(x, y)``: the farthest cell,
-        at most ``subgoal_distance`` steps along the shortest walkable path,
-        that the robot can see in a straight line of walkable cells."""
-        start = cell = tuple(cell)
-        best = cell
-        for _ in range(self.subgoal_distance):
-            if self._to_goal[cell] <= 0 or not np.isfinite(self._to_goal[cell]):
-                break
-            options = [tuple(c) for c in grid.neighbours(cell, self.walkable)]
-            cell = min(options, key=lambda c: (self._to_goal[c], c))
-            line = grid.rasterise_segment(start, cell)
-            if not self.walkable[line[:, 0], line[:, 1]].all():
-                break
-            best = cell
-        return _centre(best)
+    def _path(self, cell) -> list:
+        """The next ``lookahead`` cells of the shortest walkable path from ``cell``."""
+        cell = tuple(cell)
+        if cell not in self._paths:
+            goal = np.asarray(self.episode.goal)
+            path, here = [], cell
+            for _ in range(self.lookahead):
+                if self._to_goal[here] <= 0 or not np.isfinite(self._to_goal[here]):
+                    break
+                options = [tuple(int(v) for v in c) for c in grid.neighbours(here, self.walkable)]
+                if self.tie_break == "goal":
+                    here = min(options, key=lambda c: (self._to_goal[c],
+                                                       float(np.hypot(*(np.subtract(c, goal))))))
+                else:
+                    here = min(options, key=lambda c: (self._to_goal[c], c))
+                path.append(here)
+            self._paths[cell] = path
+        return self._paths[cell]
 
-    def observation(self, state) -> np.ndarray:
-        """cadrl_ros's 75-value observation of the robot and the pedestrians at ``state.t``."""
-        goal = self.subgoal(state.robot)
+    def _clear(self, a, b) -> bool:
+        """Whether the straight segment between two points (cell units, (x, y)) stays on
+        walkable cells."""
+        n = int(np.ceil(np.hypot(*(b - a)) * 4)) + 2
+        points = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        cols, rows = np.floor(points[:, 0]).astype(int), np.floor(points[:, 1]).astype(int)
+        inside = (rows >= 0) & (rows < grid.N_ROWS) & (cols >= 0) & (cols < grid.N_COLS)
+        return bool(inside.all() and self.walkable[rows, cols].all())
+
+    def subgoal(self, cell, position=None) -> np.ndarray:
+        """The (sub)goal in continuous cell units ``(x, y)``.
+
+        The farthest cell, at most ``lookahead`` steps along the shortest
+        walkable path, that the robot can see in a straight line of walkable
+        cells -- from ``position`` (its real position) when ``slide``, else
+        from the cell centre; a target farther than ``subgoal_distance`` is
+        pulled in to that distance along the line of sight, so the network
+        keeps seeing goals at the few metres it was trained on while the
+        direction follows the straight line past the corners of the
+        king-move path.
+        """
+        cell = tuple(cell)
+        if self.slide and position is not None:
+            origin = np.asarray(position, float)
+        else:
+            origin = _centre(cell)
+        key = (cell, None if position is None else tuple(np.round(origin, 6)))
+        if getattr(self, "_subgoal_key", None) == key:
+            return self._subgoal_value
+        best = cell
+        for step in self._path(cell):
+            if self.slide:
+                if not self._clear(origin, _centre(step)):
+                    break
+            else:
+                line = grid.rasterise_segment(cell, step)
+                if not self.walkable[line[:, 0], line[:, 1]].all():
+                    break
+            best = step
+        target = _centre(best)
+        d = target - origin
+        far = float(np.hypot(*d))
+        if far > self.subgoal_distance:
+            target = origin + d * (self.subgoal_distance / far)
+        self._subgoal_key, self._subgoal_value = key, target
+        return target
+
+    def observation(self, state, fraction: float = 0.0) -> np.ndarray:
+        """cadrl_ros's 75-value observation of the robot and the pedestrians at ``state.t``
+        (``fraction`` of a step later, pedestrians extrapolated along their last step)."""
+        goal = self.subgoal(self.cell, self.position)
         to_goal = goal - self.position
         distance = float(np.hypot(*to_goal))
         parallel = to_goal / distance if distance > 1e-8 else np.array([1.0, 0.0])
@@ -260,10 +400,10 @@ class SACADRLPolicy(Policy):
         obs = np.zeros(INPUT_SIZE)
         obs[1:5] = (distance, _wrap(self.heading - np.arctan2(parallel[1], parallel[0])),
                     self.pref_speed, self.radius)
-        _, past = self.scene.history(state.t)
+        past = self._past(state.t)
         if len(past):
-            position = past[:, -1] / 30.0  # px -> cell units, (x, y)
-            velocity = (past[:, -1] - past[:, -2]) / 30.0
+            velocity = (past[:, -1] - past[:, -2]) / 30.0  # px -> cell units, (x, y)
+            position = past[:, -1] / 30.0 + fraction * velocity
             relative = position - self.position
             centres = np.hypot(relative[:, 0], relative[:, 1])
             gap = centres - self.radius - self.pedestrian_radius
@@ -280,6 +420,12 @@ class SACADRLPolicy(Policy):
             obs[1 + HOST_SIZE : 1 + HOST_SIZE + block.size] = block.ravel()
         return obs
 
+    def _past(self, t: int) -> np.ndarray:
+        # One history per step, however many decisions look at it.
+        if getattr(self, "_past_t", None) != t:
+            self._past_t, self._past_xy = t, self.scene.history(t)[1]
+        return self._past_xy
+
     def act(self, state) -> int:
         action = self._act(state)
         self.positions.append(self.position.copy())
@@ -289,23 +435,105 @@ class SACADRLPolicy(Policy):
         if tuple(state.robot) != self.cell:  # the simulator refused the last move
             self.cell = tuple(state.robot)
             self.position = _centre(self.cell)
-        with torch.no_grad():
-            policy, _ = self.network(self.observation(state)[None])
-        speed, turn = ACTIONS[int(torch.argmax(policy[0]))]
+        start = self.cell
+        m = self.decisions_per_step
+        for k in range(m):
+            # The softmax is monotone: the most likely action has the largest logit.
+            speed, turn = ACTIONS[int(np.argmax(self._forward.logits(self.observation(state,
+                                                                                     k / m))))]
+            self._decide(float(speed) * self.pref_speed / m, float(turn))
+        return action_towards(start, self.cell) if self.cell != start else 0
+
+    def _walkable_at(self, position) -> bool:
+        row, col = int(np.floor(position[1])), int(np.floor(position[0]))
+        return (0 <= row < grid.N_ROWS and 0 <= col < grid.N_COLS
+                and bool(self.walkable[row, col]))
+
+    def _decide(self, distance: float, turn: float) -> None:
+        """Carry out one decision: turn, then move ``distance`` cells (sliding along walls)."""
         heading = float(_wrap(self.heading + turn))
-        moved = self.position + speed * self.pref_speed * np.array([np.cos(heading),
-                                                                    np.sin(heading)])
-        cell = _cell_of(moved)
+        step = distance * np.array([np.cos(heading), np.sin(heading)])
         self.heading = heading
-        if cell != self.cell and not self.walkable[cell]:
-            # The network cannot see walls: the move is not taken and the
-            # robot turns in place towards its sub-goal, which it can see.
-            d = self.subgoal(self.cell) - self.position
-            self.heading = float(np.arctan2(d[1], d[0])) if d.any() else heading
-            return 0
-        self.position = moved
-        previous, self.cell = self.cell, cell
-        return action_towards(previous, cell) if cell != previous else 0
+        moved = self.position + step
+        if self._walkable_at(moved):
+            self.position = moved
+        elif self.slide:
+            # The component along the wall, the longer first: sliding keeps the
+            # robot moving where turning in place let the network turn back.
+            along = [np.array([step[0], 0.0]), np.array([0.0, step[1]])]
+            along.sort(key=lambda v: -abs(v).sum())
+            for v in along:
+                if abs(v).sum() > 1e-9 and self._walkable_at(self.position + v):
+                    self.position = self.position + v
+                    break
+            else:
+                self._face_subgoal()
+        else:
+            self._face_subgoal()
+        self.cell = _cell_of(self.position)
+
+    def _face_subgoal(self) -> None:
+        d = self.subgoal(self.cell, self.position) - self.position
+        if d.any():
+            self.heading = float(np.arctan2(d[1], d[0]))
+
+
+def geometric_floor(episodes, walkable) -> np.ndarray:
+    """The fewest steps a robot moving at most one cell-unit per step needs for each episode.
+
+    The paper maps SA-CADRL's continuous moves to cells with its preferred
+    speed set to one cell per step (section IV-B, Fig. 6), but measures delay
+    against king-move optima, where a diagonal costs one step: a Euclidean
+    mover needs at least the length of the shortest any-angle path on the
+    walkable cells from the start cell's centre into the goal cell.  That
+    length is taken on the graph of straight moves of up to three cells in
+    each axis whose segment stays on walkable cells (within about 1% of the
+    any-angle shortest path), less ``sqrt(2) / 2``, the most a path can save
+    by entering the goal cell before its centre, and rounded up.
+
+    Parameters
+    ----------
+    episodes : crowdnav.sim.EpisodeSet
+    walkable : ndarray of bool, shape (36, 64)
+        The mask they are replayed on (``episodes.walkable_for(scene)``).
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        Never below the episode's optimal steps.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    walkable = np.asarray(walkable, bool)
+    index = np.arange(walkable.size).reshape(walkable.shape)
+    rows, cols = np.nonzero(walkable)
+    offsets = [(dr, dc) for dr in range(-3, 4) for dc in range(-3, 4)
+               if (dr, dc) != (0, 0) and np.gcd(dr, dc) == 1]
+    src, dst, length = [], [], []
+    fractions = np.linspace(0.0, 1.0, 25)
+    for dr, dc in offsets:
+        r2, c2 = rows + dr, cols + dc
+        ok = (r2 >= 0) & (r2 < grid.N_ROWS) & (c2 >= 0) & (c2 < grid.N_COLS)
+        r1, c1, r2, c2 = rows[ok], cols[ok], r2[ok], c2[ok]
+        # Points along the centre-to-centre segment, nudged off cell borders.
+        y = r1[:, None] + 0.5 + fractions * dr + 1e-7
+        x = c1[:, None] + 0.5 + fractions * dc + 1e-7
+        clear = walkable[np.floor(y).astype(int).clip(0, grid.N_ROWS - 1),
+                         np.floor(x).astype(int).clip(0, grid.N_COLS - 1)].all(axis=1)
+        src.append(index[r1[clear], c1[clear]])
+        dst.append(index[r2[clear], c2[clear]])
+        length.append(np.full(clear.sum(), np.hypot(dr, dc)))
+    graph = coo_matrix((np.concatenate(length), (np.concatenate(src), np.concatenate(dst))),
+                       shape=(walkable.size, walkable.size)).tocsr()
+    goals = index[episodes.goal[:, 0], episodes.goal[:, 1]]
+    unique, which = np.unique(goals, return_inverse=True)
+    distance = dijkstra(graph, directed=False, indices=unique)
+    starts = index[episodes.start[:, 0], episodes.start[:, 1]]
+    d = distance[which, starts]
+    steps = np.ceil(np.clip(d - np.sqrt(0.5), 0.0, None) - 1e-9)
+    steps = np.where(np.isfinite(steps), steps, 0).astype(np.int64)
+    return np.maximum(steps, np.asarray(episodes.optimal_steps, np.int64))
 
 
 def _centre(cell) -> np.ndarray:
