@@ -11,10 +11,14 @@ Observation (a :class:`gymnasium.spaces.Dict`):
 Actions are ``Discrete(9)``, the indices of :data:`crowdnav.grid.MOVES`.
 
 Reward (in the spirit of GA3C-CADRL, Everett et al. 2018): ``+1`` on
-reaching the goal, ``-0.25`` per collision the robot causes (SP, MRP, swap),
+reaching the goal, ``-0.5`` per collision the robot causes (SP, MRP, swap),
 ``-0.1`` per collision it suffers standing still (SR, held), and ``-0.01``
-per step; the weights are parameters.  ``terminated`` is reaching the goal;
-``truncated`` is the end of the recording or the step cap.
+per step; the weights are parameters.  A caused collision costs as much as
+fifty steps of delay, so stepping aside or waiting a step or two to avoid
+it always pays; with ``-0.25`` against a progress bonus (the earlier
+weights) a trained robot learned to stop waiting, not to avoid people.
+``terminated`` is reaching the goal; ``truncated`` is the end of the
+recording or the step cap.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from crowdnav.sim import DEFAULT_STEP_CAP, Simulator
 
 __all__ = ["CrowdNavEnv", "REWARD_WEIGHTS", "reward"]
 
-REWARD_WEIGHTS = {"goal": 1.0, "caused": -0.25, "suffered": -0.1, "step": -0.01}
+REWARD_WEIGHTS = {"goal": 1.0, "caused": -0.5, "suffered": -0.1, "step": -0.01}
 """Default reward weights (module docstring)."""
 
 
@@ -54,7 +58,7 @@ class CrowdNavEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, scene, episodes, n_observed: int = 10, step_cap: int = DEFAULT_STEP_CAP,
-                 reward_goal: float = 1.0, reward_caused: float = -0.25,
+                 reward_goal: float = 1.0, reward_caused: float = -0.5,
                  reward_suffered: float = -0.1, reward_step: float = -0.01):
         if len(episodes) == 0:
             raise ValueError("the episode set is empty")

@@ -35,17 +35,35 @@ def test_the_head_starts_from_the_checkpoint(small):
     torch.testing.assert_close(net.grid_head.weight[0], base.logits_p.weight[9])  # stay
 
 
-def test_same_seed_same_weights(small, tmp_path):
+def test_blocked_direction_falls_back_to_the_other_neighbour(small):
+    scene, _, prefix = small
+    policy = GridSACADRLPolicy(GridNetwork(load_ga3c_network(prefix)))
+    walkable = np.ones(grid.SHAPE, bool)
+    walkable[9, 26] = False  # the diagonal up-right is a wall
+    policy.walkable = walkable
+    policy._goal_angle = float(np.arctan2(-1.0, 1.2))  # nearest king move: up-right
+    move = tuple(grid.MOVES[policy.move((10, 25), 1)])
+    assert move == (0, 1)  # the other king move beside the exact direction: right
+    walkable[9, 26] = True
+    assert tuple(grid.MOVES[policy.move((10, 25), 1)]) == (-1, 1)
+
+
+def test_ppo_training_is_seeded_logged_and_saved(small, tmp_path):
     scene, episodes, prefix = small
-    a, history = train_grid_sacadrl(scene, episodes, prefix, n_episodes=3, seed=5, step_cap=15)
-    b, _ = train_grid_sacadrl(scene, episodes, prefix, n_episodes=3, seed=5, step_cap=15)
-    for (name, x), (_, y) in zip(a.network.state_dict().items(), b.network.state_dict().items()):
+    kwargs = dict(n_episodes=4, validation=episodes.head(2), snapshots=[2], validate_every=2,
+                  seed=5, n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=12)
+    a, log = train_grid_sacadrl(scene, episodes, prefix, **kwargs)
+    b, _ = train_grid_sacadrl(scene, episodes, prefix, **kwargs)
+    assert sorted(a) == [2, 4]
+    for (name, x), (_, y) in zip(a[4].network.state_dict().items(),
+                                 b[4].network.state_dict().items()):
         assert torch.equal(x, y), name
-    assert len(history) == 3 and {"return", "reached", "caused"} <= set(history.columns)
+    assert list(log["episodes"])[0] == 0 and log["episodes"].iloc[-1] >= 4
+    assert {"delay (%)", "MRP", "SP", "success rate", "caused per episode"} <= set(log.columns)
     before = GridNetwork(load_ga3c_network(prefix)).state_dict()["grid_head.weight"]
-    assert not torch.equal(before, a.network.state_dict()["grid_head.weight"])
-    path = a.save(tmp_path / "grid.pt")
-    again = GridSACADRLPolicy.load(path, expect={"n_episodes": 3, "seed": 5})
-    torch.testing.assert_close(again.network.grid_head.weight, a.network.grid_head.weight)
+    assert not torch.equal(before, a[4].network.state_dict()["grid_head.weight"])
+    path = a[4].save(tmp_path / "grid.pt")
+    again = GridSACADRLPolicy.load(path, expect={"n_episodes": 4, "seed": 5})
+    torch.testing.assert_close(again.network.grid_head.weight, a[4].network.grid_head.weight)
     with pytest.raises(ValueError, match="seed is 5, expected 6"):
         GridSACADRLPolicy.load(path, expect={"seed": 6})

@@ -21,18 +21,26 @@ import copy
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
 from crowdnav import grid
-from crowdnav.env import REWARD_WEIGHTS, reward
+from crowdnav.env import REWARD_WEIGHTS
 from crowdnav.policies.base import Policy, action_towards
-from crowdnav.policies.cadrl import GA3CNetwork, SACADRLPolicy, load_ga3c_network
+from crowdnav.policies.cadrl import (
+    INPUT_SIZE,
+    GA3CNetwork,
+    NumpyForward,
+    SACADRLPolicy,
+    load_ga3c_network,
+)
 
-__all__ = ["GridNetwork", "GridSACADRLPolicy", "train_grid_sacadrl"]
+__all__ = ["GoalRelativeEnv", "GridNetwork", "GridSACADRLPolicy", "snapshot_path",
+           "train_grid_sacadrl", "validate"]
 
-MODEL_FORMAT = 1
+MODEL_FORMAT = 2
 
 
 # Which of the checkpoint's 11 actions each grid action starts from: stay ->
@@ -95,10 +103,12 @@ class GridSACADRLPolicy(Policy):
     def reset(self, scene, episode, walkable, rng=None) -> None:
         super().reset(scene, episode, walkable, rng)
         self._observer.reset(scene, episode, walkable, rng)
+        self._forward = NumpyForward(self.network.base, self.network.grid_head)
 
     def observe(self, state) -> np.ndarray:
         """cadrl_ros's observation with the robot at its cell centre, facing its (sub)goal."""
         obs = self._observer
+        obs.cell = tuple(state.robot)
         obs.position = np.array([state.robot[1] + 0.5, state.robot[0] + 0.5])
         d = obs.subgoal(state.robot) - obs.position
         self._goal_angle = float(np.arctan2(d[1], d[0])) if d.any() else 0.0
@@ -110,19 +120,40 @@ class GridSACADRLPolicy(Policy):
         return self._observer.steps_to_goal(cell)
 
     def move(self, robot, action: int) -> int:
-        """The simulator action (index into ``grid.MOVES``) of a goal-relative grid action."""
+        """The simulator action (index into ``grid.MOVES``) of a goal-relative grid action.
+
+        The direction is snapped to the nearest king move; when that move is
+        blocked (a wall, or off the grid) the other king move beside the exact
+        direction is taken.  Without that fallback the greedy policy asks again
+        and again for the move the simulator refuses, and deadlocks against
+        walls while its sub-goal is in plain sight.
+        """
         if action == 0:
             return 0
-        k = int(np.round((self._goal_angle + (action - 1) * np.pi / 4) / (np.pi / 4))) % 8
-        dx, dy = DIRECTIONS[k]
+        exact = (self._goal_angle + (action - 1) * np.pi / 4) / (np.pi / 4)
+        nearest = int(np.round(exact))
+        other = int(np.floor(exact)) if nearest != int(np.floor(exact)) else nearest + 1
+        for k in (nearest, other):
+            dx, dy = DIRECTIONS[k % 8]
+            cell = (robot[0] + dy, robot[1] + dx)
+            if self._free(cell):
+                return action_towards(robot, cell)
+        dx, dy = DIRECTIONS[nearest % 8]
         return action_towards(robot, (robot[0] + dy, robot[1] + dx))
 
+    def _free(self, cell) -> bool:
+        walkable = getattr(self, "walkable", None)
+        if not (0 <= cell[0] < grid.N_ROWS and 0 <= cell[1] < grid.N_COLS):
+            return False
+        return walkable is None or bool(walkable[cell])
+
     def act(self, state) -> int:
-        x = self.observe(state)
-        with torch.no_grad():
-            log_p, _ = self.network(x[None])
-        p = log_p[0].exp().numpy().astype(np.float64)
-        action = int(self.rng.choice(len(p), p=p / p.sum())) if self.sample else int(p.argmax())
+        logits = self._forward.logits(self.observe(state))
+        if self.sample:
+            p = np.exp(logits - logits.max())
+            action = int(self.rng.choice(len(p), p=p / p.sum()))
+        else:
+            action = int(np.argmax(logits))
         return self.move(state.robot, action)
 
     # ------------------------------------------------------------------ saving
@@ -148,115 +179,247 @@ class GridSACADRLPolicy(Policy):
         return policy
 
 
+class GoalRelativeEnv(gym.Wrapper):
+    """A :class:`~crowdnav.env.CrowdNavEnv` seen and driven as Grid-SA-CADRL sees and drives it.
+
+    Observations are cadrl_ros's 75 values (:meth:`GridSACADRLPolicy.observe`),
+    actions the 9 goal-relative grid actions (:meth:`GridSACADRLPolicy.move`),
+    and the reward gains the potential-based progress term ``shaping *
+    (d(s) - d(s'))``, with ``d`` the shortest walkable path to the goal in
+    steps: it rewards progress without changing which policies are optimal
+    (Ng, Harada, Russell, ICML 1999), so a fresh grid head learns from the
+    first episodes instead of waiting for a random walk to hit the goal.
+    """
+
+    def __init__(self, env, policy: GridSACADRLPolicy, shaping: float = 0.05):
+        super().__init__(env)
+        self.policy, self.shaping = policy, float(shaping)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (INPUT_SIZE,), np.float32)
+        self.action_space = gym.spaces.Discrete(len(grid.MOVES))
+
+    def reset(self, *, seed=None, options=None):
+        _, info = self.env.reset(seed=seed, options=options)
+        sim = self.env.unwrapped.sim
+        self.policy.reset(sim.scene, sim.episode, sim.walkable)
+        return self._observe(), _renamed(info)
+
+    def _observe(self):
+        return self.policy.observe(self.env.unwrapped.sim.state()).astype(np.float32)
+
+    def step(self, action):
+        sim = self.env.unwrapped.sim
+        before = sim.robot
+        _, r, terminated, truncated, info = self.env.step(self.policy.move(before, int(action)))
+        d = self.policy.steps_to_goal
+        r += self.shaping * (d(before) - d(sim.robot))
+        return self._observe(), float(r), terminated, truncated, _renamed(info)
+
+
+def _renamed(info: dict) -> dict:
+    # stable-baselines3 reads info["episode"] as its Monitor's episode statistics.
+    info = dict(info)
+    info["episode_index"] = info.pop("episode")
+    return info
+
+
+def _sb3_policy_class():
+    """stable-baselines3's actor-critic with GA3C-CADRL's LSTM + FC body as the
+    shared features extractor and no further hidden layers, so its action and
+    value nets are the 256 -> 9 grid head and the 256 -> 1 value head."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    class Body(BaseFeaturesExtractor):
+        def __init__(self, observation_space):
+            super().__init__(observation_space, features_dim=256)
+            self.net = GA3CNetwork()
+
+        def forward(self, x):
+            # SB3 batches float32 observations; the count must stay integral.
+            return self.net.body(x)
+
+    class Policy(ActorCriticPolicy):
+        def __init__(self, *args, **kwargs):
+            # Orthogonal re-initialisation would erase the checkpoint's body.
+            super().__init__(*args, features_extractor_class=Body,
+                             net_arch=dict(pi=[], vf=[]), ortho_init=False, **kwargs)
+
+    return Policy
+
+
+def _load_into_sb3(model, network: GridNetwork) -> None:
+    with torch.no_grad():
+        model.policy.features_extractor.net.load_state_dict(network.base.state_dict())
+        model.policy.action_net.load_state_dict(network.grid_head.state_dict())
+        model.policy.value_net.load_state_dict(network.base.logits_v.state_dict())
+
+
+def _from_sb3(model) -> GridNetwork:
+    network = GridNetwork(GA3CNetwork())
+    with torch.no_grad():
+        network.base.load_state_dict(model.policy.features_extractor.net.state_dict())
+        network.grid_head.load_state_dict(model.policy.action_net.state_dict())
+        network.base.logits_v.load_state_dict(model.policy.value_net.state_dict())
+    return network.eval()
+
+
+def snapshot_path(path, n_episodes: int) -> Path:
+    """Where the weights after ``n_episodes`` training episodes sit beside ``path``."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}_{int(n_episodes)}{path.suffix}")
+
+
+def validate(policy, scene, episodes, step_cap: int = 100) -> dict:
+    """The greedy policy's summary (:func:`crowdnav.evaluate.summarise`) on ``episodes``."""
+    from crowdnav.evaluate import evaluate, summarise
+
+    return summarise(evaluate(policy, scene, episodes, n_jobs=1, step_cap=step_cap))
+
+
 def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 1000,
-                       seed: int = 0, lr: float = 3e-4, gamma: float = 0.97, lam: float = 0.95,
-                       entropy: float = 0.01, shaping: float = 0.05, step_cap: int = 100,
+                       validation=None, snapshots=(), validate_every: int = 250,
+                       seed: int = 0, n_envs: int = 4, n_steps: int = 256, lr: float = 1e-4,
+                       gamma: float = 0.97, lam: float = 0.95, entropy: float = 0.01,
+                       clip: float = 0.1, n_epochs: int = 4, batch_size: int = 256,
+                       shaping: float = 0.05, reward=None, step_cap: int = 100,
                        progress: bool = False):
-    """Train Grid-SA-CADRL by advantage actor-critic, one episode per update.
+    """Train Grid-SA-CADRL with stable-baselines3's PPO over a vectorised CrowdNavEnv.
+
+    The paper trains its grid variant from the SA-CADRL checkpoint for 1000
+    episodes (section IV-B-2).  Here the LSTM + FC body and the value head
+    start from the cadrl_ros checkpoint and the grid head from the
+    checkpoint's nearest actions (:class:`GridNetwork`); PPO (Schulman et
+    al. 2017) updates them on ``n_envs`` copies of
+    :class:`~crowdnav.env.CrowdNavEnv` stepped in one process
+    (:class:`GoalRelativeEnv`), whose episodes are drawn from ``episodes``
+    (the time split's training window).  The greedy policy is scored on the
+    fixed ``validation`` set every ``validate_every`` episodes: that is the
+    training log and the learning curve.
 
     Parameters
     ----------
     scene : crowdnav.sim.Scene
     episodes : crowdnav.sim.EpisodeSet
-        Training episodes (the time split's training window); episode ``i``
-        of training is ``episodes[i % len(episodes)]``.
+        Training episodes.
     checkpoint_prefix : path-like
         The cadrl_ros checkpoint the body starts from.
-    shaping : float, default 0.05
-        Weight of the potential-based shaping term ``shaping * (d(s) -
-        d(s'))``, with ``d`` the shortest walkable path to the goal in steps:
-        it rewards progress without changing which policies are optimal (Ng,
-        Harada, Russell, ICML 1999), and lets a fresh grid head learn from the
-        first episodes instead of waiting for a random walk to hit the goal.
-    n_episodes, seed, lr, gamma, lam, entropy, step_cap
-        The schedule; the same seed gives the same weights on the CPU.
+    n_episodes : int
+        Finished training episodes (over all environments) before stopping.
+    validation : crowdnav.sim.EpisodeSet, optional
+        The fixed validation episodes (none: no validation rows in the log).
+    snapshots : iterable of int
+        Episode counts at which to keep a copy of the greedy policy too (e.g.
+        1000, the paper's budget, on the way to a plateau).
+    reward : dict, optional
+        Overrides of :data:`crowdnav.env.REWARD_WEIGHTS`; the default makes
+        a collision the robot causes cost as much as fifty steps of delay.
+    shaping : float
+        Weight of the progress term (:class:`GoalRelativeEnv`).
+    seed, n_envs, n_steps, lr, gamma, lam, entropy, clip, n_epochs, batch_size, step_cap
+        The schedule; PPO's ``n_steps`` is per environment.  The same seed
+        gives the same weights on the CPU.
 
     Returns
     -------
-    policy : GridSACADRLPolicy
-        Trained, greedy, with ``metadata``.
-    history : pandas.DataFrame
-        Per training episode: ``return, steps, reached, caused, suffered``.
+    policies : dict of int -> GridSACADRLPolicy
+        The greedy policy at each snapshot and at ``n_episodes``, with ``metadata``.
+    log : pandas.DataFrame
+        One row per validation: ``episodes, timesteps, seconds`` and the
+        validation ``delay (%), success rate, timeouts, SR, SP, MRP, held,
+        swaps``, plus the training episodes' mean ``caused`` and ``suffered``
+        collisions since the previous row.
     """
     import pandas as pd
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from crowdnav.sim import Simulator
+    from crowdnav.env import CrowdNavEnv
 
-    torch.manual_seed(seed)
-    previous = torch.are_deterministic_algorithms_enabled()
-    torch.use_deterministic_algorithms(True)
+    weights = {**REWARD_WEIGHTS, **(reward or {})}
+    walkable = episodes.walkable_for(scene)
+    if walkable is not scene.walkable:
+        raise ValueError("train on walled episodes (open_grid=False)")
+    snapshots = sorted({int(n) for n in snapshots if 0 < int(n) < n_episodes} | {n_episodes})
+
+    def make(i):
+        def build():
+            env = CrowdNavEnv(scene, episodes, n_observed=1, step_cap=step_cap,
+                              reward_goal=weights["goal"], reward_caused=weights["caused"],
+                              reward_suffered=weights["suffered"], reward_step=weights["step"])
+            net = GridNetwork(GA3CNetwork())  # only its observer is used
+            return GoalRelativeEnv(env, GridSACADRLPolicy(net), shaping)
+        return build
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one core: the machine is shared, and it is deterministic
     start = time.perf_counter()
     try:
-        network = GridNetwork(load_ga3c_network(checkpoint_prefix), seed=seed).train()
-        optimiser = torch.optim.Adam(network.parameters(), lr=lr)
-        policy = GridSACADRLPolicy(network, sample=True)
-        seeds = np.random.SeedSequence(seed).spawn(n_episodes)
-        walkable = episodes.walkable_for(scene)
-        rows = []
-        iterator = range(n_episodes)
-        if progress:
-            from tqdm.auto import tqdm
+        vec = DummyVecEnv([make(i) for i in range(n_envs)])
+        vec.seed(seed)
+        model = PPO(_sb3_policy_class(), vec, learning_rate=lr, n_steps=n_steps,
+                    batch_size=batch_size, n_epochs=n_epochs, gamma=gamma, gae_lambda=lam,
+                    clip_range=clip, ent_coef=entropy, seed=seed, device="cpu", verbose=0)
+        _load_into_sb3(model, GridNetwork(load_ga3c_network(checkpoint_prefix)))
+        log, policies = [], {}
+        meta = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)", "seed": seed,
+                "n_envs": n_envs, "n_steps": n_steps, "lr": lr, "gamma": gamma, "lam": lam,
+                "entropy": entropy, "clip": clip, "n_epochs": n_epochs,
+                "batch_size": batch_size, "shaping": shaping, "step_cap": step_cap,
+                "reward": weights, "episodes_seed": episodes.seed,
+                "episodes_window": list(episodes.window or ()),
+                "validation_seed": None if validation is None else validation.seed}
 
-            iterator = tqdm(iterator, desc="training Grid-SA-CADRL")
-        for i in iterator:
-            episode = episodes[i % len(episodes)]
-            sim = Simulator(scene, episode, walkable, step_cap)
-            policy.reset(scene, episode, walkable, np.random.default_rng(seeds[i]))
-            observations, actions, rewards = [], [], []
-            caused = suffered = 0
-            while not sim.done:
-                state = sim.state()
-                observations.append(policy.observe(state))
-                with torch.no_grad():
-                    log_p, _ = network(observations[-1][None])
-                p = log_p[0].exp().numpy().astype(np.float64)
-                action = int(policy.rng.choice(len(p), p=p / p.sum()))
-                hits = sim.step(policy.move(state.robot, action))
-                actions.append(action)
-                progress_made = policy.steps_to_goal(state.robot) - policy.steps_to_goal(sim.robot)
-                rewards.append(reward(hits, sim.reached) + shaping * progress_made)
-                caused += hits.SP + hits.MRP + hits.swaps
-                suffered += hits.SR + hits.held
-            if observations:
-                _update(network, optimiser, observations, actions, rewards, sim.reached,
-                        gamma, lam, entropy)
-            rows.append({"episode": i, "return": float(sum(rewards)), "steps": sim.steps,
-                         "reached": sim.reached, "caused": caused, "suffered": suffered})
+        def record(done, caused, suffered, timesteps):
+            network = _from_sb3(model)
+            row = {"episodes": done, "timesteps": timesteps,
+                   "seconds": time.perf_counter() - start,
+                   "caused per episode": caused, "suffered per episode": suffered}
+            if validation is not None:
+                s = validate(GridSACADRLPolicy(network), scene, validation, step_cap)
+                row.update({k: s[k] for k in ("delay (%)", "success rate", "timeouts", "SR",
+                                              "SP", "MRP", "held", "swaps")})
+            log.append(row)
+            return network
+
+        class Progress(BaseCallback):
+            def __init__(self):
+                super().__init__()
+                self.done, self.caused, self.suffered, self.finished = 0, 0, 0, 0
+                self.next_log = 0
+                self.bar = None
+                if progress:
+                    from tqdm.auto import tqdm
+
+                    self.bar = tqdm(total=n_episodes, desc="training Grid-SA-CADRL")
+
+            def _on_step(self) -> bool:
+                for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                    c = info["step_collisions"]
+                    self.caused += c["SP"] + c["MRP"] + c["swaps"]
+                    self.suffered += c["SR"] + c["held"]
+                    if done:
+                        self.done += 1
+                        self.finished += 1
+                        if self.bar is not None:
+                            self.bar.update(1)
+                        if self.done in snapshots:
+                            network = _from_sb3(model)
+                            policy = GridSACADRLPolicy(network)
+                            policy.metadata = {**meta, "n_episodes": self.done,
+                                               "train_seconds": time.perf_counter() - start}
+                            policies[self.done] = policy
+                if self.done >= self.next_log or self.done >= n_episodes:
+                    n = max(self.finished, 1)
+                    record(self.done, self.caused / n, self.suffered / n, self.num_timesteps)
+                    self.caused = self.suffered = self.finished = 0
+                    self.next_log = (self.done // validate_every + 1) * validate_every
+                return self.done < n_episodes
+
+        callback = Progress()
+        model.learn(total_timesteps=10**9, callback=callback)
+        if callback.bar is not None:
+            callback.bar.close()
     finally:
-        torch.use_deterministic_algorithms(previous)
-    network.eval()
-    trained = GridSACADRLPolicy(network)
-    trained.metadata = {"format": MODEL_FORMAT, "n_episodes": n_episodes, "seed": seed,
-                        "lr": lr, "gamma": gamma, "lam": lam, "entropy": entropy,
-                        "shaping": shaping,
-                        "step_cap": step_cap, "episodes_seed": episodes.seed,
-                        "episodes_window": list(episodes.window or ()),
-                        "reward": dict(REWARD_WEIGHTS),
-                        "train_seconds": time.perf_counter() - start}
-    return trained, pd.DataFrame(rows)
-
-
-def _update(network, optimiser, observations, actions, rewards, reached, gamma, lam, entropy):
-    x = torch.tensor(np.array(observations), dtype=torch.float32)
-    log_p, values = network(x)
-    with torch.no_grad():
-        v = values.numpy()
-        # Bootstrap from the last value unless the episode really ended at the goal.
-        nxt = np.append(v[1:], 0.0 if reached else v[-1])
-        deltas = np.asarray(rewards) + gamma * nxt - v
-        advantages = np.zeros_like(deltas)
-        running = 0.0
-        for t in range(len(deltas) - 1, -1, -1):
-            running = deltas[t] + gamma * lam * running
-            advantages[t] = running
-        returns = torch.tensor(advantages + v, dtype=torch.float32)
-        adv = torch.tensor(advantages, dtype=torch.float32)
-    chosen = log_p[torch.arange(len(actions)), torch.tensor(actions)]
-    policy_loss = -(chosen * adv).mean()
-    value_loss = 0.5 * ((returns - values) ** 2).mean()
-    entropy_bonus = -(log_p.exp() * log_p).sum(dim=1).mean()
-    loss = policy_loss + value_loss - entropy * entropy_bonus
-    optimiser.zero_grad()
-    loss.backward()
-    nn.utils.clip_grad_norm_(network.parameters(), 1.0)
-    optimiser.step()
+        torch.set_num_threads(threads)
+    return policies, pd.DataFrame(log)
