@@ -154,9 +154,10 @@ class NumpyForward:
         others = z[1 + HOST_SIZE :].reshape(N_OTHER, OTHER_SIZE)
         for k in range(count):
             gates = others[k] @ self.w_ih + h @ self.w_hh + self.b
-            i, f, g, o = np.split(gates, 4)
-            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
-            h = _sigmoid(o) * np.tanh(c)
+            sig = _sigmoid(gates)
+            g = np.tanh(gates[2 * HIDDEN : 3 * HIDDEN])
+            c = sig[HIDDEN : 2 * HIDDEN] * c + sig[:HIDDEN] * g
+            h = sig[3 * HIDDEN :] * np.tanh(c)
         out = np.concatenate([z[1 : 1 + HOST_SIZE], h])
         for w, b in self.layers:
             out = np.maximum(out @ w + b, 0.0)
@@ -312,6 +313,7 @@ class SACADRLPolicy(Policy):
         self._to_goal = distances_to(self.walkable, episode.goal)
         self._paths = {}
         self._subgoal_key = None
+        self._open = bool(self.walkable.all())
         self.cell = tuple(episode.start)
         self.position = _centre(self.cell)
         goal = self.subgoal(self.cell)
@@ -327,29 +329,34 @@ class SACADRLPolicy(Policy):
         """The next ``lookahead`` cells of the shortest walkable path from ``cell``."""
         cell = tuple(cell)
         if cell not in self._paths:
-            goal = np.asarray(self.episode.goal)
+            goal = tuple(int(v) for v in self.episode.goal)
             path, here = [], cell
             for _ in range(self.lookahead):
                 if self._to_goal[here] <= 0 or not np.isfinite(self._to_goal[here]):
                     break
                 options = [tuple(int(v) for v in c) for c in grid.neighbours(here, self.walkable)]
                 if self.tie_break == "goal":
-                    here = min(options, key=lambda c: (self._to_goal[c],
-                                                       float(np.hypot(*(np.subtract(c, goal))))))
+                    here = min(options, key=lambda c: (self._to_goal[c], (c[0] - goal[0]) ** 2
+                                                       + (c[1] - goal[1]) ** 2))
                 else:
                     here = min(options, key=lambda c: (self._to_goal[c], c))
                 path.append(here)
             self._paths[cell] = path
         return self._paths[cell]
 
-    def _clear(self, a, b) -> bool:
-        """Whether the straight segment between two points (cell units, (x, y)) stays on
-        walkable cells."""
-        n = int(np.ceil(np.hypot(*(b - a)) * 4)) + 2
-        points = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
-        cols, rows = np.floor(points[:, 0]).astype(int), np.floor(points[:, 1]).astype(int)
+    def _visible(self, origin, targets) -> np.ndarray:
+        """For each target point, whether the segment from ``origin`` stays on walkable
+        cells (sampled every quarter cell or finer)."""
+        if self._open:
+            return np.ones(len(targets), bool)
+        n = int(np.ceil(np.abs(targets - origin).max() * 4)) + 2
+        f = np.linspace(0.0, 1.0, n)[None, :, None]
+        points = origin + f * (targets - origin)[:, None, :]
+        cols = np.floor(points[..., 0]).astype(int)
+        rows = np.floor(points[..., 1]).astype(int)
         inside = (rows >= 0) & (rows < grid.N_ROWS) & (cols >= 0) & (cols < grid.N_COLS)
-        return bool(inside.all() and self.walkable[rows, cols].all())
+        ok = self.walkable[rows.clip(0, grid.N_ROWS - 1), cols.clip(0, grid.N_COLS - 1)]
+        return (inside & ok).all(axis=1)
 
     def subgoal(self, cell, position=None) -> np.ndarray:
         """The (sub)goal in continuous cell units ``(x, y)``.
@@ -372,15 +379,21 @@ class SACADRLPolicy(Policy):
         if getattr(self, "_subgoal_key", None) == key:
             return self._subgoal_value
         best = cell
-        for step in self._path(cell):
-            if self.slide:
-                if not self._clear(origin, _centre(step)):
-                    break
-            else:
+        path = self._path(cell)
+        if self.slide and path:
+            visible = self._visible(origin, np.array([_centre(c) for c in path]))
+            blocked = np.flatnonzero(~visible)
+            seen = len(path) if len(blocked) == 0 else int(blocked[0])
+            # The next path cell is one king move away, which the grid always
+            # allows; a sight line grazing a wall corner must not hide it, or the
+            # sub-goal becomes the robot's own cell and the network stops.
+            best = path[max(seen, 1) - 1]
+        else:
+            for step in path:
                 line = grid.rasterise_segment(cell, step)
                 if not self.walkable[line[:, 0], line[:, 1]].all():
                     break
-            best = step
+                best = step
         target = _centre(best)
         d = target - origin
         far = float(np.hypot(*d))
