@@ -32,6 +32,7 @@ from crowdnav.policies.base import Policy, action_towards
 from crowdnav.tfbundle import read_bundle
 
 __all__ = [
+    "ABLATION",
     "ACTIONS",
     "GA3CNetwork",
     "INPUT_MEAN",
@@ -489,6 +490,22 @@ class SACADRLPolicy(Policy):
         d = self.subgoal(self.cell, self.position) - self.position
         if d.any():
             self.heading = float(np.arctan2(d[1], d[0]))
+
+
+_BEFORE = dict(tie_break="index", decisions_per_step=1, slide=False, lookahead=8,
+               subgoal_distance=12, radius=0.5, pedestrian_radius=0.5)
+
+ABLATION = [
+    ("before: smallest-index sub-goals, 1 decision per step, turn at walls, radii 0.5 + 0.5",
+     _BEFORE),
+    ("+ sub-goals tie-broken towards the goal", {**_BEFORE, "tie_break": "goal"}),
+    ("+ 5 decisions per step", {**_BEFORE, "tie_break": "goal", "decisions_per_step": 5}),
+    ("+ slide along walls, sight from the real position, 32-cell look-ahead",
+     {"radius": 0.5, "pedestrian_radius": 0.5}),
+    ("+ cadrl_ros-scale radii 0.55 and 0.33 (the default)", {}),
+]
+"""The changes that make :class:`SACADRLPolicy` drive as cadrl_ros does, one at a time:
+``(label, constructor arguments)``, each row adding one change to the row above."""
 
 
 def geometric_floor(episodes, walkable) -> np.ndarray:
