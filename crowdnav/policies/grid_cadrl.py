@@ -1,18 +1,20 @@
-"""Grid-SA-CADRL: the GA3C-CADRL body with a 9-move grid head, trained by actor-critic
+"""Grid-SA-CADRL: the GA3C-CADRL body with a 9-move grid head, trained by PPO
 (paper, section IV-B-2, Fig. 5's variant).
 
 The LSTM(64) and the three 256-unit layers start from the cadrl_ros
 checkpoint; the value head is the checkpoint's; a new policy head maps the
 256 features to the 9 grid moves of :data:`crowdnav.grid.MOVES` (the paper:
 "a move into one of the 8 neighbouring grid squares or standing still", so
-the robot can also move backwards).  Training is advantage actor-critic on
-whole episodes (returns with generalised advantage estimation), on episodes
-that start in the training window of the time split only.
+the robot can also move backwards).  Training is stable-baselines3's PPO
+(Schulman et al. 2017) over a vectorised :class:`~crowdnav.env.CrowdNavEnv`,
+on episodes that start in the training window of the time split only, with
+a fixed validation set scored as it goes (:func:`train_grid_sacadrl`).
 
 Reward, in the spirit of GA3C-CADRL (Everett et al. 2018):
 :data:`crowdnav.env.REWARD_WEIGHTS` -- ``+1`` for reaching the goal,
-``-0.25`` per collision the robot causes (SP, MRP, swap), ``-0.1`` per
-collision it suffers standing (SR, held), ``-0.01`` per step.
+``-0.5`` per collision the robot causes (SP, MRP, swap), ``-0.1`` per
+collision it suffers standing (SR, held), ``-0.01`` per step, plus a
+potential-based progress term (:class:`GoalRelativeEnv`).
 """
 
 from __future__ import annotations
@@ -380,6 +382,10 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
                 row.update({k: s[k] for k in ("delay (%)", "success rate", "timeouts", "SR",
                                               "SP", "MRP", "held", "swaps")})
             log.append(row)
+            if progress:
+                from tqdm.auto import tqdm
+
+                tqdm.write(", ".join(f"{k} {v:.4g}" for k, v in row.items()))
             return network
 
         class Progress(BaseCallback):
