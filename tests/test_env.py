@@ -32,3 +32,21 @@ def test_reset_with_seed_is_reproducible_and_steps_follow_gymnasium(write_annota
     assert isinstance(reward, float) and not terminated and "collisions" in info
     obs, info = env.reset(options={"episode": 2})
     assert info["episode"] == 2
+
+
+def test_goal_relative_env_follows_gymnasium_and_rewards_progress(write_annotations):
+    from crowdnav.env import REWARD_WEIGHTS
+    from crowdnav.policies.cadrl import GA3CNetwork
+    from crowdnav.policies.grid_cadrl import GoalRelativeEnv, GridNetwork, GridSACADRLPolicy
+
+    scene = small_scene(write_annotations).without_pedestrians()
+    episodes = EpisodeSet.generate(scene, 8, seed=0, window=(0, 30))
+    env = GoalRelativeEnv(CrowdNavEnv(scene, episodes),
+                          GridSACADRLPolicy(GridNetwork(GA3CNetwork())), shaping=0.05)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=1)
+    assert obs.shape == (75,) and "episode_index" in info and "episode" not in info
+    _, r, *_ = env.step(1)  # straight at the goal, nobody in the way: one step closer
+    assert np.isclose(r, REWARD_WEIGHTS["step"] + 0.05)
+    _, r, *_ = env.step(0)  # standing still earns nothing but the step cost
+    assert np.isclose(r, REWARD_WEIGHTS["step"])
