@@ -72,9 +72,18 @@ def use_style() -> None:
 
 
 def subplots(*args, **kwargs):
-    """:func:`matplotlib.pyplot.subplots` in the house style."""
+    """:func:`matplotlib.pyplot.subplots` in the house style.
+
+    The style applies to this figure only (through :func:`matplotlib.rc_context`).
+    """
     with mpl.rc_context(STYLE):
-        return plt.subplots(*args, **kwargs)
+        fig, axes = plt.subplots(*args, **kwargs)
+        # The first figure of a Jupyter kernel loads the inline backend, which
+        # turns interactive mode on; leaving the context would restore the
+        # mode of before (off), and no later figure would be shown.
+        interactive = mpl.is_interactive()
+    mpl.interactive(interactive)
+    return fig, axes
 
 
 def set_figures_dir(path: os.PathLike | str | None) -> None:

@@ -2,6 +2,7 @@
 nbval beside these tests (regenerate them with the command in the README)."""
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -44,3 +45,49 @@ def test_every_source_notebook_has_a_golden_copy_of_the_same_code(path):
     assert normalise(golden_code) == normalise(source_code), (
         f"{golden} is stale: its code differs from {path}; regenerate it"
     )
+
+
+# The executed copies checked below: the golden copies, or a folder of freshly
+# executed notebooks (``crowdnav reproduce --smoke --output DIR``) named by
+# $CROWDNAV_EXECUTED, to check a change before the goldens are regenerated.
+EXECUTED = Path(os.environ.get("CROWDNAV_EXECUTED") or GOLDEN)
+
+
+def _executed(name):
+    path = EXECUTED / name
+    if not path.is_file():
+        pytest.fail(f"no executed copy {path}; "
+                    f"run `crowdnav reproduce --smoke --output {EXECUTED}`")
+    return json.loads(path.read_text())
+
+
+def _source(cell):
+    return "".join(cell["source"]) if isinstance(cell["source"], list) else cell["source"]
+
+
+def _shows(cell, mime):
+    return any(mime in o.get("data", {}) for o in cell.get("outputs", []))
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_every_cell_that_saves_a_figure_shows_it(path):
+    """A figure written to figures/ is also on the page, where it is made
+    (nbval does not compare images, so it would not notice)."""
+    cells = [c for c in _executed(path.name)["cells"] if c["cell_type"] == "code"]
+    saving = [i for i, c in enumerate(cells, start=1) if "savefig(" in _source(c)]
+    blank = [i for i, c in enumerate(cells, start=1)
+             if i in saving and not _shows(c, "image/png")]
+    assert saving, f"{path.name} saves no figure; the test looks for savefig( calls"
+    assert not blank, (f"{EXECUTED / path.name}: code cells {blank} save a figure but show "
+                       "no image")
+
+
+def test_notebook_04_shows_both_episodes_as_animations():
+    cells = [c for c in _executed("04_planning.ipynb")["cells"] if c["cell_type"] == "code"]
+    animations = [c for c in cells if "animation_html(" in _source(c)]
+    assert len(animations) == 2, "one D* Lite episode and one RL episode, animated"
+    for cell in animations:
+        html = "".join(o["data"]["text/html"] for o in cell.get("outputs", [])
+                       if "text/html" in o.get("data", {}))
+        assert "<img id=" in html and "animation" in html.lower(), (
+            "an animation cell shows no to_jshtml player")
