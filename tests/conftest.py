@@ -3,19 +3,29 @@
 ``CROWDNAV_REQUIRE_DATA=1`` (as in CI) turns the skip into a failure."""
 
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 import pytest
 
+_scratch: Path | None = None
+
 
 def pytest_configure(config):
+    global _scratch
     # Absolute paths: nbval starts its kernels in the notebook's folder.
     if os.environ.get("CROWDNAV_DATA"):
         os.environ["CROWDNAV_DATA"] = str(Path(os.environ["CROWDNAV_DATA"]).absolute())
-    scratch = Path(tempfile.mkdtemp(prefix="crowdnav-tests-"))
-    os.environ.setdefault("CROWDNAV_CACHE", str(scratch / "cache"))
-    os.environ["CROWDNAV_FIGURES"] = str(scratch / "figures")
+    _scratch = Path(tempfile.mkdtemp(prefix="crowdnav-tests-"))
+    os.environ.setdefault("CROWDNAV_CACHE", str(_scratch / "cache"))
+    os.environ["CROWDNAV_FIGURES"] = str(_scratch / "figures")
+
+
+def pytest_unconfigure(config):
+    # The figures and caches of a run (some 16 MB) are of no use after it.
+    if _scratch is not None:
+        shutil.rmtree(_scratch, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
