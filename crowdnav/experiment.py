@@ -8,13 +8,15 @@ result for the same arguments.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["PREDICTORS", "cnn_path", "forest_path", "grid_policy_path", "held_out_episodes",
-           "load_extension", "load_scene", "make_predictor", "time_split"]
+__all__ = ["PREDICTORS", "cnn_path", "extension_class", "forest_path", "grid_policy_path",
+           "held_out_episodes", "load_extension", "load_scene", "make_predictor", "time_split"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
               "none")
@@ -114,9 +116,22 @@ def load_extension(spec: str):
     -------
     crowdnav.predictors.Predictor or crowdnav.policies.Policy
     """
+    cls = extension_class(spec)
+    _pickle_by_value(sys.modules[cls.__module__])
+    return cls()
+
+
+def extension_class(spec: str) -> type:
+    """The class ``"module:ClassName"`` names, imported but not constructed
+    (constructing may train a model), so that a typo is caught at once.
+
+    Raises
+    ------
+    ValueError
+        When the module does not import, or has no such Predictor or Policy.
+    """
     import importlib
     import os
-    import sys
 
     from crowdnav.policies import Policy
     from crowdnav.predictors import Predictor
@@ -135,8 +150,7 @@ def load_extension(spec: str):
         raise ValueError(f"{module_name!r} has no {class_name!r}")
     if not (isinstance(cls, type) and issubclass(cls, (Predictor, Policy))):
         raise ValueError(f"{spec} is neither a crowdnav Predictor nor a Policy subclass")
-    _pickle_by_value(module)
-    return cls()
+    return cls
 
 
 def _pickle_by_value(module) -> None:
@@ -159,7 +173,7 @@ def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None)
         return episodes.head(n) if n else episodes
     path = Path(name)
     if path.suffix == ".csv" and path.is_file():
-        return EpisodeSet.load(path)
+        return EpisodeSet.load(path, scene)
     raise ValueError(f"--episodes must be 'held-out', 'authors' or an episode CSV, got {name!r}")
 
 

@@ -2,9 +2,11 @@
 
 Each notebook under ``notebooks/`` named ``NN_name.ipynb`` is executed into
 the output folder (``build/notebooks/`` by default) with the parameters it
-declares in its cell tagged ``parameters`` (DESIGN.md: ``smoke``, ``seed``,
-``n_jobs``, ...).  The run stops at the first failing notebook and says
-which cell failed and where the partly executed copy is.
+declares in its cell tagged ``parameters`` (docs/design.md: ``smoke``, ``seed``,
+``n_jobs``, ...), and written again as HTML (``build/html/`` by default, through
+nbconvert) so that it can be read in a browser, every figure in place, without
+Jupyter.  The run stops at the first failing notebook and says which cell
+failed and where the partly executed copy is.
 
 A full run writes its figures and tables into ``figures/`` (committed); a
 smoke run writes them into ``build/smoke/figures/`` so it never overwrites
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +37,7 @@ class Result:
     notebook: Path
     output: Path
     seconds: float
+    html: Path | None = None
 
 
 def notebooks_dir() -> Path:
@@ -100,6 +104,7 @@ def run(
     n_jobs: int = 1,
     output_dir: os.PathLike | str | None = None,
     figures_dir: os.PathLike | str | None = None,
+    html_dir: os.PathLike | str | None = None,
     data_home: os.PathLike | str | None = None,
     fetch_missing: bool = True,
     notebooks: os.PathLike | str | None = None,
@@ -123,6 +128,9 @@ def run(
         ``build/smoke/notebooks`` for a smoke run).
     figures_dir : path-like, optional
         Where figures and tables go (default as above).
+    html_dir : path-like, optional
+        Where the HTML copy of each executed notebook goes (default
+        ``build/html``, or ``build/smoke/html`` for a smoke run).
     data_home : path-like, optional
         The data home; missing data sets are fetched first unless
         ``fetch_missing`` is False.
@@ -134,32 +142,47 @@ def run(
         ``"module:ClassName"`` predictors or policies of your own, for the
         notebooks that declare ``extra`` (05 adds them to its tables); the
         current folder is put on the kernels' ``PYTHONPATH`` so they import.
+        Each is imported (not constructed) before the first notebook runs.
 
     Raises
     ------
     NotebookFailed
         At the first notebook that raises.
+    ValueError
+        Before any notebook, for an ``extra`` that does not import.
+    crowdnav.data.DataError
+        When a data set in the data home does not verify (``fetch_missing``).
     """
-    import papermill
-    from papermill.exceptions import PapermillExecutionError
-
     root = _checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
     output_dir = Path(output_dir) if output_dir else build / "notebooks"
+    html_dir = Path(html_dir) if html_dir else build / "html"
     if figures_dir:
         figures = Path(figures_dir)
     else:
         figures = build / "figures" if smoke else root / "figures"
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
+    if extra:
+        from crowdnav.experiment import extension_class
+
+        # Now, not when notebook 05 reaches them after the others have run.
+        for spec in extra:
+            extension_class(spec)
 
     if fetch_missing:
         from crowdnav import fetch
+        from crowdnav.data import DataError
 
         missing = [name for name, problems in fetch.status(home).items() if problems]
         if missing:
             log(f"fetching {', '.join(missing)} into {home}")
-            fetch.fetch(missing, home)
+            try:
+                fetch.fetch(missing, home)
+            except DataError as err:
+                raise DataError(
+                    f"{err} Or pass --no-fetch to run on the data as it is, at the risk of "
+                    "figures and tables that are not the pinned data's.", err.path) from None
 
     # The kernels inherit the environment: absolute paths, since they run in
     # the notebooks' folder.
@@ -167,6 +190,7 @@ def run(
     os.environ["CROWDNAV_FIGURES"] = str(figures.absolute())
     output_dir.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
+    html_dir.mkdir(parents=True, exist_ok=True)
 
     started = time.time()
     if backend or scheduler:
@@ -178,6 +202,34 @@ def run(
             p for p in [os.getcwd(), os.environ.get("PYTHONPATH")] if p)
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
               "scheduler": scheduler, "extra": list(extra)}
+    with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
+        results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
+    written = sorted(p for p in figures.iterdir() if p.is_file() and p.stat().st_mtime >= started)
+    log(f"wrote {plural(len(written), 'figure or table', 'figures and tables')} into "
+        f"{figures}:")
+    for p in written:
+        log(f"  {p.name}")
+    if results:
+        log(f"read the executed notebooks in a browser: {html_dir}/*.html")
+    return results
+
+
+def _local_kernels(folder: str):
+    """Kernel configuration: talk to the kernels over Unix sockets in ``folder``.
+
+    The kernels run on this machine, so TCP (the default) is not needed, and
+    ipykernel warns on every start that TCP without encryption can be
+    eavesdropped.
+    """
+    from traitlets.config import Config
+
+    return Config({"KernelManager": {"transport": "ipc", "ip": os.path.join(folder, "kernel")}})
+
+
+def _run_all(todo, values, output_dir: Path, html_dir: Path, config, log) -> list[Result]:
+    import papermill
+    from papermill.exceptions import PapermillExecutionError
+
     results = []
     for notebook in todo:
         declared = _declared_parameters(notebook)
@@ -192,14 +244,39 @@ def run(
                 kernel_name="python3",
                 cwd=str(notebook.parent),
                 progress_bar=sys.stderr.isatty(),
+                config=config,
             )
         except PapermillExecutionError as err:
             raise _failure(notebook, output, err) from None
         seconds = time.perf_counter() - start
-        results.append(Result(notebook, output, seconds))
-        log(f"  wrote {output} ({seconds:.0f} s)")
-    written = sorted(p for p in figures.iterdir() if p.is_file() and p.stat().st_mtime >= started)
-    log(f"wrote {len(written)} figures and tables into {figures}:")
-    for p in written:
-        log(f"  {p.name}")
+        html = write_html(output, html_dir / f"{notebook.stem}.html")
+        results.append(Result(notebook, output, seconds, html))
+        log(f"  wrote {output} ({seconds:.0f} s) and {html}")
     return results
+
+
+def write_html(notebook: os.PathLike | str, target: os.PathLike | str) -> Path:
+    """Write an executed notebook as one self-contained HTML page.
+
+    Figures are embedded (base64), and so are the ``to_jshtml`` animations,
+    so the page opens in any browser without Jupyter or the figures folder.
+    """
+    import logging
+
+    import nbconvert
+    import nbformat
+
+    # nbconvert warns of every figure without alternative text (it gives
+    # them a generic one), once per notebook: noise in a run's log.
+    quiet = logging.getLogger("crowdnav.reproduce.html")
+    quiet.setLevel(logging.ERROR)
+    target = Path(target)
+    nb = nbformat.read(notebook, as_version=4)
+    body, _ = nbconvert.HTMLExporter(log=quiet).from_notebook_node(nb)
+    target.write_text(body, encoding="utf-8")
+    return target
+
+
+def plural(n: int, one: str, many: str) -> str:
+    """``"1 notebook"``, ``"2 notebooks"``."""
+    return f"{n} {one if n == 1 else many}"
