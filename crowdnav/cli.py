@@ -9,6 +9,21 @@ import sys
 from crowdnav.data import DataError
 
 
+class UsageError(ValueError):
+    """A command line that cannot be run as given (exit status 2)."""
+
+
+def _count(text: str) -> int:
+    """argparse type of ``--n``: a whole number, 0 or more."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {n}")
+    return n
+
+
 def _fetch(args) -> int:
     from crowdnav import fetch
 
@@ -37,6 +52,7 @@ def _reproduce(args) -> int:
             n_jobs=args.n_jobs,
             output_dir=args.output,
             figures_dir=args.figures,
+            html_dir=args.html,
             data_home=args.data_home,
             fetch_missing=not args.no_fetch,
             backend=args.backend,
@@ -47,7 +63,7 @@ def _reproduce(args) -> int:
         print(f"crowdnav reproduce: {err}", file=sys.stderr)
         return 1
     total = sum(r.seconds for r in results)
-    print(f"done: {len(results)} notebooks in {total:.0f} s")
+    print(f"done: {reproduce.plural(len(results), 'notebook', 'notebooks')} in {total:.0f} s")
     return 0
 
 
@@ -63,6 +79,22 @@ def _evaluate(args) -> int:
     if args.policy not in ("dstar", "sacadrl", "grid-sacadrl") and ":" not in args.policy:
         raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, grid-sacadrl, "
                          "or module:ClassName")
+    if args.policy != "dstar":
+        # These shape D* Lite only; silently ignoring them would report a run
+        # the user did not ask for.
+        given = [f"--{k}" for k in ("predictor", "horizon", "radius")
+                 if getattr(args, k) is not None]
+        if given:
+            raise UsageError(f"{', '.join(given)} only apply to --policy dstar, "
+                             f"not to --policy {args.policy}")
+    args.predictor = "perfect" if args.predictor is None else args.predictor
+    args.horizon = 5 if args.horizon is None else args.horizon
+    args.radius = 1 if args.radius is None else args.radius
+    if not 1 <= args.horizon <= 5:
+        raise UsageError(f"--horizon must be 1..5 (steps of prediction), got {args.horizon}")
+    if args.n == 0 and args.episodes == "held-out":
+        raise UsageError("--n must be at least 1 for held-out episodes (0 means all only for "
+                         "--episodes authors)")
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
@@ -119,10 +151,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="Reproduce 'A comparative evaluation of machine learning methods for "
         "robot navigation through human crowds'.",
     )
-    parser.add_argument("--data-home", help="data home (default: $CROWDNAV_DATA, else data/)")
+    data_help = "data home (default: $CROWDNAV_DATA, else data/)"
+    parser.add_argument("--data-home", help=data_help)
+    # Also after the subcommand (`crowdnav reproduce --data-home X`); SUPPRESS
+    # keeps a subcommand that was not given the option from resetting it.
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--data-home", default=argparse.SUPPRESS, help=data_help)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    f = sub.add_parser("fetch", help="download and verify the pinned data sets")
+    f = sub.add_parser("fetch", parents=[common], help="download and verify the pinned data sets")
     f.add_argument("names", nargs="*",
                    help="grand-central, cadrl_ros, paper-episodes (default: all)")
     f.add_argument("--force", action="store_true",
@@ -131,7 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--quiet", action="store_true", help="no progress output")
     f.set_defaults(func=_fetch)
 
-    r = sub.add_parser("reproduce", help="run the notebooks end to end with papermill")
+    r = sub.add_parser("reproduce", parents=[common],
+                       help="run the notebooks end to end with papermill")
     r.add_argument("--smoke", action="store_true", help="the fast configuration (minutes)")
     r.add_argument("--only", nargs="+", metavar="NN", help="notebook prefixes, e.g. 01 03")
     r.add_argument("--seed", type=int, default=0)
@@ -140,7 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--output", help="folder for executed notebooks (default build/notebooks)")
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
                    "or build/smoke/figures with --smoke)")
-    r.add_argument("--no-fetch", action="store_true", help="fail instead of fetching missing data")
+    r.add_argument("--html", help="folder for the HTML copies of the executed notebooks "
+                   "(default build/html, or build/smoke/html with --smoke)")
+    r.add_argument("--no-fetch", action="store_true",
+                   help="run on the data home as it is: neither fetch nor verify")
     r.add_argument("--extra", nargs="+", metavar="MODULE:CLASS", default=[],
                    help="predictors or policies of your own, added to notebook 05's tables")
     _add_backend(r)
@@ -148,20 +189,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     from crowdnav.experiment import PREDICTORS
 
-    e = sub.add_parser("evaluate", help="run a policy over an episode set and summarise it")
+    e = sub.add_parser("evaluate", parents=[common],
+                       help="run a policy over an episode set and summarise it")
     e.add_argument("--policy", default="dstar",
                    help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
                    "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: notebook "
                    "04's trained grid variant; or module:ClassName, a Policy of your own")
-    e.add_argument("--predictor", default="perfect",
-                   help=f"{', '.join(PREDICTORS)}, or module:ClassName, a Predictor of your own")
-    e.add_argument("--horizon", type=int, default=5, help="steps of prediction used (1..5)")
-    e.add_argument("--radius", type=int, default=1, help="Baseline block radius")
+    e.add_argument("--predictor",
+                   help=f"{', '.join(PREDICTORS)}, or module:ClassName, a Predictor of your own "
+                   "(default perfect; --policy dstar only)")
+    e.add_argument("--horizon", type=int, help="steps of prediction used (1..5, default 5)")
+    e.add_argument("--radius", type=int, help="Baseline block radius (default 1)")
     e.add_argument("--model", help="a saved model for --predictor random-forest or "
                    "behavior-cnn, or --policy grid-sacadrl (default: the notebooks')")
     e.add_argument("--episodes", default="held-out",
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
-    e.add_argument("--n", type=int, default=1000, help="episodes (held-out: generated; "
+    e.add_argument("--n", type=_count, default=1000, help="episodes (held-out: generated; "
                    "authors: the first n, 0 for all)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--n-jobs", type=int, default=1)

@@ -384,6 +384,7 @@ class EpisodeSet:
         from crowdnav.data import data_home as locate
 
         path = locate(data_home) / "paper-episodes" / "gen_paths.npy"
+        where = "row {i} (0-based)"
         try:
             rows = np.load(path, allow_pickle=False)
         except FileNotFoundError:
@@ -393,7 +394,13 @@ class EpisodeSet:
             raise DataError(f"{path}: not a NumPy array file ({err})", path) from None
         if rows.ndim != 2 or rows.shape[1] != 6:
             raise DataError(f"{path}: expected rows of 6 integers, got shape {rows.shape}", path)
+        if not np.issubdtype(rows.dtype, np.integer):
+            # Floats would run, and a NaN optimal step would report "delay nan".
+            raise DataError(f"{path}: expected integer rows (int64), got {rows.dtype}; "
+                            "run `crowdnav fetch --force paper-episodes` for the pinned file",
+                            path)
         rows = rows.astype(np.int64)
+        _check_rows(rows, path, where, scene)
         notes = {}
         if scene is not None:
             w = scene.walkable
@@ -402,7 +409,7 @@ class EpisodeSet:
             notes["optimal steps = Chebyshev distance"] = int(
                 (grid.chebyshev(rows[:, 1:3], rows[:, 3:5]) == rows[:, 5]).sum())
         return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], None, None, True,
-                   "authors (gen_paths.npy)", notes)
+                   "authors (gen_paths.npy)", {"file": str(path), **notes})
 
     def save(self, path: os.PathLike | str) -> Path:
         """CSV with a header line that records seed, window and source."""
@@ -421,18 +428,67 @@ class EpisodeSet:
         return path
 
     @classmethod
-    def load(cls, path: os.PathLike | str) -> EpisodeSet:
+    def load(cls, path: os.PathLike | str, scene: Scene | None = None) -> EpisodeSet:
+        """Read an episode file written by :meth:`save`.
+
+        Every row is checked (six whole numbers, cells on the 36x64 grid,
+        optimal steps of at least 1, and with a ``scene`` a start step inside
+        its recording); a bad row raises :class:`crowdnav.data.DataError`
+        naming the file and the line.
+        """
+        from crowdnav.data import DataError
+
         path = Path(path)
         with open(path) as f:
             header = f.readline()
             if not header.startswith("# crowdnav episodes"):
-                raise ValueError(f"{path}: not a crowdnav episode file (no header line)")
+                raise DataError(f"{path}: not a crowdnav episode file (no header line)", path)
             meta = dict(part.strip().split("=", 1) for part in header[1:].split(";")[1:])
             reader = csv.reader(f)
             next(reader)
-            rows = np.array([[int(v) for v in row] for row in reader], dtype=np.int64)
-        rows = rows.reshape(-1, 6)
+            values = []
+            for line, row in enumerate(reader, start=3):
+                try:
+                    values.append([int(v) for v in row])
+                except ValueError:
+                    raise DataError(f"{path}, line {line}: expected whole numbers, got "
+                                    f"{','.join(row)!r}", path) from None
+                if len(row) != 6:
+                    raise DataError(f"{path}, line {line}: expected 6 values (start_step, "
+                                    f"start_row, start_col, goal_row, goal_col, optimal_steps), "
+                                    f"got {len(row)}", path)
+        rows = np.array(values, dtype=np.int64).reshape(-1, 6)
+        _check_rows(rows, path, "line {line}", scene, first_line=3)
         window = tuple(int(v) for v in meta["window"].split(":")) if meta.get("window") else None
         seed = int(meta["seed"]) if meta.get("seed") else None
         return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], seed, window,
-                   meta.get("open_grid") == "1", meta.get("source", "generated"))
+                   meta.get("open_grid") == "1", meta.get("source", "generated"),
+                   {"file": str(path)})
+
+
+def _check_rows(rows, path, where: str, scene: Scene | None = None, first_line: int = 0):
+    """Refuse episode rows the simulator cannot run, naming the file and row
+    (``where`` is formatted with ``i``, the row index, and ``line``)."""
+    from crowdnav.data import DataError
+
+    def refuse(i, what):
+        at = where.format(i=i, line=first_line + i)
+        raise DataError(f"{path}, {at}: {what} (row {rows[i].tolist()})", path)
+
+    cells = np.concatenate([rows[:, 1:3], rows[:, 3:5]], axis=1)
+    limits = np.array([grid.N_ROWS, grid.N_COLS] * 2)
+    off = np.flatnonzero(((cells < 0) | (cells >= limits)).any(axis=1))
+    if len(off):
+        refuse(off[0], f"a cell off the {grid.N_ROWS}x{grid.N_COLS} grid (rows 0.."
+               f"{grid.N_ROWS - 1}, columns 0..{grid.N_COLS - 1})")
+    short = np.flatnonzero(rows[:, 5] < 1)
+    if len(short):
+        # The delay divides by the optimal steps.
+        refuse(short[0], f"optimal steps {rows[short[0], 5]}; an episode takes at least 1")
+    last = (scene.n_steps - 2) if scene is not None else None
+    outside = np.flatnonzero((rows[:, 0] < 0) | ((rows[:, 0] > last) if last is not None
+                                                  else False))
+    if len(outside):
+        bound = f"0..{last}" if last is not None else "0 or more"
+        refuse(outside[0], f"start step {rows[outside[0], 0]} is outside the recording "
+               f"(steps {bound} can start an episode)")
