@@ -160,7 +160,7 @@ def _digest_of(named_contents) -> str:
 
 
 def annotation_digest(folder: os.PathLike | str) -> str:
-    """The annotation digest of DESIGN.md: sha256 over the ``.txt`` files
+    """The annotation digest of docs/design.md: sha256 over the ``.txt`` files
     sorted by name, feeding each file's base name (UTF-8) then its bytes."""
     files = _annotation_files(Path(folder))
     return _digest_of((p.name, p.read_bytes()) for p in files)

@@ -1,6 +1,6 @@
 """Run a policy over an episode set, in parallel, into per-episode records and a summary.
 
-The delay follows the paper (section V-B) and DESIGN.md:
+The delay follows the paper (section V-B) and docs/design.md:
 ``D = (sum of steps taken / sum of optimal steps - 1) * 100%`` over the
 episodes that reached the goal; the per-episode mean delay, the success
 rate, the timeouts and the collision totals are reported beside it.

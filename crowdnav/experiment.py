@@ -63,7 +63,7 @@ def time_split(data_home=None) -> splits.TimeSplit:
 
 
 def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None) -> EpisodeSet:
-    """``n`` episodes starting in the time split's test window (DESIGN.md, "Splits")."""
+    """``n`` episodes starting in the time split's test window (docs/design.md, "Splits")."""
     return EpisodeSet.generate(scene, n, seed=seed, window=time_split(data_home).window("test"))
 
 

@@ -123,7 +123,7 @@ def make_windows(trajectories, include_interpolated: bool = False) -> Windows:
 
 def pad_history(xy_list) -> np.ndarray:
     """Histories of up to 5 positions as one ``(n, 5, 2)`` array, each padded
-    at the front by repeating its earliest position (DESIGN.md, "Predictors")."""
+    at the front by repeating its earliest position (docs/design.md, "Predictors")."""
     out = np.empty((len(xy_list), N_PAST, 2))
     for i, xy in enumerate(xy_list):
         xy = np.asarray(xy, dtype=np.float64)[-N_PAST:]

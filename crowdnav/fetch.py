@@ -1,6 +1,6 @@
 """Download the pinned data sets into the data home and verify them.
 
-Three data sets (DESIGN.md, "Data"), each from a pinned public source:
+Three data sets (docs/design.md, "Data"), each from a pinned public source:
 
 * ``grand-central``: a sparse, shallow git checkout of one folder of
   OpenTraj at a fixed commit, verified by git's own tree hash of the

@@ -1,4 +1,4 @@
-"""The replay crowd simulator (DESIGN.md, "The simulation contract"; paper, section V-B).
+"""The replay crowd simulator (docs/design.md, "The simulation contract"; paper, section V-B).
 
 The recorded pedestrians replay step by step and never react to the robot.
 The robot occupies one cell of the 64x36 grid and takes one of the nine
@@ -342,7 +342,7 @@ class EpisodeSet:
     @classmethod
     def generate(cls, scene: Scene, n: int, seed: int, window: tuple[int, int],
                  min_distance: int = 10) -> EpisodeSet:
-        """Draw ``n`` episodes from a seed (DESIGN.md, "Episodes").
+        """Draw ``n`` episodes from a seed (docs/design.md, "Episodes").
 
         Start steps are uniform in ``window``; start and goal are uniform
         over walkable cells with nobody in them at the start step, at least

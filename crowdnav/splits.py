@@ -1,4 +1,4 @@
-"""The two splits of the data (DESIGN.md, "Splits").
+"""The two splits of the data (docs/design.md, "Splits").
 
 * :class:`RandomSplit`: the paper's protocol for prediction errors
   (section V-A): trajectories shuffled with a seed and cut 80/10/10 into
@@ -136,7 +136,7 @@ class TimeSplit:
     def from_fractions(cls, n_steps: int, fractions=(0.7, 0.1, 0.2)):
         """Windows of the given fractions of the recording, in time order.
 
-        The default keeps the last 20% as the test window (DESIGN.md) and
+        The default keeps the last 20% as the test window (docs/design.md) and
         the 10% before it for validation.
         """
         fractions = _check_fractions(fractions)

@@ -1,4 +1,4 @@
-"""D* Lite with pedestrian prediction (paper, section IV-A-4; DESIGN.md, "Policies")."""
+"""D* Lite with pedestrian prediction (paper, section IV-A-4; docs/design.md, "Policies")."""
 
 from __future__ import annotations
 

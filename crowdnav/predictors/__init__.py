@@ -1,4 +1,4 @@
-"""Pedestrian predictors behind one interface (DESIGN.md, "Predictors").
+"""Pedestrian predictors behind one interface (docs/design.md, "Predictors").
 
 Every predictor has ``fit(trajectories)``, ``predict(past, ped_id=, step=)``
 returning ``(n, 5, 2)`` future px positions for ``t+1 .. t+5`` and
