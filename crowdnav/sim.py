@@ -408,8 +408,10 @@ class EpisodeSet:
             notes["endpoints off the walkable mask"] = int(off.sum())
             notes["optimal steps = Chebyshev distance"] = int(
                 (grid.chebyshev(rows[:, 1:3], rows[:, 3:5]) == rows[:, 5]).sum())
+        at_goal = (rows[:, 1:3] == rows[:, 3:5]).all(axis=1)
+        notes["episodes that start at their goal"] = int(at_goal.sum())
         return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], None, None, True,
-                   "authors (gen_paths.npy)", {"file": str(path), **notes})
+                   "authors (gen_paths.npy)", notes)
 
     def save(self, path: os.PathLike | str) -> Path:
         """CSV with a header line that records seed, window and source."""
@@ -432,9 +434,9 @@ class EpisodeSet:
         """Read an episode file written by :meth:`save`.
 
         Every row is checked (six whole numbers, cells on the 36x64 grid,
-        optimal steps of at least 1, and with a ``scene`` a start step inside
-        its recording); a bad row raises :class:`crowdnav.data.DataError`
-        naming the file and the line.
+        optimal steps no fewer than the king moves from start to goal, and
+        with a ``scene`` a start step inside its recording); a bad row raises
+        :class:`crowdnav.data.DataError` naming the file and the line.
         """
         from crowdnav.data import DataError
 
@@ -481,10 +483,14 @@ def _check_rows(rows, path, where: str, scene: Scene | None = None, first_line: 
     if len(off):
         refuse(off[0], f"a cell off the {grid.N_ROWS}x{grid.N_COLS} grid (rows 0.."
                f"{grid.N_ROWS - 1}, columns 0..{grid.N_COLS - 1})")
-    short = np.flatnonzero(rows[:, 5] < 1)
+    # No path is shorter than the king moves between start and goal; 0 is
+    # right only for an episode that starts at its goal (the authors' set has one).
+    least = grid.chebyshev(rows[:, 1:3], rows[:, 3:5])
+    short = np.flatnonzero(rows[:, 5] < least)
     if len(short):
-        # The delay divides by the optimal steps.
-        refuse(short[0], f"optimal steps {rows[short[0], 5]}; an episode takes at least 1")
+        i = short[0]
+        refuse(i, f"optimal steps {rows[i, 5]}, fewer than the {least[i]} king moves from "
+               "start to goal")
     last = (scene.n_steps - 2) if scene is not None else None
     outside = np.flatnonzero((rows[:, 0] < 0) | ((rows[:, 0] > last) if last is not None
                                                   else False))

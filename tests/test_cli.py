@@ -109,7 +109,8 @@ def test_a_good_episode_file_loads(tmp_path):
     ((10, 5, 5, 36, 20, 31), "off the 36x64 grid"),
     ((10, 5, 64, 5, 20, 44), "off the 36x64 grid"),
     ((10, -1, 5, 5, 20, 15), "off the 36x64 grid"),
-    ((10, 5, 5, 5, 20, 0), "optimal steps 0"),
+    ((10, 5, 5, 5, 20, 0), "optimal steps 0, fewer than the 15 king moves"),
+    ((10, 5, 5, 5, 20, 14), "optimal steps 14, fewer than the 15 king moves"),
     ((-3, 5, 5, 5, 20, 15), "start step -3 is outside the recording"),
 ])
 def test_a_bad_episode_row_is_refused_naming_file_and_line(tmp_path, row, message):
@@ -147,6 +148,13 @@ def authors_home(tmp_path, rows):
     return home
 
 
+def test_an_episode_that_starts_at_its_goal_is_kept_and_noted(tmp_path):
+    home = authors_home(tmp_path, np.array([GOOD, (10, 5, 5, 5, 5, 0)], dtype=np.int64))
+    episodes = EpisodeSet.from_authors(home)
+    assert len(episodes) == 2
+    assert episodes.notes["episodes that start at their goal"] == 1
+
+
 def test_a_float_gen_paths_is_refused(tmp_path):
     home = authors_home(tmp_path, np.array([GOOD], dtype=np.float64))
     with pytest.raises(DataError, match="gen_paths.npy: expected integer rows .* float64"):
@@ -154,7 +162,7 @@ def test_a_float_gen_paths_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("row, message", [
-    ((10, 5, 5, 5, 5, 0), "row 1 .*optimal steps 0"),
+    ((10, 5, 5, 5, 9, 0), "row 1 .*optimal steps 0, fewer than the 4 king moves"),
     ((10, 5, 5, 40, 5, 35), "row 1 .*off the 36x64 grid"),
     ((7000, 5, 5, 5, 20, 15), "row 1 .*start step 7000 is outside the recording"),
 ])
