@@ -85,7 +85,8 @@ def _evaluate(args) -> int:
         given = [f"--{k}" for k in ("predictor", "horizon", "radius")
                  if getattr(args, k) is not None]
         if given:
-            raise UsageError(f"{', '.join(given)} only apply to --policy dstar, "
+            verb = "applies" if len(given) == 1 else "apply"
+            raise UsageError(f"{', '.join(given)} {verb} only to --policy dstar, "
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
     args.horizon = 5 if args.horizon is None else args.horizon
