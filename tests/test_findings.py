@@ -1,0 +1,87 @@
+"""The notebooks' computed sentences say what their tables say, whichever way
+the numbers fall (the smoke run's often fall the other way)."""
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import findings
+
+
+def errors(forest_time=0.012, cnn_random=0.013):
+    rows = []
+    for protocol, forest, cnn in [("random split", 0.0116, cnn_random),
+                                  ("time split", forest_time, 0.0171)]:
+        for name, nmse, skill in [("Perfect", 0.0, 1.0),
+                                  ("Baseline (constant position)", 0.061, 0),
+                                  ("ConstantVelocity", 0.0168, 0.90),
+                                  ("RandomForest", forest, 0.94), ("BehaviorCNN", cnn, 0.93)]:
+            rows.append({"protocol": protocol, "predictor": name, "NMSE (paper formula)": nmse,
+                         "skill score": skill})
+    return pd.DataFrame(rows)
+
+
+def test_prediction_errors_rank_the_predictors_of_each_protocol():
+    text = findings.prediction_errors(errors())
+    random_line = next(line for line in text.splitlines() if "Random split" in line)
+    assert random_line.index("RandomForest") < random_line.index("BehaviorCNN") < \
+        random_line.index("ConstantVelocity")
+    assert "Perfect" not in random_line
+    assert "0.0116 on the random split" in text and "above the authors' 0.265" in text
+    flipped = findings.prediction_errors(errors(cnn_random=0.005))
+    random_line = next(line for line in flipped.splitlines() if "Random split" in line)
+    assert random_line.index("BehaviorCNN") < random_line.index("RandomForest")
+
+
+def test_prediction_errors_compare_the_protocols_with_their_sign():
+    assert "forest's NMSE changes by +3%" in findings.prediction_errors(errors(forest_time=0.012))
+    assert "changes by -14%" in findings.prediction_errors(errors(forest_time=0.01))
+
+
+def test_forest_subset_says_lowers_or_raises():
+    def table(full, subset):
+        return pd.DataFrame({"NMSE": {"all training windows": full, "tuning subset only": subset}})
+
+    assert " lowers " in findings.forest_subset(table(0.011, 0.012))
+    assert " raises " in findings.forest_subset(table(0.013, 0.012))
+
+
+def quality(oracle_mrp, forest_mrp=586.0):
+    ps = [0.2, 0.6, 1.0]
+    rows = {f"noisy oracle p={p:g}": {"hit rate": p, "false alarms": 0.0, "delay (%)": 3.0 + p,
+                                      "MRP": m} for p, m in zip(ps, oracle_mrp)}
+    rows["D* Lite + RandomForest"] = {"hit rate": 0.6, "false alarms": 0.2, "delay (%)": 7.2,
+                                      "MRP": forest_mrp}
+    rows["D* Lite + Baseline"] = {"hit rate": 0.93, "false alarms": 0.81, "delay (%)": 186.0,
+                                  "MRP": 1268.0}
+    return pd.DataFrame(rows).T
+
+
+def test_quality_compares_at_equal_hit_rate():
+    text = findings.quality_vs_navigation(quality([1000.0, 500.0, 0.0]))
+    assert "from 1000 at p = 0.2 to 0 at p = 1 (falling at every step of p)" in text
+    # At the forest's hit rate (0.6) the oracle causes 500 MRP with 3.6% delay.
+    assert "oracle causes about 500 MRP; they cause 586, with 2 times its delay" in text
+    assert "p = 1 for the paper's RFR row" in text
+    assert "Baseline is left out of the figure: it warns about 93%" in text
+    uneven = findings.quality_vs_navigation(quality([1000.0, 1200.0, 0.0]))
+    assert "overall, not at every step" in uneven
+
+
+def test_horizon_says_which_way_each_statistic_moves():
+    table = pd.DataFrame({"predictor": ["Perfect"] * 2 + ["RandomForest"] * 2,
+                          "horizon": [1, 5, 1, 5], "delay (%)": [7.0, 3.8, 6.6, 8.5],
+                          "MRP": [0, 0, 678, 586], "held": [94, 22, 6, 6]})
+    text = findings.horizon(table)
+    perfect, forest = text.splitlines()
+    assert "delay falls from 7% to 3.8%" in perfect and "MRP stays at 0" in perfect
+    assert "delay grows from 6.6% to 8.5%" in forest and "MRP falls from 678 to 586" in forest
+    nan = table.assign(**{"delay (%)": [np.nan, 3.8, 6.6, 8.5]})
+    assert "cannot be compared" in findings.horizon(nan)
+
+
+def test_error_by_horizon_names_where_the_lead_is_largest():
+    curves = {"time split": {"ConstantVelocity": np.array([0.2, 0.5, 0.8, 1.1, 1.4]),
+                             "RandomForest": np.array([0.2, 0.4, 0.6, 0.8, 1.0])}}
+    assert "lead is largest five steps out (0.4 cells)" in findings.error_by_horizon(curves)
+    curves["time split"]["RandomForest"] = np.array([0.1, 0.4, 0.6, 0.8, 1.4])
+    assert "not largest" in findings.error_by_horizon(curves)
