@@ -326,7 +326,8 @@ def collision_diagram(ax, robot_before, robot_after, ped_before, ped_after, titl
 
 
 def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, data_home=None,
-                    interval: int = 250, max_frames: int | None = None):
+                    interval: int = 250, max_frames: int | None = None, walkable=None,
+                    title_text: str = ""):
     """An episode as a :class:`matplotlib.animation.FuncAnimation`.
 
     Parameters
@@ -338,15 +339,21 @@ def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, dat
     start_step : int
     blocked : list of ndarray (36, 64), optional
         The cells the policy treated as obstacles at each step.
-
     max_frames : int, optional
         Animate only the first steps (keeps a notebook small).
+    walkable : ndarray of bool (36, 64), optional
+        Shade the cells the robot may not enter (the walls of the mask).
+    title_text : str
+        Put before the step counter of each frame (e.g. the policy's name).
+
     Show it in a notebook with ``IPython.display.HTML(animation_html(anim))``.
     """
     from matplotlib import animation
 
     fig, ax = subplots(figsize=(8, 4.7))
     show_frame(ax, data_home, alpha=0.45)
+    if walkable is not None:
+        draw_mask(ax, walkable, alpha=0.35)
     shade = np.zeros((*grid.SHAPE, 4))
     overlay = ax.imshow(shade, extent=(0, grid.WIDTH_PX, grid.HEIGHT_PX, 0),
                         interpolation="nearest")
@@ -357,6 +364,7 @@ def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, dat
     g = grid.cell_center_px(goal)
     ax.scatter([g[0]], [g[1]], s=90, marker="*", color=COLORS["goal"], zorder=5)
     title = ax.set_title("")
+    prefix = f"{title_text}: " if title_text else ""
 
     def draw(i):
         t = start_step + i
@@ -368,7 +376,7 @@ def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, dat
             rgba[..., :3] = mpl.colors.to_rgb(COLORS["prediction"])
             rgba[..., 3] = 0.55 * blocked[i]
         overlay.set_data(rgba)
-        title.set_text(f"step {t} (robot step {i})")
+        title.set_text(f"{prefix}step {t} (robot step {i})")
         return people, robot, trail, overlay, title
 
     frames = len(robot_cells) if max_frames is None else min(max_frames, len(robot_cells))
@@ -379,8 +387,10 @@ def animate_episode(scene, robot_cells, goal, start_step: int, blocked=None, dat
 
 def animation_html(anim, dpi: int = 72, bbox: str = "standard") -> str:
     """An animation as self-contained HTML (``to_jshtml``; no ffmpeg needed),
-    with its frames at ``dpi`` so the notebook stays small."""
-    with mpl.rc_context({"savefig.dpi": dpi, "savefig.bbox": bbox}):
+    with its frames at ``dpi`` and as JPEG (the photograph behind the grid
+    takes several times the bytes as PNG), so the notebook stays small."""
+    with mpl.rc_context({"savefig.dpi": dpi, "savefig.bbox": bbox,
+                         "animation.frame_format": "jpeg"}):
         return anim.to_jshtml()
 
 
