@@ -87,7 +87,7 @@ def test_notebook_04_shows_both_episodes_as_animations():
     animations = [c for c in cells if "animation_html(" in _source(c)]
     assert len(animations) == 2, "one D* Lite episode and one RL episode, animated"
     for cell in animations:
-        html = "".join(o["data"]["text/html"] for o in cell.get("outputs", [])
+        html = "".join("".join(o["data"]["text/html"]) for o in cell.get("outputs", [])
                        if "text/html" in o.get("data", {}))
         assert "<img id=" in html and "animation" in html.lower(), (
             "an animation cell shows no to_jshtml player")
