@@ -28,6 +28,10 @@ def _n(value, digits: int = 3) -> str:
     return str(format_number(float(value), digits))
 
 
+def plural(n: int) -> str:
+    return f"{n} episode" if n == 1 else f"{n} episodes"
+
+
 def _pct(share) -> str:
     return "n/a" if not np.isfinite(share) else f"{100 * share:.0f}%"
 
@@ -126,13 +130,16 @@ def _oracle_p(name: str) -> float | None:
     return float(match.group(1)) if match else None
 
 
-def quality_vs_navigation(quality: pd.DataFrame, left_out=("D* Lite + Baseline",)) -> str:
+def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
+                          left_out=("D* Lite + Baseline",)) -> str:
     """Notebook 05: the noisy oracle's collisions and delay against its hit
     rate, and where the real predictors fall on the same axis.
 
     ``quality``: one row per method (index), rows ``noisy oracle p=...`` and
     ``D* Lite + ...``, with ``hit rate``, ``false alarms``, ``delay (%)`` and
-    ``MRP`` columns.
+    ``MRP`` columns.  ``n_episodes``: how many episodes the counts are over;
+    the paper's counts are over 1000 (Table I), so the oracle's are scaled to
+    1000 episodes before they are compared.
     """
     p = pd.Series({name: _oracle_p(name) for name in quality.index}).dropna()
     oracle = quality.loc[p.index].assign(p=p).sort_values("p")
@@ -159,13 +166,16 @@ def quality_vs_navigation(quality: pd.DataFrame, left_out=("D* Lite + Baseline",
             f"times its delay there, and {_span(shown['false alarms'].astype(float), _pct)} of "
             "the cells they mark are empty (false alarms, which the oracle never raises).")
     needs = []
+    per_1000 = oracle["MRP"].astype(float) * 1000 / n_episodes
     for row in ("RFR", "Behavior-CNN"):
         paper_mrp = paper.TABLE_I[row]["MRP"]
-        enough = oracle[oracle["MRP"].astype(float) <= paper_mrp]
+        enough = oracle[per_1000 <= paper_mrp]
         needs.append((f"p = {_n(enough['p'].iloc[0])}" if len(enough) else "more than any p "
                       "of the sweep") + f" for the paper's {row} row (MRP {paper_mrp})")
-    lines.append(f"To collide as rarely as the paper's learned rows, the oracle needs "
-                 f"{' and '.join(needs)}.")
+    scaled = "" if n_episodes == 1000 else (f"; the oracle's counts over {plural(n_episodes)} "
+                                            "scaled to 1000")
+    lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
+                 f"{scaled}), the oracle needs {' and '.join(needs)}.")
     for name in left_out:
         if name in real.index:
             r = real.loc[name]
