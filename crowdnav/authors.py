@@ -52,6 +52,7 @@ __all__ = [
     "PathCycleError",
     "bully_obstacles",
     "delay",
+    "derive_obstacle_grid",
     "dummy_obstacles",
     "episodes",
     "load_crowd",
@@ -107,6 +108,39 @@ def obstacle_grid() -> np.ndarray:
     text = resources.files("crowdnav").joinpath("authors_obstacles.txt").read_text()
     rows = [line for line in text.splitlines() if line and not line.startswith(";")]
     return np.array([[ch == "#" for ch in line] for line in rows], dtype=bool)
+
+
+def derive_obstacle_grid(painted, original, threshold: float = 0.6) -> np.ndarray:
+    """Recover the authors' obstacle grid from their painting of it.
+
+    ``draw_grid.ipynb`` painted every blocked cell flat grey (128) on the
+    station frame.  Inside a painted cell the grey level sits at 128, so its
+    mean distance from 128 collapses against the unpainted frame's; elsewhere
+    it does not change.  On the authors' frames the ratio is below 0.3 in
+    every blocked cell and above 0.98 in every free one.
+
+    Parameters
+    ----------
+    painted, original : ndarray, shape (1080, 1920) or (1080, 1920, 3)
+        The painted frame (``src/Images/frame.jpg`` at commit 7feede48) and
+        the unpainted one (the same path at commit eab9f361).
+    threshold : float, default 0.6
+
+    Returns
+    -------
+    ndarray of bool, shape (36, 64)
+    """
+    def grey_cells(image):
+        image = np.asarray(image, dtype=float)
+        if image.ndim == 3:  # ITU-R 601 luma, as PIL's "L" mode
+            image = image[..., :3] @ np.array([0.299, 0.587, 0.114])
+        rows, cols = image.shape[0] // STEP_PX, image.shape[1] // STEP_PX
+        # The cells' borders carry JPEG ringing from the painted edges.
+        cells = image.reshape(rows, STEP_PX, cols, STEP_PX)[:, 3:-3, :, 3:-3]
+        return np.abs(cells - 128).mean(axis=(1, 3))
+
+    ratio = grey_cells(painted) / np.maximum(grey_cells(original), 1e-9)
+    return ratio < threshold
 
 
 class Crowd:
@@ -244,9 +278,17 @@ def _close(x, y) -> bool:
     return (x == INF and y == INF) or abs(x - y) < 1e-5
 
 
+_DIAGONAL_EXTRA = SQRT2 - 1
+# Each move with its length, in the successor order.
+_STEPS = tuple((move, SQRT2 if move[0] and move[1] else 1) for move in _NEIGHBOURS)
+
+
 def _heuristic(a, b) -> float:
-    dr, dc = abs(a[0] - b[0]), abs(a[1] - b[1])
-    return (SQRT2 - 1) * min(dr, dc) + max(dr, dc)
+    """Octile distance, ``(sqrt(2) - 1) * min(dr, dc) + max(dr, dc)``."""
+    dr, dc = a[0] - b[0], a[1] - b[1]
+    dr, dc = (-dr if dr < 0 else dr), (-dc if dc < 0 else dc)
+    # Written out rather than with abs/min/max: this runs millions of times.
+    return _DIAGONAL_EXTRA * dc + dr if dr > dc else _DIAGONAL_EXTRA * dr + dc
 
 
 class AuthorsDStar:
@@ -332,13 +374,23 @@ class AuthorsDStar:
         return stored is not None and _close(entry.k1 + 1193 * entry.k2, stored)
 
     def _update_vertex(self, u):
-        if u != self.goal:
+        info, goal = self.info, self.goal
+        if u != goal:
             best = INF
-            for s in self._successors(u):
-                best = min(best, self.g(s) + self._cost(u, s))
+            here = info.get(u)
+            if here is None or here[2] >= 0:  # a blocked cell has no successors
+                r, c = u
+                cost = 1 if here is None else here[2]
+                for (dr, dc), length in _STEPS:
+                    s = (r + dr, c + dc)
+                    there = info.get(s)
+                    value = (there[0] if there is not None else _heuristic(s, goal)) \
+                        + length * cost
+                    if value < best:
+                        best = value
             if not _close(self.rhs(u), best):
                 self._new_cell(u)
-                self.info[u][1] = best
+                info[u][1] = best
         if not _close(self.g(u), self.rhs(u)):
             self._insert(u)
 
@@ -350,6 +402,25 @@ class AuthorsDStar:
         self._new_cell(u)
         self.info[u][2] = cost
         self._update_vertex(u)
+
+    def block_new(self, cells):
+        """:meth:`update_cell` ``(c, -1)`` for cells not yet known to the
+        planner (the static grid on a fresh planner), in order, without the
+        general bookkeeping: each becomes blocked with rhs = inf and enters
+        the open list, exactly as the general path would leave it."""
+        info, heap, open_hash = self.info, self.heap, self.open_hash
+        start, goal, k_m = self.start, self.goal, self.k_m
+        for u in cells:
+            if u == start or u == goal:
+                continue
+            if u in info:
+                self.update_cell(u, -1)
+                continue
+            h = _heuristic(u, goal)
+            info[u] = [h, INF, -1]
+            entry = _Entry(h + _heuristic(u, start) + k_m, h, u)
+            open_hash[u] = entry.k1 + 1193 * entry.k2
+            heapq.heappush(heap, entry)
 
     def update_start(self, cell):
         """Move the start (the robot) to ``cell``."""
@@ -527,8 +598,7 @@ def _obstacles_for(kind: str, p: float):
 
 def _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions):
     planner = AuthorsDStar(cell, goal, max_expansions)
-    for c in static:
-        planner.update_cell(c, -1)
+    planner.block_new(static)
     blocked = obstacles(crowd, cell, t, rs=rs)
     for c in blocked:
         planner.update_cell(c, -1)

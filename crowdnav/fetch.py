@@ -98,13 +98,14 @@ DATASETS = {
     ),
     "paper-episodes": Dataset(
         name="paper-episodes",
-        description="the paper authors' 975 evaluation episodes",
+        description="the paper authors' 975 evaluation episodes and their per-episode results",
         source=FileSource(
             "https://raw.githubusercontent.com/avgaydashenko/cuddly-robot-part-2/"
             "7feede486bb31e380a1a8568c16fcc0e94c4b938/src/"
         ),
         sha256={
             "gen_paths.npy": "3bde355faa4fd754b32dccb0729b6b109614bd02fd71f8416795864c0e94eda8",
+            "results.npy": "1c83b69eb5d6c24116ab58bd5fe7461970141fbd7eedc04ee3d5838b616aea84",
         },
     ),
 }
