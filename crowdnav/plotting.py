@@ -525,3 +525,37 @@ def horizon_lines(ax, results, stat: str):
     ax.set(xlabel="horizon (steps of prediction used)", ylabel=stat, xticks=[1, 2, 3, 4, 5])
     ax.legend(fontsize=8)
     return ax
+
+
+def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "collisions")):
+    """The ladder from the authors' protocol to crowdnav's: each statistic
+    per rung, one line per robot, with its bootstrap interval.
+
+    Parameters
+    ----------
+    axes : sequence of matplotlib Axes
+        One per statistic.
+    ladder : pandas.DataFrame
+        :func:`crowdnav.ladder.summarise` rows (``rung, name, robot`` and
+        each statistic with ``low`` / ``high``).
+    paper : dict, optional
+        Robot -> {statistic: the paper's value}, drawn as a dotted line in
+        the robot's colour.
+    """
+    names = ladder.drop_duplicates("rung").set_index("rung")["name"]
+    for ax, stat in zip(axes, stats):
+        for i, (robot, rows) in enumerate(ladder.groupby("robot", sort=False)):
+            rows = rows.sort_values("rung")
+            x = rows["rung"].astype(int) + (i - 1.5) * 0.08  # side by side, not on top
+            line = ax.errorbar(x, rows[stat].astype(float),
+                               yerr=[rows[stat] - rows[f"{stat} low"],
+                                     rows[f"{stat} high"] - rows[stat]],
+                               fmt="-o", ms=4, capsize=2, label=robot)
+            if paper and stat in paper.get(robot, {}):
+                ax.axhline(paper[robot][stat], ls=":", lw=1, color=line[0].get_color())
+        ax.set_xticks(names.index, [f"{r} {n}" for r, n in names.items()], rotation=40,
+                      ha="right", fontsize=8)
+        ax.set_ylabel(stat)
+        ax.set_yscale("symlog", linthresh=10 if stat != "delay (%)" else 2)
+    axes[0].legend(fontsize=8, title="dotted: the paper", title_fontsize=8)
+    return axes

@@ -1,0 +1,489 @@
+"""From the authors' protocol to crowdnav's, one change at a time.
+
+The paper's D* Lite rows (Table I) were produced by the authors' code
+(:mod:`crowdnav.authors`, regenerated exactly); crowdnav's Table I uses its
+own simulator.  The two differ in many ways at once, so a difference in a
+number says little until each change is measured on its own.  The ladder
+starts from the authors' numbers (rung 0, exact) and changes ONE thing per
+rung, for the four robots of the paper's D* Lite rows:
+
+* ``Perfect``: the authors' cuddly robot, then crowdnav's ``Perfect``;
+* ``Baseline``: the authors' dummy robot, then crowdnav's ``Baseline``;
+* ``oracle 0.732`` and ``oracle 0.98``: noisy oracles keeping each truly
+  occupied next-step cell with that probability -- what the authors ran as
+  "RFR (0.27)" and "Behavior-CNN (0.02)" -- and on the last rung the real
+  random forest and Behavior-CNN in their place.
+
+Rungs 0-6 run the authors' episode loop (a collision counted at the top of a
+step when the robot's cell is occupied, once per step) with the parts
+changed one by one (:func:`run_loop`); rungs 7-10 run crowdnav's simulator and
+:class:`crowdnav.policies.DStarLitePolicy` through
+:func:`crowdnav.results.run`.  :data:`RUNGS` names them.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import authors
+
+__all__ = ["ROBOTS", "RUNGS", "Rung", "authors_block", "interval", "robot_rungs",
+           "loop_records", "paper_values", "run_loop", "simulator_policies", "simulator_records",
+           "summarise", "table"]
+
+ROBOTS = ("Perfect", "Baseline", "oracle 0.732", "oracle 0.98")
+"""The paper's D* Lite rows as the ladder runs them."""
+
+_KEEP = {"Perfect": 1.0, "Baseline": None, "oracle 0.732": 0.7322, "oracle 0.98": 0.98}
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One rung: what it changes from the previous one."""
+
+    number: int
+    name: str
+    change: str
+
+
+RUNGS = (
+    Rung(0, "authors' protocol", "their code, regenerated exactly: their D* Lite and grid, raw "
+         "annotations, obstacles in the robot's 8-neighbourhood now and next step, a collision "
+         "when the robot's cell is occupied at the top of a step; optimal = Chebyshev distance"),
+    Rung(1, "optimal on their grid", "optimal steps = shortest path around their static "
+         "obstacles instead of the Chebyshev distance (delay only)"),
+    Rung(2, "crowdnav's D* Lite", "crowdnav's planner on their grid (bounded, unit costs, "
+         "unblocked cells free again instead of cost 0, no expansion cap)"),
+    Rung(3, "gaps filled", "skipped steps of a trajectory filled by linear interpolation"),
+    Rung(4, "everyone", "also the 411 pedestrians with fewer than 10 points: crowdnav's "
+         "crowd (and its cell mapping, x = 1920 in column 63)"),
+    Rung(5, "open grid", "no static obstacles, as crowdnav replays the authors' episodes "
+         "(their endpoints are not all on crowdnav's walkable mask); optimal = Chebyshev"),
+    Rung(6, "crowdnav's obstacle rule", "block the neighbours forecast occupied at the next "
+         "step only (not those occupied now); Baseline = the 3x3 block of every pedestrian"),
+    Rung(7, "crowdnav's simulator", "crowdnav's simulator and DStarLitePolicy (horizon 1): "
+         "collisions counted after each move, per pedestrian, split into SR / SP / MRP / "
+         "held; an occupied start not counted; 200-step cap; forecasts rasterised"),
+    Rung(8, "horizon 5", "a cell at distance k is blocked when forecast occupied k steps "
+         "ahead, k = 1..5"),
+    Rung(9, "held-out evening", "1000 episodes generated in the held-out last 20% of the "
+         "recording (the densest crowd) on crowdnav's walkable mask"),
+    Rung(10, "real predictors", "the random forest and Behavior-CNN in place of the oracles "
+         "of p = 0.732 and 0.98"),
+)
+LOOP_RUNGS = range(7)
+"""The rungs run in the authors' episode loop (:func:`run_loop`)."""
+
+REAL_PREDICTOR = {"oracle 0.732": "RandomForest", "oracle 0.98": "BehaviorCNN"}
+"""The predictor each oracle stands for (paper, Table I: "RFR (0.27)",
+"Behavior-CNN (0.02)")."""
+
+
+# --------------------------------------------------------------------------
+# the authors' loop, with crowdnav's planner
+
+
+def _own_planner_episode(crowd, walkable, start_step, start, goal, obstacles, rs,
+                         step_cap: int = 1000) -> dict:
+    """The authors' episode loop with crowdnav's D* Lite.
+
+    Each step: count a collision when the robot's cell is occupied; block
+    this step's obstacles (freeing last step's); move to the first cell of
+    the path, or stay when there is none.  ``step_cap`` only guards against
+    an endless wait (the authors' loop had none); a capped episode is
+    reported as a timeout.
+    """
+    from crowdnav.planning import DStarLite
+
+    rows, cols = walkable.shape
+    cell, goal, t = tuple(start), tuple(goal), int(start_step)
+    planner = DStarLite(walkable, cell, goal)
+    blocked, collisions, trajectory = set(), 0, [cell]
+    while cell != goal and t - start_step < step_cap:
+        if cell in crowd.occupied(t):
+            collisions += 1
+        planner.move_start(cell)
+        wanted = {c for c in obstacles(crowd, cell, t, rs=rs)
+                  if 0 <= c[0] < rows and 0 <= c[1] < cols and c != cell and c != goal}
+        planner.set_blocked(sorted(blocked - wanted), False)
+        planner.set_blocked(sorted(wanted - blocked), True)
+        blocked = wanted
+        planner.compute()
+        step = planner.next_cell()
+        if step is not None:
+            cell = tuple(step)
+        t += 1
+        trajectory.append(cell)
+    return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory,
+            "timeout": cell != goal}
+
+
+def _forecast_obstacles(crowd, cell, t, p, rs):
+    """crowdnav's horizon-1 rule for the oracle: a neighbour is blocked when
+    it is occupied at ``t + 1`` (kept with probability ``p``)."""
+    then = crowd.occupied(t + 1)
+    around = authors.ring(cell, 1)
+    draws = rs.random_sample(len(around)).tolist()
+    return [c for c, d in zip(around, draws) if d <= p and c in then]
+
+
+def _baseline_obstacles(crowd, cell, t, rs=None):
+    """crowdnav's ``Baseline`` at horizon 1: a neighbour is blocked when a
+    pedestrian stands in its 3x3 block now (it may step there)."""
+    now = crowd.occupied(t)
+    return [c for c in authors.ring(cell, 1)
+            if c in now or any(d in now for d in authors.ring(c, 1))]
+
+
+def _obstacle_rule(robot: str, rung: int):
+    p = _KEEP[robot]
+    if rung < 6:
+        return authors._obstacles_for("dummy" if p is None else "bully", p or 1.0)
+    if p is None:
+        return _baseline_obstacles
+    return functools.partial(_forecast_obstacles, p=p)
+
+
+@functools.lru_cache(maxsize=2)
+def _crowds(home: str):
+    from crowdnav.data import load_grand_central
+    from crowdnav.experiment import load_scene
+
+    def crowd(trajectories, cells):
+        ped = np.repeat(np.arange(len(trajectories)), trajectories.lengths)
+        return authors.Crowd(trajectories.step, cells[:, 0], cells[:, 1], ped)
+
+    filled = load_grand_central(home, min_length=10)
+    # The authors' cell mapping, so that this rung changes the gaps only.
+    filled_cells = (filled.xy[:, ::-1] / authors.STEP_PX).astype(np.int64)
+    everyone = load_scene(home).trajectories
+    return {"raw": authors.load_crowd(home), "filled": crowd(filled, filled_cells),
+            "everyone": crowd(everyone, everyone.cells)}
+
+
+@functools.lru_cache(maxsize=2)
+def _optimal_on_their_grid(home: str) -> np.ndarray:
+    """Shortest paths around the authors' static obstacles, per episode (the
+    Chebyshev distance where an endpoint lies on one of them)."""
+    from crowdnav.planning.reference import distances_to
+
+    rows = authors.episodes(home).to_numpy()
+    walkable = ~authors.obstacle_grid()
+    out = []
+    for r in rows:
+        free = walkable.copy()
+        free[r[1], r[2]] = True  # their start, even where their grid has a wall
+        d = distances_to(free, (r[3], r[4]))[r[1], r[2]]
+        out.append(d if np.isfinite(d) else r[5])
+    return np.array(out, dtype=np.int64)
+
+
+def run_loop(robot: str, rung: int, data_home=None, episodes=None, seed: int = 0,
+             progress: bool = False) -> pd.DataFrame:
+    """One robot on the authors' episodes at a rung of the authors' loop (0-5).
+
+    Parameters
+    ----------
+    robot : one of :data:`ROBOTS`
+    rung : int, 0..6
+    data_home : path-like, optional
+    episodes : sequence of int, optional
+        Indices into :func:`crowdnav.authors.episodes`; all 975 by default.
+    seed : int, default 0
+        ``RandomState(seed)``, one stream through the episodes, as the
+        authors ran each robot.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Per episode ``steps, optimal_steps, collisions, timeout, reached``.
+    """
+    from crowdnav.data import data_home as locate
+
+    if rung not in LOOP_RUNGS:
+        raise ValueError(f"rungs 0-6 run the authors' loop, got {rung}")
+    home = str(locate(data_home))
+    table = authors.episodes(home)
+    index = list(range(len(table))) if episodes is None else [int(i) for i in episodes]
+    rows = table.to_numpy()[index]
+    p = _KEEP[robot]
+    if rung == 0:
+        kind = "dummy" if p is None else ("cuddly" if p == 1 else "bully")
+        # With crowdnav's split of the collisions, for Table I's third block.
+        return authors.replay_robot(kind, p or 1.0, seed, index, home, progress=progress)
+    crowd = _crowds(home)["raw" if rung < 3 else "filled" if rung == 3 else "everyone"]
+    walls = authors.obstacle_grid() if rung < 5 else np.zeros((36, 64), bool)
+    walkable = ~walls
+    obstacles = _obstacle_rule(robot, rung)
+    rs = np.random.RandomState(seed)
+    records = []
+    for r in rows:
+        if rung == 1:
+            result = authors.run_episode(crowd, authors._static_cells(), int(r[0]),
+                                         (r[1], r[2]), (r[3], r[4]), obstacles, rs)
+            result["timeout"] = False
+        else:
+            free = walkable.copy()
+            free[r[1], r[2]] = free[r[3], r[4]] = True  # their endpoints, even on a wall
+            result = _own_planner_episode(crowd, free, int(r[0]), (r[1], r[2]), (r[3], r[4]),
+                                          obstacles, rs)
+        records.append({"steps": result["steps"], "collisions": result["collisions"],
+                        "timeout": result["timeout"]})
+    out = pd.DataFrame(records, index=pd.Index(index, name="episode"))
+    optimal = rows[:, 5] if rung >= 5 else _optimal_on_their_grid(home)[index]
+    out["optimal_steps"] = optimal.astype(np.int64)
+    out["reached"] = ~out["timeout"]
+    return out
+
+
+def robot_rungs(robot: str, rungs, data_home, episodes=None) -> dict:
+    """:func:`run_loop` for one robot at several rungs (one worker's job:
+    the crowds are loaded once per process)."""
+    return {(rung, robot): run_loop(robot, rung, data_home, episodes) for rung in rungs}
+
+
+def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
+                 n_jobs: int = 1) -> dict:
+    """:func:`run_loop` for every (rung, robot), the robots in parallel over
+    ``n_jobs`` processes; rung 1 reuses rung 0's runs (it changes only the
+    optimal steps).  Returns ``{(rung, robot): records}``."""
+    from crowdnav.data import data_home as locate
+
+    home = str(locate(data_home))
+    run = [r for r in rungs if r != 1] + ([0] if 1 in rungs and 0 not in rungs else [])
+    if n_jobs > 1:
+        from joblib import Parallel, delayed
+
+        parts = Parallel(n_jobs=n_jobs)(delayed(robot_rungs)(robot, run, home, episodes)
+                                        for robot in robots)
+    else:
+        parts = [robot_rungs(robot, run, home, episodes) for robot in robots]
+    out = {key: value for part in parts for key, value in part.items()}
+    if 1 in rungs:
+        optimal = _optimal_on_their_grid(home)
+        for robot in robots:
+            base = out[(0, robot)].copy()
+            base["optimal_steps"] = optimal[base.index.to_numpy()]
+            out[(1, robot)] = base
+    return {key: out[key] for key in sorted(out) if key[0] in rungs}
+
+
+def paper_values() -> dict:
+    """The paper's Table I delay and collisions (SR + SP + MRP) for :data:`ROBOTS`."""
+    from crowdnav import paper
+
+    rows = dict(zip(ROBOTS, ("Perfect prediction", "Baseline", "RFR", "Behavior-CNN")))
+    return {robot: {"delay (%)": paper.TABLE_I[row]["delay (%)"],
+                    "collisions": sum(paper.TABLE_I[row][k] for k in ("SR", "SP", "MRP"))}
+            for robot, row in rows.items()}
+
+
+def authors_block(loop: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """Table I's "authors' protocol" block: rung 0's runs as
+    :func:`crowdnav.results.table` rows beside the paper's, plus the authors'
+    own collision count (``collisions``) and its ``at start`` part."""
+    from crowdnav import results
+
+    names = {"Perfect": ("cuddly (Perfect prediction)", "Perfect prediction"),
+             "Baseline": ("dummy (Baseline)", "Baseline"),
+             "oracle 0.732": ("bully p=0.732 (RFR)", "RFR"),
+             "oracle 0.98": ("bully p=0.98 (Behavior-CNN)", "Behavior-CNN")}
+    runs = {names[robot][0]: loop[(0, robot)] for robot in ROBOTS}
+    out = results.table(runs, {v[0]: v[1] for v in names.values()}, n_resamples, seed)
+    out["collisions"] = [int(r["collisions"].sum()) for r in runs.values()]
+    out["at start"] = [int(r["at start"].sum()) for r in runs.values()]
+    return out
+
+
+def simulator_policies(forecasts: dict, horizon: int, real: bool = False) -> dict:
+    """The four robots as crowdnav policies (rungs 7-10).
+
+    Parameters
+    ----------
+    forecasts : dict of str to crowdnav.predictors.Predictor
+        At least ``"Perfect"`` and ``"Baseline"`` (precomputed tables serve),
+        and with ``real`` the predictors of :data:`REAL_PREDICTOR`.
+    horizon : int
+    real : bool, default False
+        The real predictors in place of the oracles (rung 10).
+
+    Returns
+    -------
+    dict of str to DStarLitePolicy
+        Keyed by :data:`ROBOTS`.
+    """
+    from crowdnav.policies import DStarLitePolicy
+    from crowdnav.predictors import NoisyOracle
+
+    out = {}
+    for robot in ROBOTS:
+        p = _KEEP[robot]
+        if p is None or p == 1:
+            predictor = forecasts[robot]
+        elif real:
+            if REAL_PREDICTOR[robot] not in forecasts:
+                continue  # that model was not given: the rung has no such row
+            predictor = forecasts[REAL_PREDICTOR[robot]]
+        else:
+            predictor = NoisyOracle(forecasts["Perfect"], p)
+        out[robot] = DStarLitePolicy(predictor, horizon=horizon)
+    return out
+
+
+def simulator_records(scene, episode_sets: dict, forecasts: dict, records: dict | None = None,
+                      n_jobs: int = 1, seed: int = 0) -> dict:
+    """Rungs 7-10 through :func:`crowdnav.results.run`, reusing runs already made.
+
+    Parameters
+    ----------
+    scene : crowdnav.sim.Scene
+    episode_sets : dict
+        ``"authors' 975"`` and ``"held-out"`` episode sets.
+    forecasts : dict
+        Per episode set, predictors by name (``Perfect``, ``Baseline``,
+        ``RandomForest``, ``BehaviorCNN``), as notebook 05 precomputes them.
+    records : dict, optional
+        Per episode set, records by method name (``"D* Lite + Perfect"``, ...)
+        of runs already made with the same policies: the authors' set at
+        horizon 1, the held-out set at horizon 5 (Table I's runs).  A robot
+        found there is not run again.
+    n_jobs, seed : int
+
+    Returns
+    -------
+    dict
+        ``{(rung, robot): records}``.
+    """
+    from crowdnav import results
+
+    records = records or {}
+    plan = {7: ("authors' 975", 1, False), 8: ("authors' 975", 5, False),
+            9: ("held-out", 5, False), 10: ("held-out", 5, True)}
+    reusable = {(7, "authors' 975"): 1, (9, "held-out"): 5, (10, "held-out"): 5}
+    out = {}
+    for rung, (set_name, horizon, real) in plan.items():
+        if real and not set(REAL_PREDICTOR.values()) & set(forecasts[set_name]):
+            continue  # no real predictor given: no rung 10
+        policies = simulator_policies(forecasts[set_name], horizon, real)
+        done = records.get(set_name, {}) if (rung, set_name) in reusable else {}
+        for robot, policy in policies.items():
+            name = f"D* Lite + {policy.predictor.name}"
+            if name in done:
+                out[(rung, robot)] = done[name]
+            elif rung == 10 and (9, robot) in out and robot not in REAL_PREDICTOR:
+                out[(rung, robot)] = out[(9, robot)]
+        todo = {robot: p for robot, p in policies.items() if (rung, robot) not in out}
+        ran = results.run(todo, scene, episode_sets[set_name], n_jobs=n_jobs, seed=seed)
+        out.update({(rung, robot): recs for robot, recs in ran.items()})
+    return out
+
+
+# --------------------------------------------------------------------------
+# statistics
+
+
+def collisions_of(records) -> pd.Series:
+    """Collisions per episode: the authors' count where the records have it,
+    else crowdnav's SR + SP + MRP + held."""
+    if "collisions" in records:
+        return records["collisions"]
+    return records[["SR", "SP", "MRP", "held"]].sum(axis=1)
+
+
+def interval(records, n_resamples: int = 2000, level: float = 0.95, seed: int = 0) -> dict:
+    """Delay and collisions with percentile bootstrap intervals over episodes.
+
+    The same method as :func:`crowdnav.evaluate.bootstrap` (multinomial
+    resamples of the episodes, the delay as a ratio of sums over the reached
+    episodes, collisions as totals), for the authors' collision count too.
+    """
+    rng = np.random.default_rng(seed)
+    n = len(records)
+    weights = rng.multinomial(n, np.full(n, 1 / n), size=int(n_resamples)).astype(float)
+    reached = records["reached"].to_numpy(bool)
+    steps = records["steps"].to_numpy(float) * reached
+    optimal = records["optimal_steps"].to_numpy(float) * reached
+    collisions = collisions_of(records).to_numpy(float)
+    tail = (1 - level) / 2 * 100
+    delays = (weights @ steps / (weights @ optimal) - 1) * 100
+    totals = weights @ collisions
+    out = {"delay (%)": (steps.sum() / optimal.sum() - 1) * 100,
+           "collisions": collisions.sum()}
+    for key, values in (("delay (%)", delays), ("collisions", totals)):
+        out[f"{key} low"], out[f"{key} high"] = np.percentile(values, [tail, 100 - tail])
+    out["episodes"] = n
+    out["timeouts"] = int((~reached).sum())
+    for key in ("SR", "SP", "MRP", "held"):
+        out[key] = int(records[key].sum()) if key in records else np.nan
+    return out
+
+
+def summarise(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """The ladder table from ``{(rung, robot): records}``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per rung and robot: ``rung, name, robot``, delay and
+        collisions with their intervals, ``episodes, timeouts`` and the
+        SR / SP / MRP / held split where the rung has it.
+    """
+    names = {r.number: r.name for r in RUNGS}
+    rows = []
+    for (rung, robot), recs in records.items():
+        rows.append({"rung": rung, "name": names[rung], "robot": robot,
+                     **interval(recs, n_resamples, seed=seed)})
+    return pd.DataFrame(rows).sort_values(["rung", "robot"], key=_robot_order,
+                                          kind="stable").reset_index(drop=True)
+
+
+def _robot_order(column):
+    return column.map({r: i for i, r in enumerate(ROBOTS)}) if column.name == "robot" \
+        else column
+
+
+def table() -> pd.DataFrame:
+    """:data:`RUNGS` as a table (number, name, what changes)."""
+    return pd.DataFrame([vars(r) for r in RUNGS]).rename(columns={"number": "rung"})
+
+
+def describe(ladder: pd.DataFrame) -> str:
+    """The ladder in sentences (Markdown), built from its table: rung 0 beside
+    the paper, then what each change does to each robot.  A change is marked
+    **moved** when the new value lies outside the previous rung's interval."""
+    paper = paper_values()
+    rungs = sorted(set(ladder["rung"]))
+    names = {r.number: r.name for r in RUNGS}
+
+    lines = []
+    first = rungs[0]
+    parts = []
+    for robot in ROBOTS:
+        row = ladder[(ladder.rung == first) & (ladder.robot == robot)]
+        if len(row):
+            row = row.iloc[0]
+            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row['collisions']:.0f} "
+                         f"(paper {paper[robot]['delay (%)']:.2f}% / "
+                         f"{paper[robot]['collisions']:.0f})")
+    lines.append(f"* **Rung {first}, {names[first]}** (delay / collisions): " + "; ".join(parts)
+                 + ".")
+    for before, after in zip(rungs, rungs[1:]):
+        parts = []
+        for robot in ROBOTS:
+            a = ladder[(ladder.rung == before) & (ladder.robot == robot)]
+            b = ladder[(ladder.rung == after) & (ladder.robot == robot)]
+            if a.empty or b.empty:
+                continue
+            a, b = a.iloc[0], b.iloc[0]
+            bits = []
+            for stat, unit, digits in (("delay (%)", "%", 2), ("collisions", "", 0)):
+                moved = not a[f"{stat} low"] <= b[stat] <= a[f"{stat} high"]
+                text = f"{stat.split()[0]} {a[stat]:.{digits}f}{unit} → {b[stat]:.{digits}f}{unit}"
+                bits.append(f"**{text}**" if moved else text)
+            parts.append(f"{robot}: " + ", ".join(bits))
+        lines.append(f"* **Rung {after}, {names[after]}**: " + "; ".join(parts) + ".")
+    return "\n".join(lines)
