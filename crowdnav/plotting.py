@@ -557,5 +557,7 @@ def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "c
                       ha="right", fontsize=8)
         ax.set_ylabel(stat)
         ax.set_yscale("symlog", linthresh=10 if stat != "delay (%)" else 2)
+        ax.set_ylim(bottom=min(0.0, float(ladder[f"{stat} low"].min())))
+        ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8, title="dotted: the paper", title_fontsize=8)
     return axes
