@@ -244,10 +244,13 @@ class SACADRLPolicy(Policy):
     preferred speed of 1 cell per step is the paper's "preferred speed set
     to match the grid cell size".  The constants:
 
-    * ``radius = 0.55`` and ``pedestrian_radius = 0.33`` cells: radii of the
-      scale cadrl_ros gives its robot and the pedestrians it tracks (about
-      half and a third of a metre there); with ``0.5 + 0.5`` everyone within
-      a cell is already in contact, a state the network was never trained on;
+    * ``radius = 0.55`` and ``pedestrian_radius = 0.33`` cells: of the scale
+      cadrl_ros gives its robot and the pedestrians it tracks, but not its
+      exact values, which are 0.5 and 0.3 metres (``scripts/cadrl_node.py``
+      of mit-acl/cadrl_ros: ``veh_data['radius']`` and ``PED_RADIUS``); the
+      last row of :data:`ABLATION` measures the step from ``0.5 + 0.5``, with
+      which everyone within a cell is already in contact, a state the network
+      was never trained on;
     * ``sensing_horizon = 8`` cells: cadrl_ros's 8 (metres);
     * ``subgoal_distance = 8`` cells: the network was trained on goals a
       few metres away (its distance-to-goal input is scaled by 5), so a
