@@ -24,6 +24,7 @@ changed one by one (:func:`run_loop`); rungs 7-10 run crowdnav's simulator and
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -258,8 +259,13 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
     if n_jobs > 1:
         from joblib import Parallel, delayed
 
-        parts = Parallel(n_jobs=n_jobs)(delayed(robot_rungs)(robot, run, home, episodes)
-                                        for robot in robots)
+        with warnings.catch_warnings():
+            # loky says so when it replaces an idle worker of its reused pool;
+            # the results are unaffected, and the notice would make the
+            # notebook's output differ from run to run.
+            warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
+            parts = Parallel(n_jobs=n_jobs)(delayed(robot_rungs)(robot, run, home, episodes)
+                                            for robot in robots)
     else:
         parts = [robot_rungs(robot, run, home, episodes) for robot in robots]
     out = {key: value for part in parts for key, value in part.items()}

@@ -353,6 +353,9 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
             return GoalRelativeEnv(env, GridSACADRLPolicy(net), shaping)
         return build
 
+    # A mini-batch cannot exceed the rollout (short smoke rollouts would make
+    # PPO warn and truncate every batch); full-scale rollouts are larger.
+    batch_size = min(int(batch_size), int(n_envs) * int(n_steps))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one core: the machine is shared, and it is deterministic
     start = time.perf_counter()
