@@ -246,8 +246,8 @@ class SACADRLPolicy(Policy):
 
     * ``radius = 0.55`` and ``pedestrian_radius = 0.33`` cells: of the scale
       cadrl_ros gives its robot and the pedestrians it tracks, but not its
-      exact values, which are 0.5 and 0.3 metres (``scripts/cadrl_node.py``
-      of mit-acl/cadrl_ros: ``veh_data['radius']`` and ``PED_RADIUS``); the
+      exact values, which are 0.5 and 0.3 metres (``cadrl_node.py`` of
+      mit-acl/cadrl_ros: ``veh_data['radius']`` and ``PED_RADIUS``); the
       last row of :data:`ABLATION` measures the step from ``0.5 + 0.5``, with
       which everyone within a cell is already in contact, a state the network
       was never trained on;
