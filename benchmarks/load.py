@@ -1,7 +1,7 @@
 """How long loading the Grand Central annotations takes: a full parse of the
 12,684 files against a load from the parsed cache.
 
-    CROWDNAV_DATA=../shared/data python benchmarks/load.py [--repeat 5]
+    CROWDNAV_DATA=/path/to/data python benchmarks/load.py [--repeat 5]
 
 Prints a Markdown table (median of the repeats) and the cached/parse ratio.
 """

@@ -1,7 +1,7 @@
 """Episodes per second of D* Lite with prediction: crowdnav's evaluator against
 plain-loop references, and D* Lite against A* from scratch.
 
-    CROWDNAV_DATA=../shared/data python benchmarks/planning.py \
+    CROWDNAV_DATA=/path/to/data python benchmarks/planning.py \
         [--authors 975] [--episodes 1000] [--trace 100]
 
 Everything on one core (no joblib workers), in one run.  Three Markdown tables:

@@ -1,7 +1,7 @@
 """What precomputing the forecasts saves: D* Lite with a predictor asked in every
 episode against the same predictor asked once per step.
 
-    CROWDNAV_DATA=../shared/data python benchmarks/precompute.py [--episodes 200] [--n-jobs 2]
+    CROWDNAV_DATA=/path/to/data python benchmarks/precompute.py [--episodes 200] [--n-jobs 2]
 
 Needs notebook 03's random forest (``crowdnav reproduce --only 03``).  Prints
 a Markdown table: seconds for the same held-out episodes with each predictor

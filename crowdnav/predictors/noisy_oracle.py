@@ -4,10 +4,11 @@ A dial on prediction quality.  At ``p = 1`` it is :class:`Perfect`; below
 that, every cell the recording says will be occupied is forgotten with
 probability ``1 - p``, independently at every step of the horizon and at
 every call, so a planner meets people it was not warned about at the rate
-of a predictor that misses ``1 - p`` of the next cells.  Issue #7 of this
-project records it as the stand-in the authors' navigation code used for
-a learned predictor; notebook 05 sweeps ``p`` and places the real
-predictors on the same axis by their next-cell hit rate.
+of a predictor that misses ``1 - p`` of the next cells.  It is what the
+authors' navigation code ran in place of a learned predictor (their "bully"
+robot in ``virtual_robot_framework.ipynb`` of avgaydashenko/cuddly-robot-part-2,
+commit 7feede48, replayed by :mod:`crowdnav.authors`); notebook 05 sweeps ``p``
+and places the real predictors on the same axis by their next-cell hit rate.
 
 Its randomness comes from the generator the policy is reset with (one per
 episode, spawned by :func:`crowdnav.evaluate.evaluate`), so the records are
