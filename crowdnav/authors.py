@@ -55,6 +55,7 @@ __all__ = [
     "derive_obstacle_grid",
     "dummy_obstacles",
     "episodes",
+    "generator_candidates",
     "load_crowd",
     "obstacle_grid",
     "published",
@@ -221,6 +222,59 @@ def episodes(data_home=None) -> pd.DataFrame:
     rows = _paper_file("gen_paths.npy", data_home).astype(np.int64)
     return pd.DataFrame(rows, columns=["start_step", "start_row", "start_col", "goal_row",
                                        "goal_col", "optimal_steps"])
+
+
+GENERATOR_TRIALS = 2772
+"""Candidates the authors' episode generator ran with the Baseline robot
+before it had accepted its 1000 episodes."""
+
+
+def generator_candidates(data_home=None, n: int = GENERATOR_TRIALS) -> pd.DataFrame:
+    """The authors' episode generator, replayed up to its planner filter.
+
+    Their generator (``virtual_robot_framework.ipynb`` at commit 6d143ff8 of
+    avgaydashenko/cuddly-robot-part-2) seeds the legacy generator with 0 and,
+    per candidate, draws start row, start column, goal row, goal column
+    (``randint(0, 36)``, ``randint(0, 64)``, twice) and then the start step
+    (``randint(0, 2000)``).  It rejects a candidate whose start or goal is a
+    static obstacle, or -- a bug, the intended check was the start cell --
+    when a pedestrian stands in cell ``(start row, goal row)`` at the start
+    step.  Each survivor was then run with the Baseline robot in a
+    subprocess killed after 5 s, and only those that finished were kept: the
+    975 of :func:`episodes` are a subsequence of these candidates, in order
+    (a test checks it).  Their optimal steps are the Chebyshev distance.
+
+    Parameters
+    ----------
+    data_home : path-like, optional
+    n : int, default :data:`GENERATOR_TRIALS`
+        How many surviving candidates to return.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns of :func:`episodes`, plus ``published``: the index of
+        the row in :func:`episodes`, or -1 for a candidate the planner
+        filter (or the authors' later removals) dropped.
+    """
+    crowd, static = load_crowd(data_home), obstacle_grid()
+    rs = np.random.RandomState(0)
+    rows = []
+    while len(rows) < n:
+        start_row, start_col, goal_row, goal_col = (rs.randint(0, 36), rs.randint(0, 64),
+                                                    rs.randint(0, 36), rs.randint(0, 64))
+        step = rs.randint(0, 2000)
+        if static[start_row, start_col] or static[goal_row, goal_col]:
+            continue
+        if (start_row, goal_row) in crowd.occupied(step):  # the authors' check, as written
+            continue
+        optimal = max(abs(start_row - goal_row), abs(start_col - goal_col))
+        rows.append((step, start_row, start_col, goal_row, goal_col, optimal))
+    out = pd.DataFrame(rows, columns=["start_step", "start_row", "start_col", "goal_row",
+                                      "goal_col", "optimal_steps"])
+    published_rows = {tuple(r): i for i, r in enumerate(episodes(data_home).to_numpy().tolist())}
+    out["published"] = [published_rows.get(tuple(r), -1) for r in out.to_numpy().tolist()]
+    return out
 
 
 def published(data_home=None) -> pd.DataFrame:

@@ -187,3 +187,16 @@ def test_replay_equals_published_on_every_episode(row, published, real_data_home
     np.testing.assert_array_equal(split, replayed["collisions"])
     if os.environ.get("CROWDNAV_REPORT_TIMES"):
         print(f"{row}: {seconds:.1f} s")
+
+
+def test_the_975_episodes_are_the_generators_candidates_that_passed_its_planner_filter(
+        real_data_home):
+    candidates = authors.generator_candidates(real_data_home)
+    assert len(candidates) == authors.GENERATOR_TRIALS
+    kept = candidates["published"].to_numpy()
+    # Every published episode is a candidate, once, and in the authors' order.
+    np.testing.assert_array_equal(kept[kept >= 0], np.arange(975))
+    published = authors.episodes(real_data_home).to_numpy()
+    np.testing.assert_array_equal(candidates[kept >= 0].iloc[:, :6].to_numpy(), published)
+    # The last candidate was the authors' last accepted episode.
+    assert kept[-1] == 974
