@@ -45,9 +45,12 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
+from crowdnav import grid
+
 __all__ = [
     "ROWS",
     "AuthorsDStar",
+    "authors_cells",
     "Crowd",
     "PathCycleError",
     "bully_obstacles",
@@ -173,6 +176,13 @@ class Crowd:
         return self._where[t] if 0 <= t < self.n_steps else {}
 
     @classmethod
+    def from_trajectories(cls, trajectories, cells) -> Crowd:
+        """From :class:`crowdnav.data.Trajectories` and the ``(row, col)``
+        cell of each of their points; pedestrian ids are the trajectory index."""
+        ped = np.repeat(np.arange(len(trajectories)), trajectories.lengths)
+        return cls(trajectories.step, cells[:, 0], cells[:, 1], ped)
+
+    @classmethod
     def from_points(cls, points) -> Crowd:
         """From ``(step, row, col[, ped])`` rows (tests build tiny scenes so)."""
         points = np.asarray(points, dtype=np.int64)
@@ -187,9 +197,13 @@ def _load_crowd(home: str) -> Crowd:
 
     # Raw annotated points only: the authors' table has no interpolated gaps.
     trajectories = load_grand_central(home, min_length=10, fill_gaps="none")
-    cells = (trajectories.xy / STEP_PX).astype(np.int64)
-    ped = np.repeat(np.arange(len(trajectories)), trajectories.lengths)
-    return Crowd(trajectories.step, cells[:, 1], cells[:, 0], ped)
+    return Crowd.from_trajectories(trajectories, authors_cells(trajectories))
+
+
+def authors_cells(trajectories) -> np.ndarray:
+    """``(row, col)`` of every point by the authors' mapping,
+    ``(int(y / 30), int(x / 30))``."""
+    return (trajectories.xy[:, ::-1] / STEP_PX).astype(np.int64)
 
 
 def load_crowd(data_home=None) -> Crowd:
@@ -268,7 +282,7 @@ def generator_candidates(data_home=None, n: int = GENERATOR_TRIALS) -> pd.DataFr
             continue
         if (start_row, goal_row) in crowd.occupied(step):  # the authors' check, as written
             continue
-        optimal = max(abs(start_row - goal_row), abs(start_col - goal_col))
+        optimal = int(grid.chebyshev((start_row, start_col), (goal_row, goal_col)))
         rows.append((step, start_row, start_col, goal_row, goal_col, optimal))
     out = pd.DataFrame(rows, columns=["start_step", "start_row", "start_col", "goal_row",
                                       "goal_col", "optimal_steps"])

@@ -154,16 +154,12 @@ def _crowds(home: str):
     from crowdnav.data import load_grand_central
     from crowdnav.experiment import load_scene
 
-    def crowd(trajectories, cells):
-        ped = np.repeat(np.arange(len(trajectories)), trajectories.lengths)
-        return authors.Crowd(trajectories.step, cells[:, 0], cells[:, 1], ped)
-
     filled = load_grand_central(home, min_length=10)
-    # The authors' cell mapping, so that this rung changes the gaps only.
-    filled_cells = (filled.xy[:, ::-1] / authors.STEP_PX).astype(np.int64)
     everyone = load_scene(home).trajectories
-    return {"raw": authors.load_crowd(home), "filled": crowd(filled, filled_cells),
-            "everyone": crowd(everyone, everyone.cells)}
+    return {"raw": authors.load_crowd(home),
+            # The authors' cell mapping, so that this rung changes the gaps only.
+            "filled": authors.Crowd.from_trajectories(filled, authors.authors_cells(filled)),
+            "everyone": authors.Crowd.from_trajectories(everyone, everyone.cells)}
 
 
 @functools.lru_cache(maxsize=2)
