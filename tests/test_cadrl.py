@@ -142,6 +142,20 @@ def test_observation_follows_cadrl_ros(real_data_home, two_walker_scene):
     np.testing.assert_allclose(second[4:7], [0.5, 1.0, 4.0])
 
 
+def test_default_radii_are_cadrl_ros_s(real_data_home, two_walker_scene):
+    """cadrl_node.py: robot radius 0.5 (veh_data) and PED_RADIUS 0.3, in the host
+    field, the pedestrian fields and the gap of the observation."""
+    from crowdnav.policies.cadrl import SACADRLPolicy
+    from crowdnav.sim import Episode, State
+
+    policy = SACADRLPolicy(data_home=real_data_home, subgoal_distance=100)
+    episode = Episode(0, (10, 25), (10, 45), 20)
+    policy.reset(two_walker_scene, episode, two_walker_scene.walkable)
+    obs = policy.observation(State(1, (10, 25), (10, 45), 0))
+    assert obs[4] == 0.5
+    np.testing.assert_allclose(obs[12:19][4:7], [0.3, 0.8, 5.0 - 0.8])
+
+
 def test_sacadrl_reaches_a_goal_across_an_empty_hall(real_data_home, write_annotations):
     from crowdnav import grid
     from crowdnav.policies.cadrl import SACADRLPolicy

@@ -49,6 +49,10 @@ OTHER_SIZE = 7
 INPUT_SIZE = 1 + HOST_SIZE + N_OTHER * OTHER_SIZE
 HIDDEN = 64
 MIN_POLICY = 1e-4
+# cadrl_ros's robot and pedestrian radii (metres; here cells): cadrl_node.py of
+# mit-acl/cadrl_ros, commit 1b7bf7a8, veh_data['radius'] and PED_RADIUS.
+ROBOT_RADIUS = 0.5
+PEDESTRIAN_RADIUS = 0.3
 
 # cadrl_ros network.py, Config: host (dist, heading, v_pref, radius) and other
 # (px, py, vx, vy, radius, combined radius, gap) normalisation; the count is
@@ -244,13 +248,13 @@ class SACADRLPolicy(Policy):
     preferred speed of 1 cell per step is the paper's "preferred speed set
     to match the grid cell size".  The constants:
 
-    * ``radius = 0.55`` and ``pedestrian_radius = 0.33`` cells: of the scale
-      cadrl_ros gives its robot and the pedestrians it tracks, but not its
-      exact values, which are 0.5 and 0.3 metres (``cadrl_node.py`` of
-      mit-acl/cadrl_ros: ``veh_data['radius']`` and ``PED_RADIUS``); the
-      last row of :data:`ABLATION` measures the step from ``0.5 + 0.5``, with
-      which everyone within a cell is already in contact, a state the network
-      was never trained on;
+    * ``radius = 0.5`` and ``pedestrian_radius = 0.3`` cells: cadrl_ros's
+      robot and pedestrian radii in metres (``cadrl_node.py`` of
+      mit-acl/cadrl_ros, commit 1b7bf7a8: ``veh_data['radius']`` and
+      ``PED_RADIUS``), a cell standing for the network's metre; the last row
+      of :data:`ABLATION` measures the step from ``0.5 + 0.5``, with which
+      everyone within a cell is already in contact, a state the network was
+      never trained on;
     * ``sensing_horizon = 8`` cells: cadrl_ros's 8 (metres);
     * ``subgoal_distance = 8`` cells: the network was trained on goals a
       few metres away (its distance-to-goal input is scaled by 5), so a
@@ -287,8 +291,8 @@ class SACADRLPolicy(Policy):
 
     name = "SA-CADRL (GA3C-CADRL checkpoint)"
 
-    def __init__(self, network=None, data_home=None, radius: float = 0.55,
-                 pedestrian_radius: float = 0.33, pref_speed: float = 1.0,
+    def __init__(self, network=None, data_home=None, radius: float = ROBOT_RADIUS,
+                 pedestrian_radius: float = PEDESTRIAN_RADIUS, pref_speed: float = 1.0,
                  sensing_horizon: float = 8.0, subgoal_distance: int = 8,
                  decisions_per_step: int = 5, tie_break: str = "goal", slide: bool = True,
                  lookahead: int = 32):
@@ -507,7 +511,7 @@ ABLATION = [
     ("+ 5 decisions per step", {**_BEFORE, "tie_break": "goal", "decisions_per_step": 5}),
     ("+ slide along walls, sight from the real position, 32-cell look-ahead",
      {"radius": 0.5, "pedestrian_radius": 0.5}),
-    ("+ cadrl_ros-scale radii 0.55 and 0.33 (the default)", {}),
+    ("+ cadrl_ros's radii, robot 0.5 and pedestrians 0.3 (the default)", {}),
 ]
 """The changes that make :class:`SACADRLPolicy` drive as cadrl_ros does, one at a time:
 ``(label, constructor arguments)``, each row adding one change to the row above."""

@@ -33,6 +33,8 @@ from crowdnav.env import REWARD_WEIGHTS
 from crowdnav.policies.base import Policy, action_towards
 from crowdnav.policies.cadrl import (
     INPUT_SIZE,
+    PEDESTRIAN_RADIUS,
+    ROBOT_RADIUS,
     GA3CNetwork,
     NumpyForward,
     SACADRLPolicy,
@@ -42,7 +44,8 @@ from crowdnav.policies.cadrl import (
 __all__ = ["GoalRelativeEnv", "GridNetwork", "GridSACADRLPolicy", "snapshot_path",
            "train_grid_sacadrl", "validate"]
 
-MODEL_FORMAT = 2
+MODEL_FORMAT = 3
+"""Saved weights' format; 3: trained on the observation with cadrl_ros's radii."""
 
 
 # Which of the checkpoint's 11 actions each grid action starts from: stay ->
@@ -311,7 +314,7 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
         The fixed validation episodes (none: no validation rows in the log).
     snapshots : iterable of int
         Episode counts at which to keep a copy of the greedy policy too (e.g.
-        1000, the paper's budget, on the way to a plateau).
+        1000, the paper's budget, on the way to a longer run).
     reward : dict, optional
         Overrides of :data:`crowdnav.env.REWARD_WEIGHTS`; the default makes
         a collision the robot causes cost as much as fifty steps of delay.
@@ -371,6 +374,8 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
                 "n_envs": n_envs, "n_steps": n_steps, "lr": lr, "gamma": gamma, "lam": lam,
                 "entropy": entropy, "clip": clip, "n_epochs": n_epochs,
                 "batch_size": batch_size, "shaping": shaping, "step_cap": step_cap,
+                # The observation the weights were trained on (cadrl_ros's radii).
+                "radius": ROBOT_RADIUS, "pedestrian_radius": PEDESTRIAN_RADIUS,
                 "reward": weights, "episodes_seed": episodes.seed,
                 "episodes_window": list(episodes.window or ()),
                 "validation_seed": None if validation is None else validation.seed}
