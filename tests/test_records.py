@@ -3,8 +3,10 @@
 A deterministic sample of episodes is replayed through
 :func:`crowdnav.evaluate.evaluate` and compared with the per-episode records
 notebooks 04 and 05 wrote into ``figures/`` (the D* Lite rows: every column
-but the episode number, which counts within the sample).  The noisy oracle
-and horizon 3 have no committed per-episode records; their sample was frozen
+but the episode number, which counts within the sample).  The noisy oracle,
+horizon 3 and the deep-RL control loops (GA3C-CADRL, and Grid-SA-CADRL as its
+training starts, which needs no training run) have no committed records of
+this sample; their sample was frozen
 in ``tests/data/frozen_records.csv`` by ``tests/data/freeze_records.py`` from
 the evaluator before it was made faster, so any change of behaviour shows up
 here too.  The learned predictors need the models notebook 03 trains; without
@@ -149,12 +151,37 @@ FROZEN_CASES = [  # (case, episode set, predictor, horizon)
     ("Perfect h3", "held-out", "Perfect", 3),
     ("ConstantVelocity h3", "held-out", "ConstantVelocity", 3),
     ("Baseline h1", "held-out", "Baseline", 1),
+    ("GA3C-CADRL", "held-out", "GA3C-CADRL", None),
+    ("GA3C-CADRL", "authors' 975", "GA3C-CADRL", None),
+    ("Grid-SA-CADRL untrained", "held-out", "Grid-SA-CADRL untrained", None),
 ]
+
+
+RL_EPISODES = 6  # of the sample: GA3C-CADRL costs a few tenths of a second an episode
+
+
+def rl_policy(which, data_home):
+    from crowdnav.policies.cadrl import SACADRLPolicy, load_ga3c_network
+    from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy
+
+    if which == "GA3C-CADRL":
+        return SACADRLPolicy(data_home=data_home)
+    # Grid-SA-CADRL as its training starts: no training run needed, and the
+    # same sub-goal and observation code as the trained one.
+    network = GridNetwork(load_ga3c_network(data_home / "cadrl_ros" / "network_01900000"))
+    return GridSACADRLPolicy(network.eval())
 
 
 def frozen_case(setting, set_name, which, horizon):
     """The records of one frozen case (also what ``freeze_records.py`` stores)."""
     _, _, _, perfect, _ = setting
+    if which in ("GA3C-CADRL", "Grid-SA-CADRL untrained"):
+        from crowdnav.data import data_home
+
+        scene, sets = setting[0], setting[1]
+        records = evaluate(rl_policy(which, data_home()), scene,
+                           sets[set_name].head(RL_EPISODES), seed=0)
+        return records[COMPARED].reset_index(drop=True)
     if isinstance(which, float):  # notebook 05's sweep: the oracle over the Perfect table
         which = NoisyOracle(tabled(setting, set_name, perfect), which)
         return replay(setting, set_name, which, horizon, precomputed=False)
@@ -164,8 +191,10 @@ def frozen_case(setting, set_name, which, horizon):
 @pytest.mark.parametrize("case,set_name,which,horizon", FROZEN_CASES)
 def test_frozen_records(setting, case, set_name, which, horizon):
     want = pd.read_csv(FROZEN)
-    want = want[want["case"] == case][COMPARED].reset_index(drop=True)
-    assert len(want) == len(setting[2][set_name])
+    want = want[(want["case"] == case) & (want["set"] == set_name)][COMPARED]
+    want = want.reset_index(drop=True)
+    rl = horizon is None
+    assert len(want) == (RL_EPISODES if rl else len(setting[2][set_name]))
     got = frozen_case(setting, set_name, which, horizon)
     pd.testing.assert_frame_equal(got, want, check_dtype=False)
 

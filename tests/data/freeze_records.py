@@ -20,7 +20,7 @@ from crowdnav.data import data_home  # noqa: E402
 
 def main():
     state = setting.__wrapped__(data_home())
-    tables = [frozen_case(state, set_name, which, horizon).assign(case=case)
+    tables = [frozen_case(state, set_name, which, horizon).assign(case=case, set=set_name)
               for case, set_name, which, horizon in FROZEN_CASES]
     pd.concat(tables).to_csv(FROZEN, index=False)
     print(f"wrote {FROZEN}")
