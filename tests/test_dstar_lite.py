@@ -108,3 +108,14 @@ def test_bad_arguments():
         DStarLite(free, (1, 1), (9, 9))
     with pytest.raises(ValueError, match="2-D"):
         DStarLite(np.ones(4, bool), (0,), (1,))
+
+
+@settings(max_examples=100, deadline=None)
+@given(scenarios())
+def test_wavefront_distances_equal_astar_from_every_cell(scenario):
+    """``distances_to`` (the ground truth above) against the independent A*."""
+    walkable, _, goal, _ = scenario
+    dist = distances_to(walkable, goal)
+    for start in zip(*np.nonzero(walkable)):
+        assert dist[start] == astar(walkable, tuple(int(v) for v in start), goal)[0]
+    assert np.isinf(dist[~walkable]).all()

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections import deque
 
 import numpy as np
 
@@ -21,6 +20,12 @@ __all__ = ["astar", "distances_to"]
 
 def distances_to(passable, goal) -> np.ndarray:
     """Steps from every cell to ``goal`` over passable cells (``inf`` where unreachable).
+
+    A breadth-first search run as a wavefront over the whole grid: the cells
+    first reached at ``d`` steps are the passable, unreached king-move
+    neighbours of those reached at ``d - 1``.  On a unit-cost grid that is
+    exactly the queue-based search, a few array operations per distance
+    instead of Python work per cell.
 
     Parameters
     ----------
@@ -34,17 +39,23 @@ def distances_to(passable, goal) -> np.ndarray:
     if not passable[goal]:
         return dist
     dist[goal] = 0
-    frontier = deque([goal])
-    moves = [tuple(int(v) for v in m) for m in grid.MOVES[1:]]
-    while frontier:
-        r, c = frontier.popleft()
-        d = dist[r, c] + 1
-        for dr, dc in moves:
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < rows and 0 <= cc < cols and passable[rr, cc] and dist[rr, cc] > d:
-                dist[rr, cc] = d
-                frontier.append((rr, cc))
-    return dist
+    unreached = passable.copy()
+    unreached[goal] = False
+    front = np.zeros((rows + 2, cols + 2), bool)  # a border so shifts need no bounds checks
+    front[goal[0] + 1, goal[1] + 1] = True
+    d = 0
+    while True:
+        grown = np.zeros((rows, cols), bool)
+        for dr in (0, 1, 2):
+            for dc in (0, 1, 2):
+                grown |= front[dr : dr + rows, dc : dc + cols]
+        grown &= unreached
+        if not grown.any():
+            return dist
+        d += 1
+        dist[grown] = d
+        unreached &= ~grown
+        front[1:-1, 1:-1] = grown
 
 
 def astar(passable, start, goal):

@@ -224,6 +224,34 @@ def _wrap(angle):
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
+def _next_cells(to_goal, walkable, goal, tie_break: str = "goal"):
+    """For every cell, the walkable king-move neighbour a shortest path to the goal takes.
+
+    The neighbour of fewest steps to the goal, ties broken by the squared
+    distance to the goal (``"goal"``) or by the smallest ``(row, col)``
+    (``"index"``); a remaining tie keeps the first in :data:`crowdnav.grid.MOVES`
+    order.  Returns ``(rows, cols)`` as nested lists, for fast lookups.
+    """
+    rows, cols = to_goal.shape
+    r, c = np.mgrid[0:rows, 0:cols]
+    best = (np.full((rows, cols), np.inf), np.full((rows, cols), np.inf))
+    next_r, next_c = r.copy(), c.copy()
+    for dr, dc in grid.MOVES[1:]:
+        nr, nc = r + dr, c + dc
+        ok = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        nr, nc = nr.clip(0, rows - 1), nc.clip(0, cols - 1)
+        ok &= walkable[nr, nc]
+        steps = np.where(ok, to_goal[nr, nc], np.inf)
+        if tie_break == "goal":
+            tie = ((nr - goal[0]) ** 2 + (nc - goal[1]) ** 2).astype(float)
+        else:
+            tie = (nr * cols + nc).astype(float)
+        better = ok & ((steps < best[0]) | ((steps == best[0]) & (tie < best[1])))
+        best[0][better], best[1][better] = steps[better], tie[better]
+        next_r[better], next_c[better] = nr[better], nc[better]
+    return next_r.tolist(), next_c.tolist()
+
+
 class SACADRLPolicy(Policy):
     """The cadrl_ros network driving the robot on the grid (paper, section IV-B, Fig. 6).
 
@@ -321,7 +349,7 @@ class SACADRLPolicy(Policy):
         super().reset(scene, episode, walkable, rng)
         self._forward = NumpyForward(self.network)  # the weights as they are now
         self._to_goal = distances_to(self.walkable, episode.goal)
-        self._paths = {}
+        self._paths, self._next = {}, None
         self._subgoal_key = None
         self._open = bool(self.walkable.all())
         self.cell = tuple(episode.start)
@@ -339,18 +367,16 @@ class SACADRLPolicy(Policy):
         """The next ``lookahead`` cells of the shortest walkable path from ``cell``."""
         cell = tuple(cell)
         if cell not in self._paths:
-            goal = tuple(int(v) for v in self.episode.goal)
-            path, here = [], cell
+            if self._next is None:
+                self._next = _next_cells(self._to_goal, self.walkable, self.episode.goal,
+                                         self.tie_break)
+            next_row, next_col = self._next
+            path, (r, c) = [], cell
             for _ in range(self.lookahead):
-                if self._to_goal[here] <= 0 or not np.isfinite(self._to_goal[here]):
+                if not 0 < self._to_goal[r, c] < np.inf:
                     break
-                options = [tuple(int(v) for v in c) for c in grid.neighbours(here, self.walkable)]
-                if self.tie_break == "goal":
-                    here = min(options, key=lambda c: (self._to_goal[c], (c[0] - goal[0]) ** 2
-                                                       + (c[1] - goal[1]) ** 2))
-                else:
-                    here = min(options, key=lambda c: (self._to_goal[c], c))
-                path.append(here)
+                r, c = next_row[r][c], next_col[r][c]
+                path.append((r, c))
             self._paths[cell] = path
         return self._paths[cell]
 
