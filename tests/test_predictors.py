@@ -171,3 +171,29 @@ def test_behavior_cnn_round_trip_and_format_check(scene, tmp_path):
     assert len(again.history) == 2
     with pytest.raises(ValueError, match="n_windows is"):
         BehaviorCNN.load(path, expect={"n_windows": -1})
+
+
+def test_a_grown_forest_is_the_fresh_fit_and_tuning_returns_it(scene):
+    from crowdnav import metrics
+    from crowdnav.predictors.random_forest import tune
+
+    windows = make_windows(scene)
+    _, past = scene_history(scene, 20)
+    small = RandomForest(n_estimators=2, min_samples_leaf=2).fit_windows(windows)
+    grown = small.grown(5, windows)
+    fresh = RandomForest(n_estimators=5, min_samples_leaf=2).fit_windows(windows)
+    np.testing.assert_array_equal(grown.predict(past), fresh.predict(past))
+    assert len(small._model.estimators_) == 2  # left as it was
+    with pytest.raises(ValueError, match="cannot grow"):
+        grown.grown(3, windows)
+    grid = {"n_estimators": [2, 5], "min_samples_leaf": [1, 2]}
+    table, best = tune(windows, windows, grid, return_best=True)
+    assert len(table) == 4 and list(table.columns[:2]) == ["n_estimators", "min_samples_leaf"]
+    top = table.iloc[0]
+    again = RandomForest(n_estimators=int(top["n_estimators"]),
+                         min_samples_leaf=int(top["min_samples_leaf"])).fit_windows(windows)
+    np.testing.assert_array_equal(best.predict(past), again.predict(past))
+    for _, row in table.iterrows():
+        forest = RandomForest(n_estimators=int(row["n_estimators"]),
+                              min_samples_leaf=int(row["min_samples_leaf"])).fit_windows(windows)
+        assert row["nmse"] == metrics.nmse(windows.future, forest.predict(windows.past))

@@ -90,6 +90,33 @@ class RandomForest(Predictor):
         }
         return self
 
+    def grown(self, n_estimators: int, windows) -> RandomForest:
+        """A copy of this forest with trees added up to ``n_estimators``.
+
+        ``windows`` must be the ones it was fitted on.  The result equals a
+        fresh fit with ``n_estimators`` trees (scikit-learn seeds the added
+        trees as that fit would); this forest is left as it is.  Its
+        ``fit_seconds`` is the time of the added trees.
+        """
+        import copy
+
+        self._check_fitted()
+        if n_estimators < self._params["n_estimators"]:
+            raise ValueError(f"cannot grow {self._params['n_estimators']} trees into "
+                             f"{n_estimators}")
+        out = copy.copy(self)
+        out._params = {**self._params, "n_estimators": int(n_estimators)}
+        out._model = copy.copy(self._model)
+        out._model.estimators_ = list(self._model.estimators_)  # warm start appends here
+        start = time.perf_counter()
+        target = (windows.future - windows.current[:, None]).reshape(len(windows), -1)
+        out._model.set_params(warm_start=True, n_estimators=int(n_estimators), n_jobs=self.n_jobs)
+        out._model.fit(features(windows.past), target)
+        out._model.set_params(warm_start=False)
+        out.metadata = {**self.metadata, "params": dict(out._params),
+                        "fit_seconds": time.perf_counter() - start}
+        return out
+
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         self._check_fitted()
         past = _check_past(past)
@@ -158,20 +185,31 @@ class RandomForest(Predictor):
         return model
 
 
-def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool = False):
+def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool = False,
+         return_best: bool = False):
     """Validation error of each hyper-parameter combination.
+
+    Forests that differ only in ``n_estimators`` are grown from one another
+    (scikit-learn's ``warm_start``, which seeds the added trees as a fresh
+    fit would): the larger forest is the same model, for the cost of its
+    extra trees alone.
 
     Parameters
     ----------
     train, val : crowdnav.features.Windows
     grid : dict of str to list
         Keyword arguments of :class:`RandomForest` and the values to try.
+    return_best : bool, default False
+        Also return the best forest, fitted on ``train``.
 
     Returns
     -------
     pandas.DataFrame
         One row per combination: the parameters, the paper's NMSE and the
-        skill score on ``val``, and the fit time; sorted best first.
+        skill score on ``val``, and the fit time (of a fresh fit: a grown
+        forest's includes the trees it was grown from); sorted best first.
+    RandomForest
+        With ``return_best``.
     """
     import itertools
 
@@ -179,19 +217,36 @@ def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool 
 
     from crowdnav import metrics
 
-    keys = list(grid)
-    combos = list(itertools.product(*(grid[k] for k in keys)))
+    others = [k for k in grid if k != "n_estimators"]
+    sizes = sorted(grid.get("n_estimators", [RandomForest()._params["n_estimators"]]))
+    groups = list(itertools.product(*(grid[k] for k in others)))
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        combos = tqdm(combos, desc="tuning")
-    rows = []
-    for values in combos:
-        params = dict(zip(keys, values))
-        model = RandomForest(seed=seed, n_jobs=n_jobs, **params).fit_windows(train)
-        pred = model.predict(val.past)
-        rows.append({**params,
-                     "nmse": metrics.nmse(val.future, pred),
-                     "skill": metrics.skill_score(val.future, pred, val.current),
-                     "fit_seconds": model.metadata["fit_seconds"]})
-    return pd.DataFrame(rows).sort_values("nmse", ignore_index=True)
+        bar = tqdm(total=len(groups) * len(sizes), desc="tuning")
+    rows, best = [], None
+    for values in groups:
+        params = dict(zip(others, values))
+        model, seconds = None, 0.0
+        for n in sizes:
+            if model is None:
+                model = RandomForest(seed=seed, n_jobs=n_jobs, n_estimators=n,
+                                     **params).fit_windows(train)
+            else:
+                model = model.grown(n, train)
+            seconds += model.metadata["fit_seconds"]
+            pred = model.predict(val.past)
+            row = {**params, "n_estimators": n, "nmse": metrics.nmse(val.future, pred),
+                   "skill": metrics.skill_score(val.future, pred, val.current),
+                   "fit_seconds": seconds}
+            rows.append(row)
+            if return_best and (best is None or row["nmse"] < best[0]):
+                best = (row["nmse"], model)
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    columns = [k for k in grid] + ["nmse", "skill", "fit_seconds"]
+    table = pd.DataFrame(rows)[columns].sort_values("nmse", ignore_index=True, kind="stable")
+    return (table, best[1]) if return_best else table
