@@ -15,7 +15,8 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["PREDICTORS", "cnn_path", "extension_class", "forest_path", "grid_policy_path",
+__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "cnn_path", "extension_class", "forest_path",
+           "grid_policy_path", "grid_sacadrl",
            "held_out_episodes", "load_extension", "load_scene", "make_predictor", "time_split"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
@@ -41,6 +42,95 @@ def cnn_path(protocol: str = "time split", smoke: bool = False):
 def grid_policy_path(smoke: bool = False):
     """Where notebook 04 saves the trained Grid-SA-CADRL."""
     return _model_path("grid_sacadrl", None, smoke, ".pt")
+
+
+GRID_SACADRL_BUDGETS = {False: (1000, 4000), True: (4, 8)}
+"""Training episodes of the two Grid-SA-CADRL rows, full and smoke: the
+paper's budget (1000) and a longer run."""
+
+
+def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=None,
+                 progress: bool = False):
+    """Grid-SA-CADRL as notebook 04 trains it, taken from the model cache when it is there.
+
+    Trained with :func:`crowdnav.policies.grid_cadrl.train_grid_sacadrl` on
+    1000 episodes that start in the time split's training window (seed
+    ``seed + 1``), scored every 250 episodes on 100 validation episodes of
+    the validation window (seed ``seed + 2``), with snapshots at both
+    budgets of :data:`GRID_SACADRL_BUDGETS`.  Weights saved with the same
+    training metadata are loaded instead.  A lock next to the weights makes
+    a second process wait for a training in progress (``crowdnav
+    reproduce`` starts this one early, beside notebooks 01-03) and then load
+    its weights, rather than train them again.
+
+    Returns
+    -------
+    policies : dict of int to GridSACADRLPolicy
+        By training episodes.
+    log : pandas.DataFrame
+        The training log (see ``train_grid_sacadrl``).
+    validation : EpisodeSet
+    """
+    import pandas as pd
+
+    from crowdnav.policies.grid_cadrl import (
+        MODEL_FORMAT,
+        GridSACADRLPolicy,
+        snapshot_path,
+        train_grid_sacadrl,
+    )
+
+    budgets = GRID_SACADRL_BUDGETS[bool(smoke)]
+    split = time_split(data_home)
+    training = EpisodeSet.generate(scene, 1000, seed=seed + 1, window=split.window("train"))
+    validation = EpisodeSet.generate(scene, 12 if smoke else 100, seed=seed + 2,
+                                     window=split.window("val"))
+    weights = grid_policy_path(smoke)
+    wanted = {"seed": seed, "episodes_seed": seed + 1, "validation_seed": seed + 2,
+              "format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)"}
+    with _exclusive(weights.with_suffix(".lock")):
+        try:
+            policies = {n: GridSACADRLPolicy.load(snapshot_path(weights, n),
+                                                  expect={**wanted, "n_episodes": n})
+                        for n in budgets}
+            return policies, pd.read_csv(weights.with_suffix(".csv")), validation
+        except (FileNotFoundError, ValueError):
+            pass
+        prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
+        policies, log = train_grid_sacadrl(
+            scene, training, prefix, n_episodes=budgets[1], validation=validation,
+            snapshots=[budgets[0]], validate_every=2 if smoke else 250, seed=seed,
+            n_steps=32 if smoke else 256,  # smoke: PPO updates within its few episodes
+            progress=progress)
+        for n, policy in policies.items():
+            policy.save(snapshot_path(weights, n))
+        policies[budgets[1]].save(weights)  # the one notebook 05 loads
+        log.to_csv(weights.with_suffix(".csv"), index=False)
+    return policies, log, validation
+
+
+class _exclusive:
+    """An exclusive lock on ``path`` (``flock``) for the ``with`` block; none where
+    the platform has no ``fcntl``."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:  # not on POSIX: no concurrent training to wait for
+            self.file = None
+            return self
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.file = open(self.path, "w")  # noqa: SIM115 -- closed in __exit__
+        fcntl.flock(self.file, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        if self.file is not None:
+            self.file.close()  # releases the lock
+        return False
 
 
 def _trained(path, notebook: str):

@@ -16,6 +16,7 @@ the full-scale results.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -202,8 +203,15 @@ def run(
             p for p in [os.getcwd(), os.environ.get("PYTHONPATH")] if p)
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
               "scheduler": scheduler, "extra": list(extra)}
-    with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
-        results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
+    training = None
+    if not smoke and any(p.name.startswith("04") for p in todo):
+        training = _start_training(seed, build / "grid_sacadrl_training.log", log)
+    try:
+        with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
+            results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
+    finally:
+        if training is not None:
+            _finish_training(training, log)
     written = sorted(p for p in figures.iterdir() if p.is_file() and p.stat().st_mtime >= started)
     log(f"wrote {plural(len(written), 'figure or table', 'figures and tables')} into "
         f"{figures}:")
@@ -212,6 +220,39 @@ def run(
     if results:
         log(f"read the executed notebooks in a browser: {html_dir}/*.html")
     return results
+
+
+def _start_training(seed: int, log_file: Path, log):
+    """Start training Grid-SA-CADRL in a background process.
+
+    Notebook 04 needs the trained weights, but nothing the notebooks before
+    it make, and training runs on one core: started now, it runs beside
+    notebooks 01-03, and notebook 04 waits for it (``experiment.grid_sacadrl``
+    holds a lock while it trains) and loads its weights.  Weights already in
+    the model cache are only checked.
+    """
+    import subprocess
+
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    code = ("from crowdnav import experiment; "
+            f"experiment.grid_sacadrl(experiment.load_scene(), seed={int(seed)})")
+    out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_training
+    process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
+                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
+    return process, out, log_file
+
+
+def _finish_training(training, log) -> None:
+    process, out, log_file = training
+    if process.poll() is None:
+        # Notebook 04 loaded the weights, so it finished; or the run stopped early.
+        process.terminate()
+        process.wait()
+    out.close()
+    if process.returncode not in (0, -signal.SIGTERM):
+        log(f"the background training failed (exit {process.returncode}; see {log_file}); "
+            "notebook 04 trained the policy itself")
 
 
 def _local_kernels(folder: str):

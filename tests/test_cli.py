@@ -217,3 +217,28 @@ def test_reproduce_shows_every_figure_writes_html_and_talks_plainly(tmp_path, ke
 def test_plural():
     assert reproduce.plural(1, "notebook", "notebooks") == "1 notebook"
     assert reproduce.plural(2, "notebook", "notebooks") == "2 notebooks"
+
+
+def test_a_second_trainer_waits_for_the_first(tmp_path):
+    """``experiment.grid_sacadrl`` trains under a lock, so notebook 04 waits for the
+    training ``crowdnav reproduce`` starts in the background instead of doing it twice."""
+    import subprocess
+    import sys
+    import time
+
+    from crowdnav.experiment import _exclusive
+
+    lock, order = tmp_path / "weights.lock", tmp_path / "order.txt"
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import time, pathlib; from crowdnav.experiment import _exclusive\n"
+        f"with _exclusive(pathlib.Path({str(lock)!r})):\n"
+        f"    pathlib.Path({str(order)!r}).write_text('first ')\n"
+        "    time.sleep(1.5)\n"
+        f"    pathlib.Path({str(order)!r}).write_text('first done ')\n")])
+    while not order.exists():
+        assert holder.poll() is None, "the lock holder stopped early"
+        time.sleep(0.01)
+    with _exclusive(lock):
+        order.write_text(order.read_text() + "second")
+    holder.wait()
+    assert order.read_text() == "first done second"
