@@ -19,6 +19,11 @@ from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
 __all__ = ["bootstrap", "evaluate", "run_reusing", "saved_records", "summarise"]
 
+IN_PROCESS_BELOW = 32
+"""Fewer episodes than this run in the calling process whatever ``n_jobs``
+says: each chunk ships the scene (some 30 MB) and the policy to a worker,
+about 0.1 s, which a few episodes do not repay (the records are the same)."""
+
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
 COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
            "end_of_recording", *COUNTS, "refused_moves")
@@ -31,6 +36,13 @@ def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
                              rng=np.random.default_rng(seed))
         out.append({"episode": int(i), **record})
     return out
+
+
+def _local_pool() -> bool:
+    """Whether joblib's active backend is its default of local processes."""
+    from joblib.parallel import get_active_backend
+
+    return type(get_active_backend()[0]).__name__ == "LokyBackend"
 
 
 def _sent_once(backend, *shared):
@@ -59,7 +71,8 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     scene : crowdnav.sim.Scene
     episodes : crowdnav.sim.EpisodeSet
     n_jobs : int, default 1
-        joblib workers (processes); ``-1`` for all cores.
+        joblib workers (processes); ``-1`` for all cores.  Below
+        :data:`IN_PROCESS_BELOW` episodes on local processes, one.
     step_cap : int
     seed : int
         Root of the per-episode generators (for stochastic policies).
@@ -82,6 +95,8 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     n = len(episodes)
     walkable = episodes.walkable_for(scene)
     seeds = np.random.SeedSequence(seed).spawn(n)
+    if n < IN_PROCESS_BELOW and backend is None and _local_pool():
+        n_jobs = 1  # shipping the scene to workers would cost more than it saves
     workers = joblib.effective_n_jobs(n_jobs)
     n_chunks = min(n, max(1, workers * 8)) if n else 0
     chunks = [c for c in np.array_split(np.arange(n), n_chunks)] if n else []

@@ -15,9 +15,9 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "cnn_path", "extension_class", "forest_path",
-           "grid_policy_path", "grid_sacadrl",
-           "held_out_episodes", "load_extension", "load_scene", "make_predictor", "time_split"]
+__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "behavior_cnns", "cnn_path", "extension_class",
+           "forest_path", "grid_policy_path", "grid_sacadrl", "held_out_episodes",
+           "load_extension", "load_scene", "make_predictor", "time_split"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
               "none")
@@ -42,6 +42,67 @@ def cnn_path(protocol: str = "time split", smoke: bool = False):
 def grid_policy_path(smoke: bool = False):
     """Where notebook 04 saves the trained Grid-SA-CADRL."""
     return _model_path("grid_sacadrl", None, smoke, ".pt")
+
+
+def behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = False,
+                  digest: str = "", n_jobs: int = 1) -> dict:
+    """Notebook 03's Behavior-CNN for each protocol, from the model cache when it is there.
+
+    A network trained before on the same number of windows of the same
+    annotations with the same parameters is loaded; the others are trained
+    (:meth:`~crowdnav.predictors.BehaviorCNN.fit_windows`, one thread each),
+    the protocols side by side in ``n_jobs`` processes, and saved.
+
+    Parameters
+    ----------
+    windows : dict
+        ``{protocol: {"train": Windows, "val": Windows, ...}}``.
+    params : dict
+        :class:`~crowdnav.predictors.BehaviorCNN` parameters (``seed`` apart).
+    seed, smoke, digest, n_jobs
+        ``digest``: the annotations' (``Trajectories.digest``).
+
+    Returns
+    -------
+    dict of str to BehaviorCNN
+    """
+    from crowdnav.predictors import BehaviorCNN
+
+    out, todo = {}, []
+    for name, parts in windows.items():
+        path = cnn_path(name, smoke)
+        wanted = {"n_windows": len(parts["train"]), "annotation_digest": digest,
+                  "params": BehaviorCNN(seed=seed, **params)._params}
+        try:
+            out[name] = BehaviorCNN.load(path, expect=wanted)
+        except (FileNotFoundError, ValueError):
+            todo.append(name)
+    if todo:
+        from joblib import Parallel, delayed
+
+        args = [(params, seed, windows[name]["train"], windows[name]["val"], digest)
+                for name in todo]
+        jobs = min(int(n_jobs), len(todo))
+        if jobs > 1:
+            import warnings
+
+            with warnings.catch_warnings():
+                # loky's notice when it replaces an idle worker of its reused
+                # pool: harmless, and it would make notebook output vary.
+                warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
+                fitted = Parallel(n_jobs=jobs)(delayed(_fit_cnn)(*a) for a in args)
+        else:
+            fitted = [_fit_cnn(*a) for a in args]
+        for name, model in zip(todo, fitted):
+            model.save(cnn_path(name, smoke))
+            out[name] = model
+    return {name: out[name] for name in windows}
+
+
+def _fit_cnn(params, seed, train, val, digest):
+    from crowdnav.predictors import BehaviorCNN
+
+    return BehaviorCNN(seed=seed, **params).fit_windows(train, val, digest=digest)
 
 
 GRID_SACADRL_BUDGETS = {False: (1000, 4000), True: (4, 8)}

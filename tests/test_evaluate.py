@@ -18,7 +18,8 @@ def held_out(real_data_home):
     return everyone, scene, EpisodeSet.generate(scene, 24, seed=1, window=window)
 
 
-def test_same_records_with_one_and_two_workers(held_out):
+def test_same_records_with_one_and_two_workers(held_out, monkeypatch):
+    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)  # a real pool, however few
     everyone, scene, episodes = held_out
     policy = DStarLitePolicy(ConstantVelocity())
     one = evaluate(policy, scene, episodes, n_jobs=1, seed=3)
@@ -67,3 +68,25 @@ def test_cli_evaluate_without_a_trained_forest_says_what_to_run(real_data_home, 
     code = cli.main(["--data-home", str(real_data_home), "evaluate", "--predictor",
                      "random-forest", "--episodes", "authors", "--n", "2", "--quiet"])
     assert code == 2 and "crowdnav reproduce --only 03" in capsys.readouterr().err
+
+
+def test_a_few_episodes_run_in_process_with_the_same_records(held_out, monkeypatch):
+    import joblib
+
+    everyone, scene, episodes = held_out
+    policy = DStarLitePolicy(ConstantVelocity())
+    pooled = []
+    real = joblib.Parallel
+
+    class Watched(real):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            pooled.append(self.n_jobs)
+
+    monkeypatch.setattr(joblib, "Parallel", Watched)
+    few = evaluate(policy, scene, episodes.head(4), n_jobs=2, seed=3)
+    assert pooled == [1]
+    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)
+    pd.testing.assert_frame_equal(few, evaluate(policy, scene, episodes.head(4), n_jobs=2,
+                                                seed=3))
+    assert pooled == [1, 2]
