@@ -18,7 +18,7 @@ import pandas as pd
 from crowdnav import paper
 from crowdnav.plotting import format_number
 
-__all__ = ["error_by_horizon", "forest_subset", "horizon", "prediction_errors",
+__all__ = ["error_by_horizon", "forest_subset", "horizon", "learning_curve", "prediction_errors",
            "quality_vs_navigation"]
 
 
@@ -204,3 +204,31 @@ def horizon(table: pd.DataFrame) -> str:
         lines.append(f"* **{name}**, from {h}: the delay {d}, MRP {m}, and held (steps of a "
                      f"collision going on, the robot waiting among people) {w}.")
     return "\n".join(lines)
+
+
+def learning_curve(log: pd.DataFrame, snapshot: int, stats=("SP", "MRP", "delay (%)")) -> str:
+    """Notebook 04: what the longer Grid-SA-CADRL training bought on the validation set.
+
+    ``log``: the training log (``episodes`` and the validation columns), one
+    row per validation; ``snapshot``: the paper's budget.  For each statistic,
+    its value at the snapshot and at the end, and the range over the second
+    half of the run: a range as wide as the change says the curve has not
+    settled.
+    """
+    log = log.sort_values("episodes")
+    at = log[log["episodes"] >= snapshot].iloc[0]
+    end = log.iloc[-1]
+    late = log[log["episodes"] >= log["episodes"].max() / 2]
+    parts = []
+    for stat in stats:
+        unit = "%" if "%" in stat else ""
+        name = stat.split(" ")[0]
+        values = late[stat].astype(float).to_numpy()
+        spread = float(values.max() - values.min())
+        change = abs(float(end[stat]) - float(at[stat]))
+        settled = "levels off" if spread < max(change, 1e-9) else "has not settled"
+        parts.append(f"validation {name} {_trend(float(at[stat]), float(end[stat]), unit)} "
+                     f"(from {_n(log['episodes'].max() / 2, 4)} episodes on it ranges "
+                     f"{_span(values)}{unit}: it {settled})")
+    return (f"From {_n(at['episodes'], 4)} training episodes to {_n(end['episodes'], 4)}, "
+            + "; ".join(parts) + ".")

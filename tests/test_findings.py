@@ -92,3 +92,15 @@ def test_error_by_horizon_names_where_the_lead_is_largest():
     assert "lead is largest five steps out (0.4 cells)" in findings.error_by_horizon(curves)
     curves["time split"]["RandomForest"] = np.array([0.1, 0.4, 0.6, 0.8, 1.4])
     assert "not largest" in findings.error_by_horizon(curves)
+
+
+def test_learning_curve_says_whether_each_statistic_settled():
+    log = pd.DataFrame({"episodes": [0, 1000, 2000, 3000, 4000],
+                        "SP": [47, 48, 12, 11, 10], "MRP": [89, 76, 73, 57, 76],
+                        "delay (%)": [21.5, 15.3, 16.3, 16.6, 13.2]})
+    text = findings.learning_curve(log, 1000)
+    assert text.startswith("From 1000 training episodes to 4000")
+    assert "validation SP falls from 48 to 10" in text and "ranges 10-12: it levels off" in text
+    assert "validation MRP stays at 76" in text and "57-76: it has not settled" in text
+    assert "validation delay falls from 15.3% to 13.2%" in text
+    assert "13.2-16.6%: it has not settled" in text

@@ -303,9 +303,10 @@ class SACADRLPolicy(Policy):
     network : GA3CNetwork, optional
         Default: loaded from the data home's ``cadrl_ros/network_01900000``.
     decisions_per_step : int, default 5
-        Chosen from a sweep of 1, 5 and 10 (notebook 04): on the first 100 of the
-        authors' episodes they gave 48.8%, 24.3% and 22.9% delay and MRP 33, 17
-        and 17; ten decisions cost twice the time of five for little more.
+        Chosen from a sweep of 1, 5 and 10 (notebook 04, ``figures/04_ga3c_ablation.md``):
+        on the first 300 of the authors' episodes they gave 45.5%, 26.1% and 25.0%
+        delay and MRP 99, 69 and 57; ten decisions cost twice the time of five for
+        little more.
     tie_break : {"goal", "index"}
         ``"index"`` is the earlier rule (smallest ``(row, col)``), kept for the ablation.
     slide : bool, default True
