@@ -675,7 +675,8 @@ def _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions):
 
 
 def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
-                rs: np.random.RandomState, max_expansions: int = 8000) -> dict:
+                rs: np.random.RandomState, max_expansions: int = 8000,
+                step_cap: int | None = None) -> dict:
     """One episode of the authors' loop (their ``Robot.get_path``).
 
     Each step: count a collision when the robot's cell is occupied; give the
@@ -695,17 +696,25 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
     rs : numpy.random.RandomState
         The legacy stream the robot draws from (advanced in place).
     max_expansions : int
+    step_cap : int, optional
+        Stop after this many steps, the robot short of its goal.  None (the
+        default) runs until the goal is reached, as the authors' loop did: on
+        their 975 episodes it always is.  A guard for candidates their
+        generator discarded, where the robot may wait for ever; it counts
+        steps, never wall clock, so a capped run is deterministic.
 
     Returns
     -------
     dict
-        ``steps``, ``collisions`` and ``trajectory`` (the robot's cell at
-        each step from ``start_step``).
+        ``steps``, ``collisions``, ``trajectory`` (the robot's cell at each
+        step from ``start_step``) and ``timeout`` (True when the cap stopped
+        the episode).
     """
     cell, goal, t = tuple(start), tuple(goal), int(start_step)
     planner, previous, _ = _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions)
     collisions, trajectory = 0, [cell]
-    while cell != goal:
+    end = INF if step_cap is None else t + int(step_cap)
+    while cell != goal and t < end:
         if cell in crowd.occupied(t):
             collisions += 1
         for c in previous:
@@ -724,7 +733,8 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
             cell = planner.path[1]
         t += 1
         trajectory.append(cell)
-    return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory}
+    return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory,
+            "timeout": cell != goal}
 
 
 # --------------------------------------------------------------------------

@@ -128,6 +128,22 @@ def test_open_grid_goes_straight_and_counts_no_collision():
     assert out["trajectory"][0] == (0, 0) and out["trajectory"][-1] == (3, 5)
 
 
+def test_step_cap_stops_an_episode_after_that_many_steps_and_says_so():
+    free = _episode(_crowd(), (0, 0), (3, 5), authors.dummy_obstacles)
+    assert free["timeout"] is False  # uncapped, as the authors ran
+    for cap, timeout in ((3, True), (5, False), (50, False)):
+        out = authors.run_episode(_crowd(), [], 0, (0, 0), (3, 5), authors.dummy_obstacles,
+                                  np.random.RandomState(0), step_cap=cap)
+        assert out["timeout"] is timeout and out["steps"] == min(cap, 5)
+        assert out["trajectory"] == free["trajectory"][:min(cap, 5) + 1]
+    # A goal walled in: every search fails, the robot waits; uncapped it would
+    # wait for ever.
+    wall = authors.ring((0, 5), 1)
+    out = authors.run_episode(_crowd(), wall, 0, (0, 0), (0, 5), authors.dummy_obstacles,
+                              np.random.RandomState(0), max_expansions=50, step_cap=4)
+    assert out["timeout"] and out["steps"] == 4 and out["trajectory"] == [(0, 0)] * 5
+
+
 def test_collision_is_counted_at_the_top_of_a_step_on_an_occupied_cell():
     # A pedestrian steps into (0, 1) at step 1; the bully with p = 0 ignores
     # next-step obstacles, walks in, and the collision is counted at step 1.
