@@ -32,9 +32,10 @@ import pandas as pd
 
 from crowdnav import authors
 
-__all__ = ["ROBOTS", "RUNGS", "Rung", "authors_block", "interval", "robot_rungs",
-           "loop_records", "paper_values", "run_loop", "simulator_policies", "simulator_records",
-           "summarise", "table"]
+__all__ = ["ROBOTS", "RUNGS", "Rung", "authors_block", "describe_selection", "interval",
+           "robot_rungs", "loop_records", "paper_values", "run_loop", "selection_table",
+           "simulator_policies", "simulator_records", "summarise", "table",
+           "unfiltered_records"]
 
 ROBOTS = ("Perfect", "Baseline", "oracle 0.732", "oracle 0.98")
 """The paper's D* Lite rows as the ladder runs them."""
@@ -252,18 +253,7 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
 
     home = str(locate(data_home))
     run = [r for r in rungs if r != 1] + ([0] if 1 in rungs and 0 not in rungs else [])
-    if n_jobs > 1:
-        from joblib import Parallel, delayed
-
-        with warnings.catch_warnings():
-            # loky says so when it replaces an idle worker of its reused pool;
-            # the results are unaffected, and the notice would make the
-            # notebook's output differ from run to run.
-            warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
-            parts = Parallel(n_jobs=n_jobs)(delayed(robot_rungs)(robot, run, home, episodes)
-                                            for robot in robots)
-    else:
-        parts = [robot_rungs(robot, run, home, episodes) for robot in robots]
+    parts = _per_robot(robot_rungs, robots, n_jobs, run, home, episodes)
     out = {key: value for part in parts for key, value in part.items()}
     if 1 in rungs:
         optimal = _optimal_on_their_grid(home)
@@ -272,6 +262,20 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
             base["optimal_steps"] = optimal[base.index.to_numpy()]
             out[(1, robot)] = base
     return {key: out[key] for key in sorted(out) if key[0] in rungs}
+
+
+def _per_robot(func, robots, n_jobs: int, *args) -> list:
+    """``[func(robot, *args) for robot in robots]``, over ``n_jobs`` processes."""
+    if n_jobs <= 1:
+        return [func(robot, *args) for robot in robots]
+    from joblib import Parallel, delayed
+
+    with warnings.catch_warnings():
+        # loky says so when it replaces an idle worker of its reused pool;
+        # the results are unaffected, and the notice would make the
+        # notebook's output differ from run to run.
+        warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
+        return Parallel(n_jobs=n_jobs)(delayed(func)(robot, *args) for robot in robots)
 
 
 def paper_values() -> dict:
@@ -489,3 +493,195 @@ def describe(ladder: pd.DataFrame) -> str:
             parts.append(f"{robot}: " + ", ".join(bits))
         lines.append(f"* **Rung {after}, {names[after]}**: " + "; ".join(parts) + ".")
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------
+# rung 0 without the planner filter
+
+
+UNFILTERED_STEP_CAP = 200
+"""Steps after which an unfiltered run is stopped (``"capped"``).
+
+The authors' loop has no such limit; their generator killed a Baseline run
+after 5 s of wall clock instead.  Measured on all 2,772 candidates with a
+cap of 5000, the Perfect and Baseline robots never reach it: every run
+either finishes within 63 steps (at most 12 beyond the optimum) or ends in a
+path-extraction cycle.  200 steps -- crowdnav's simulator cap, more than
+three times the slowest finish -- therefore only stops a run that would
+otherwise not end, and does so by counting steps, so that a capped run is the
+same on every machine."""
+
+OUTCOMES = ("finished", "cycle", "capped")
+"""How an unfiltered run ends: at the goal, in the authors' path extraction
+revisiting a cell (their code would loop for ever), or at the step cap."""
+
+SELECTION_SETS = ("975 published", "all candidates")
+
+
+def robot_unfiltered(robot: str, data_home, n=None, seed: int = 0,
+                     step_cap: int | None = UNFILTERED_STEP_CAP) -> pd.DataFrame:
+    """One robot over the generator's candidates (one worker's job of
+    :func:`unfiltered_records`)."""
+    import time
+
+    clock = time.process_time()
+    candidates = authors.generator_candidates(data_home)
+    if n is not None:
+        candidates = candidates.iloc[:int(n)]
+    p = _KEEP[robot]
+    obstacles = authors._obstacles_for("dummy" if p is None else "bully", p or 1.0)
+    crowd, static = authors.load_crowd(data_home), authors._static_cells()
+    rs = np.random.RandomState(seed)
+    rows = []
+    for e in candidates.itertuples():
+        row = {"steps": pd.NA, "collisions": pd.NA, "outcome": "cycle"}
+        try:
+            result = authors.run_episode(crowd, static, e.start_step, (e.start_row, e.start_col),
+                                         (e.goal_row, e.goal_col), obstacles, rs,
+                                         step_cap=step_cap)
+        except authors.PathCycleError:
+            pass  # the draws made before it stay drawn: the stream goes on from there
+        else:
+            row = {"steps": result["steps"], "collisions": result["collisions"],
+                   "outcome": "capped" if result["timeout"] else "finished"}
+        rows.append(row)
+    out = pd.DataFrame(rows, index=pd.Index(candidates.index, name="candidate"))
+    out = out.astype({"steps": "Int64", "collisions": "Int64"})
+    out["optimal_steps"] = candidates["optimal_steps"].to_numpy(np.int64)
+    out["published"] = candidates["published"].to_numpy(np.int64)
+    out["reached"] = out["outcome"] == "finished"
+    out["timeout"] = out["outcome"] == "capped"
+    out.attrs["cpu seconds"] = time.process_time() - clock
+    return out
+
+
+def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, seed: int = 0,
+                       step_cap: int | None = UNFILTERED_STEP_CAP) -> dict:
+    """Rung 0 on the authors' episode generator without its planner filter.
+
+    The 975 published episodes are the candidates of the authors' generator
+    (:func:`crowdnav.authors.generator_candidates`, their
+    ``virtual_robot_framework.ipynb`` at commit 6d143ff8 of
+    avgaydashenko/cuddly-robot-part-2) on which their Baseline robot finished
+    within 5 s, less 25 removed by hand.  Here each robot runs over the
+    candidates in order, in the authors' loop (:func:`crowdnav.authors.run_episode`,
+    their evaluation at commit 7feede48), on one ``RandomState(seed)``
+    stream as rung 0 runs it over the 975.  A run whose path extraction
+    cycles is recorded, not raised.
+
+    Parameters
+    ----------
+    robots : sequence of str, default :data:`ROBOTS`
+    data_home : path-like, optional
+    n : int, optional
+        The first ``n`` candidates (default all 2,772).
+    n_jobs : int, default 1
+        The robots run in parallel over this many processes.
+    seed : int, default 0
+    step_cap : int or None, default :data:`UNFILTERED_STEP_CAP`
+        See :data:`UNFILTERED_STEP_CAP`; None runs as the authors did.
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        Per robot, index ``candidate``: ``steps, collisions`` (missing for a
+        cycle), ``outcome`` (one of :data:`OUTCOMES`), ``optimal_steps``,
+        ``published`` (index into :func:`crowdnav.authors.episodes`, or -1),
+        ``reached`` (finished) and ``timeout`` (capped); ``attrs["cpu
+        seconds"]`` is the processor time of the run.
+    """
+    from crowdnav.data import data_home as locate
+
+    home = str(locate(data_home))
+    parts = _per_robot(robot_unfiltered, robots, n_jobs, home, n, seed, step_cap)
+    return dict(zip(robots, parts))
+
+
+def _per_thousand(stats: dict) -> dict:
+    """:func:`interval`'s collision totals as collisions per 1000 episodes
+    (every resample has as many episodes as the records, so the interval
+    scales with the total)."""
+    n = stats["episodes"]
+    scale = 1000 / n if n else np.nan
+    return {f"collisions per 1000{end}": stats[f"collisions{end}"] * scale
+            for end in ("", " low", " high")}
+
+
+def selection_table(loop: dict, unfiltered: dict, n_resamples: int = 2000,
+                    seed: int = 0) -> pd.DataFrame:
+    """The 975 published episodes against all the generator's candidates.
+
+    Parameters
+    ----------
+    loop : dict
+        ``{(rung, robot): records}`` with rung 0 (:func:`loop_records`).
+    unfiltered : dict
+        :func:`unfiltered_records`.
+    n_resamples, seed : int
+        Of the bootstrap (:func:`interval`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Two rows per robot (``episodes``: :data:`SELECTION_SETS`):
+        ``candidates, finished, cycle, capped``, the delay and collisions per
+        1000 finished episodes, each with its 95% bootstrap interval over the
+        finished episodes, and the paper's values beside the published row.
+    """
+    paper = paper_values()
+    rows = []
+    for robot in unfiltered:
+        for name, records in zip(SELECTION_SETS, (loop[(0, robot)], unfiltered[robot])):
+            outcome = records["outcome"] if "outcome" in records else pd.Series(
+                np.where(records["reached"], "finished", "capped"), index=records.index)
+            finished = records[(outcome == "finished").to_numpy()]
+            if len(finished):
+                stats = interval(finished.astype({"steps": np.int64, "collisions": np.int64}),
+                                 n_resamples, seed=seed)
+            else:  # nothing finished: no statistic
+                stats = dict.fromkeys(("delay (%)", "delay (%) low", "delay (%) high",
+                                       "collisions", "collisions low", "collisions high"),
+                                      np.nan, episodes=0)
+            row = {"robot": robot, "episodes": name, "candidates": len(records),
+                   **{k: int((outcome == k).sum()) for k in OUTCOMES},
+                   **{k: stats[k] for k in ("delay (%)", "delay (%) low", "delay (%) high")},
+                   **_per_thousand(stats)}
+            published = name == SELECTION_SETS[0]
+            row["delay (%) (paper)"] = paper[robot]["delay (%)"] if published else np.nan
+            row["collisions per 1000 (paper)"] = (paper[robot]["collisions"] / 975 * 1000
+                                                  if published else np.nan)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def describe_selection(table: pd.DataFrame) -> str:
+    """What the planner filter does to rung 0, in sentences (Markdown) built
+    from :func:`selection_table`."""
+    published, everything = SELECTION_SETS
+    lines = []
+    for robot, rows in table.groupby("robot", sort=False):
+        sel, allc = (rows[rows.episodes == name].iloc[0] for name in (published, everything))
+        bits = []
+        for stat, unit, digits in (("delay (%)", "%", 2), ("collisions per 1000", "", 1)):
+            change = allc[stat] - sel[stat]
+            verb = "lowers" if change > 0 else "raises"
+            what = "delay" if unit else "collisions per 1000 finished episodes"
+            size = f"{abs(change):.{digits}f}{' points' if unit else ''}"
+            bits.append(f"{verb} {what} by {size} ({allc[stat]:.{digits}f}{unit} "
+                        f"[{allc[f'{stat} low']:.{digits}f}, {allc[f'{stat} high']:.{digits}f}] "
+                        f"→ {sel[stat]:.{digits}f}{unit} "
+                        f"[{sel[f'{stat} low']:.{digits}f}, {sel[f'{stat} high']:.{digits}f}])")
+        lines.append(f"* **{robot}**: of {allc['candidates']:.0f} candidates, "
+                     f"{allc['cycle']:.0f} end in a cycle of the path extraction and "
+                     f"{allc['capped']:.0f} at the step cap; {allc['finished']:.0f} finish. "
+                     f"The selection " + "; it ".join(bits) + ".")
+    text = "\n".join(lines)
+    base = table[(table.robot == "Baseline") & (table.episodes == everything)]
+    filter_text = ("The filter was the Baseline robot's planner finishing: the authors kept a "
+                   "candidate only when their dummy robot reached the goal within 5 s")
+    if len(base):
+        b = base.iloc[0]
+        filter_text += (f" (here {b['finished']:.0f} of {b['candidates']:.0f} candidates finish "
+                        f"for it, {b['cycle']:.0f} cycle)")
+    return (text + "\n\n" + filter_text + ". The selection therefore favours episodes where the "
+            "authors' planner works, and every robot is measured on them.")
