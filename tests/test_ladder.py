@@ -71,3 +71,87 @@ def test_loop_rungs_run_and_keep_their_endpoints(home):
         assert (recs["steps"] >= gen["optimal_steps"][:6].to_numpy()).all()
     with pytest.raises(ValueError, match="authors' loop"):
         ladder.run_loop("Perfect", 7, home)
+
+
+# --------------------------------------------------------------------------
+# rung 0 without the planner filter
+
+
+@pytest.fixture(scope="module")
+def unfiltered(home):
+    # The first 30 candidates: 12 published episodes among them, and cycles.
+    return ladder.unfiltered_records(robots=("Baseline",), data_home=home, n=30)["Baseline"]
+
+
+def test_unfiltered_baseline_reproduces_the_published_rows_among_the_candidates(home,
+                                                                                unfiltered):
+    assert len(unfiltered) == 30 and list(unfiltered.index) == list(range(30))
+    kept = unfiltered[unfiltered["published"] >= 0]
+    assert len(kept) == 12 and (kept["outcome"] == "finished").all()
+    # The dummy robot draws no random numbers: the stream cannot differ.
+    expected = authors.published(home)["dummy"].loc[kept["published"].to_numpy()]
+    np.testing.assert_array_equal(kept["steps"].to_numpy(int), expected["steps"])
+    np.testing.assert_array_equal(kept["collisions"].to_numpy(int), expected["collisions"])
+    optimal = authors.episodes(home)["optimal_steps"].loc[kept["published"].to_numpy()]
+    np.testing.assert_array_equal(kept["optimal_steps"], optimal)
+
+
+def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, unfiltered):
+    e = authors.generator_candidates(home).iloc[4]
+    with pytest.raises(authors.PathCycleError):
+        authors.run_episode(authors.load_crowd(home), authors._static_cells(), e.start_step,
+                            (e.start_row, e.start_col), (e.goal_row, e.goal_col),
+                            authors.dummy_obstacles, np.random.RandomState(0))
+    row = unfiltered.loc[4]
+    assert row["outcome"] == "cycle" and not row["reached"] and not row["timeout"]
+    assert pd.isna(row["steps"]) and pd.isna(row["collisions"])
+    assert set(unfiltered["outcome"]) <= set(ladder.OUTCOMES)
+    assert (unfiltered["outcome"] == "cycle").sum() == 30 - unfiltered["reached"].sum()
+
+
+def _unfiltered_records(outcomes, steps, optimal, collisions):
+    out = pd.DataFrame({"steps": pd.array(steps, dtype="Int64"),
+                        "collisions": pd.array(collisions, dtype="Int64"),
+                        "outcome": outcomes, "optimal_steps": optimal})
+    out["published"] = -1
+    out["reached"], out["timeout"] = out["outcome"] == "finished", out["outcome"] == "capped"
+    return out
+
+
+def test_selection_table_sets_the_published_rows_beside_all_candidates():
+    rung0 = {"Perfect": _records([11, 22, 30, 12], [10, 20, 30, 10], [0, 2, 1, 0]),
+             "Baseline": _records([12, 25, 33], [10, 20, 30], [1, 1, 0])}
+    loop = {(0, robot): recs for robot, recs in rung0.items()}
+    unfiltered = {
+        "Perfect": _unfiltered_records(["finished", "cycle", "finished", "capped"],
+                                       [11, None, 40, 200], [10, 5, 20, 8], [0, None, 3, 9]),
+        "Baseline": _unfiltered_records(["cycle", "finished", "cycle"], [None, 12, None],
+                                        [4, 10, 6], [None, 2, None]),
+    }
+    table = ladder.selection_table(loop, unfiltered, n_resamples=300, seed=2)
+    assert list(table.columns) == [
+        "robot", "episodes", "candidates", "finished", "cycle", "capped", "delay (%)",
+        "delay (%) low", "delay (%) high", "collisions per 1000", "collisions per 1000 low",
+        "collisions per 1000 high", "delay (%) (paper)", "collisions per 1000 (paper)"]
+    assert list(table["episodes"]) == list(ladder.SELECTION_SETS) * 2
+    for robot, recs in rung0.items():
+        row = table[(table.robot == robot) & (table.episodes == "975 published")].iloc[0]
+        expected = ladder.interval(recs, n_resamples=300, seed=2)
+        for key in ("delay (%)", "delay (%) low", "delay (%) high"):
+            assert row[key] == expected[key]
+        for end in ("", " low", " high"):
+            assert row[f"collisions per 1000{end}"] == pytest.approx(
+                expected[f"collisions{end}"] * 1000 / len(recs))
+        assert row["finished"] == row["candidates"] == len(recs)
+        assert row["delay (%) (paper)"] == ladder.paper_values()[robot]["delay (%)"]
+    everything = table[(table.robot == "Perfect") & (table.episodes == "all candidates")].iloc[0]
+    assert (everything["candidates"], everything["finished"], everything["cycle"],
+            everything["capped"]) == (4, 2, 1, 1)
+    # Over the finished runs only: 51 steps for 30 optimal, 3 collisions in 2 episodes.
+    assert everything["delay (%)"] == pytest.approx(70)
+    assert everything["collisions per 1000"] == pytest.approx(1500)
+    assert np.isnan(everything["delay (%) (paper)"])
+    text = ladder.describe_selection(table)
+    assert "**Perfect**: of 4 candidates, 1 end in a cycle" in text
+    assert "lowers delay by 62.86 points (all candidates 70.00%" in text
+    assert "Baseline robot's planner finishing" in text and "1 of 3 candidates" in text
