@@ -30,6 +30,7 @@ __all__ = [
     "results_bars",
     "save_table",
     "savefig",
+    "selection_bars",
     "set_figures_dir",
     "show_frame",
     "subplots",
@@ -607,4 +608,42 @@ def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "c
         ax.set_ylim(bottom=min(0.0, float(ladder[f"{stat} low"].min())))
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8, title="dotted: the paper", title_fontsize=8)
+    return axes
+
+
+def selection_bars(axes, table, stats=("delay (%)", "collisions per 1000")):
+    """The authors' 975 published episodes against all their generator's
+    candidates: per robot, the two episode sets side by side with their
+    bootstrap intervals, and the paper's value as a white diamond.
+
+    Parameters
+    ----------
+    axes : sequence of matplotlib Axes
+        One per statistic.
+    table : pandas.DataFrame
+        :func:`crowdnav.ladder.selection_table` rows.
+    stats : sequence of str
+        Columns of ``table`` with ``low`` / ``high`` (and ``(paper)``).
+    """
+    robots = list(dict.fromkeys(table["robot"]))
+    sets = list(dict.fromkeys(table["episodes"]))
+    x = np.arange(len(robots))
+    width = 0.8 / len(sets)
+    colors = STYLE["axes.prop_cycle"].by_key()["color"]
+    for ax, stat in zip(axes, stats):
+        for i, name in enumerate(sets):
+            rows = table[table["episodes"] == name].set_index("robot").loc[robots]
+            values, err = _error_bars(rows, stat)
+            offset = (i - (len(sets) - 1) / 2) * width
+            ax.bar(x + offset, values, width, yerr=err, capsize=3, color=colors[i],
+                   alpha=0.85, label=name)
+            paper = f"{stat} (paper)"
+            if paper in rows and rows[paper].notna().any():
+                ax.plot(x + offset, rows[paper].to_numpy(float), "D", color="black",
+                        mfc="white", ms=6, mew=1.5, linestyle="none", zorder=3,
+                        label="paper" if i == 0 else None)
+        ax.set_xticks(x, robots)
+        ax.set_ylabel(stat if stat != "collisions per 1000" else "collisions per 1000 finished")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
     return axes
