@@ -664,12 +664,12 @@ def describe_selection(table: pd.DataFrame) -> str:
         bits = []
         for stat, unit, digits in (("delay (%)", "%", 2), ("collisions per 1000", "", 1)):
             change = allc[stat] - sel[stat]
-            verb = "lowers" if change > 0 else "raises"
+            verb = "lowers" if change > 0 else "raises" if change < 0 else "changes"
             what = "delay" if unit else "collisions per 1000 finished episodes"
             size = f"{abs(change):.{digits}f}{' points' if unit else ''}"
-            bits.append(f"{verb} {what} by {size} ({allc[stat]:.{digits}f}{unit} "
+            bits.append(f"{verb} {what} by {size} (all candidates {allc[stat]:.{digits}f}{unit} "
                         f"[{allc[f'{stat} low']:.{digits}f}, {allc[f'{stat} high']:.{digits}f}] "
-                        f"→ {sel[stat]:.{digits}f}{unit} "
+                        f"→ published {sel[stat]:.{digits}f}{unit} "
                         f"[{sel[f'{stat} low']:.{digits}f}, {sel[f'{stat} high']:.{digits}f}])")
         lines.append(f"* **{robot}**: of {allc['candidates']:.0f} candidates, "
                      f"{allc['cycle']:.0f} end in a cycle of the path extraction and "
