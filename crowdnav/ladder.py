@@ -503,13 +503,13 @@ UNFILTERED_STEP_CAP = 200
 """Steps after which an unfiltered run is stopped (``"capped"``).
 
 The authors' loop has no such limit; their generator killed a Baseline run
-after 5 s of wall clock instead.  Measured on all 2,772 candidates with a
-cap of 5000, the Perfect and Baseline robots never reach it: every run
-either finishes within 63 steps (at most 12 beyond the optimum) or ends in a
-path-extraction cycle.  200 steps -- crowdnav's simulator cap, more than
-three times the slowest finish -- therefore only stops a run that would
-otherwise not end, and does so by counting steps, so that a capped run is the
-same on every machine."""
+after 5 s of wall clock instead.  Measured on all 2,772 candidates (with a
+cap of 5000 for the Perfect and Baseline robots, of 200 for all four), every
+run either finishes within 63 steps (at most 12 beyond its optimum) or ends
+in a path-extraction cycle; none reaches the cap.  200 steps -- crowdnav's
+simulator cap, three times the slowest finish -- thus changes no result here
+and only guards against a run that would never end, by counting steps, so
+that a capped run would be the same on every machine."""
 
 OUTCOMES = ("finished", "cycle", "capped")
 """How an unfiltered run ends: at the goal, in the authors' path extraction
