@@ -707,13 +707,29 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
     -------
     dict
         ``steps``, ``collisions``, ``trajectory`` (the robot's cell at each
-        step from ``start_step``) and ``timeout`` (True when the cap stopped
-        the episode).
+        step from ``start_step``), ``timeout`` (True when the cap stopped
+        the episode) and ``no_path``: the longest run of consecutive steps
+        without a path (the replan failed and so did the fresh planner, so
+        the robot stayed).
+
+    Notes
+    -----
+    On the 2,772 candidates of the authors' episode generator
+    (:func:`generator_candidates`, their ``virtual_robot_framework.ipynb``)
+    with the four robots of the paper's D* Lite rows
+    (:data:`crowdnav.ladder.ROBOTS`), the longest ``no_path`` of a
+    finishing episode is 3 steps (Baseline) or 1 (the others), and of any
+    episode 9 (Baseline, in a run that ends in a :class:`PathCycleError`).
+    The Baseline's 526 steps without a path are spread over 279 candidates,
+    a few per candidate: its slow runs (each such step is two searches that
+    hit the expansion cap) are not long waits, and a guard stopping a robot
+    after a wide margin above 3 such steps would stop none of them.
     """
     cell, goal, t = tuple(start), tuple(goal), int(start_step)
     planner, previous, _ = _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions)
     collisions, trajectory = 0, [cell]
     end = INF if step_cap is None else t + int(step_cap)
+    no_path = longest = 0
     while cell != goal and t < end:
         if cell in crowd.occupied(t):
             collisions += 1
@@ -730,11 +746,14 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
             planner, previous, found = _planner(crowd, static, obstacles, rs, cell, goal, t,
                                                 max_expansions)
         if found:
-            cell = planner.path[1]
+            cell, no_path = planner.path[1], 0
+        else:
+            no_path += 1
+            longest = max(longest, no_path)
         t += 1
         trajectory.append(cell)
     return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory,
-            "timeout": cell != goal}
+            "timeout": cell != goal, "no_path": longest}
 
 
 # --------------------------------------------------------------------------

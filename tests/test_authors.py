@@ -144,6 +144,18 @@ def test_step_cap_stops_an_episode_after_that_many_steps_and_says_so():
     assert out["timeout"] and out["steps"] == 4 and out["trajectory"] == [(0, 0)] * 5
 
 
+def test_no_path_is_the_longest_wait_without_a_path():
+    # Pedestrians stand on all eight neighbours for steps 0-2: the dummy robot
+    # blocks them and their neighbours, no search finds a path, it waits
+    # three steps, then walks the four cells to its goal.
+    crowd = _crowd(*[(t, *c) for t in range(3) for c in authors.ring((5, 5), 1)])
+    out = authors.run_episode(crowd, [], 0, (5, 5), (5, 9), authors.dummy_obstacles,
+                              np.random.RandomState(0), max_expansions=50)
+    assert out["steps"] == 7 and out["no_path"] == 3 and not out["timeout"]
+    assert out["trajectory"] == [(5, 5)] * 4 + [(5, 6), (5, 7), (5, 8), (5, 9)]
+    assert _episode(_crowd(), (0, 0), (3, 5), authors.dummy_obstacles)["no_path"] == 0
+
+
 def test_collision_is_counted_at_the_top_of_a_step_on_an_occupied_cell():
     # A pedestrian steps into (0, 1) at step 1; the bully with p = 0 ignores
     # next-step obstacles, walks in, and the collision is counted at step 1.
