@@ -42,6 +42,10 @@ ROBOTS = ("Perfect", "Baseline", "oracle 0.732", "oracle 0.98")
 
 _KEEP = {"Perfect": 1.0, "Baseline": None, "oracle 0.732": 0.7322, "oracle 0.98": 0.98}
 
+DRAW_FREE = ("Baseline",)
+"""The robots that draw no random numbers (the authors' dummy robot): their
+episodes are independent of one another."""
+
 
 @dataclass(frozen=True)
 class Rung:
@@ -266,8 +270,14 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
 
 def _per_robot(func, robots, n_jobs: int, *args) -> list:
     """``[func(robot, *args) for robot in robots]``, over ``n_jobs`` processes."""
+    return _per_job(func, [(robot, {}) for robot in robots], n_jobs, *args)
+
+
+def _per_job(func, jobs, n_jobs: int, *args) -> list:
+    """``[func(robot, *args, **kwargs) for robot, kwargs in jobs]``, over
+    ``n_jobs`` processes."""
     if n_jobs <= 1:
-        return [func(robot, *args) for robot in robots]
+        return [func(robot, *args, **kwargs) for robot, kwargs in jobs]
     from joblib import Parallel, delayed
 
     with warnings.catch_warnings():
@@ -275,7 +285,8 @@ def _per_robot(func, robots, n_jobs: int, *args) -> list:
         # the results are unaffected, and the notice would make the
         # notebook's output differ from run to run.
         warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
-        return Parallel(n_jobs=n_jobs)(delayed(func)(robot, *args) for robot in robots)
+        return Parallel(n_jobs=n_jobs)(delayed(func)(robot, *args, **kwargs)
+                                       for robot, kwargs in jobs)
 
 
 def paper_values() -> dict:
@@ -519,15 +530,24 @@ SELECTION_SETS = ("975 published", "all candidates")
 
 
 def robot_unfiltered(robot: str, data_home, n=None, seed: int = 0,
-                     step_cap: int | None = UNFILTERED_STEP_CAP) -> pd.DataFrame:
+                     step_cap: int | None = UNFILTERED_STEP_CAP, part=(0, 1)) -> pd.DataFrame:
     """One robot over the generator's candidates (one worker's job of
-    :func:`unfiltered_records`)."""
+    :func:`unfiltered_records`).
+
+    ``part = (k, m)`` runs only every ``m``-th candidate from the ``k``-th:
+    a share of the work for a robot that draws no random numbers (whose
+    episodes do not depend on the ones run before them)."""
     import time
 
     clock = time.process_time()
     candidates = authors.generator_candidates(data_home)
     if n is not None:
         candidates = candidates.iloc[:int(n)]
+    k, m = part
+    if m > 1 and robot not in DRAW_FREE:
+        raise ValueError(f"{robot} draws from one stream through the candidates; "
+                         "it cannot be split")
+    candidates = candidates.iloc[k::m]
     p = _KEEP[robot]
     obstacles = authors._obstacles_for("dummy" if p is None else "bully", p or 1.0)
     crowd, static = authors.load_crowd(data_home), authors._static_cells()
@@ -576,7 +596,10 @@ def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, s
     n : int, optional
         The first ``n`` candidates (default all 2,772).
     n_jobs : int, default 1
-        The robots run in parallel over this many processes.
+        The robots run in parallel over this many processes, the Baseline
+        robot's candidates split among them (it draws no random numbers, so
+        its records do not depend on the split); each other robot runs its
+        candidates in order on its own stream in one process.
     seed : int, default 0
     step_cap : int or None, default :data:`UNFILTERED_STEP_CAP`
         See :data:`UNFILTERED_STEP_CAP`; None runs as the authors did.
@@ -588,13 +611,36 @@ def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, s
         cycle), ``outcome`` (one of :data:`OUTCOMES`), ``optimal_steps``,
         ``published`` (index into :func:`crowdnav.authors.episodes`, or -1),
         ``reached`` (finished) and ``timeout`` (capped); ``attrs["cpu
-        seconds"]`` is the processor time of the run.
+        seconds"]`` is the processor time of the run (of all its shares).
+
+    Notes
+    -----
+    Processor time on all 2,772 candidates: Baseline about 306 s, Perfect 19
+    s, the oracles 16 s each.  256 s of the Baseline's are spent in the 200
+    candidates that take over half a second each (181 of them end in a
+    cycle), where searches hit the expansion cap of the authors' D* Lite
+    (their grid is unbounded); they wait a few steps without a path each,
+    none more than 9 in a row (see :func:`crowdnav.authors.run_episode`), so
+    no cap on such waits would shorten them without changing a result.
     """
     from crowdnav.data import data_home as locate
 
     home = str(locate(data_home))
-    parts = _per_robot(robot_unfiltered, robots, n_jobs, home, n, seed, step_cap)
-    return dict(zip(robots, parts))
+    # The Baseline's runs cost nine tenths of the processor time; it draws no
+    # random numbers, so its candidates are split over the workers, in
+    # interleaved shares (the slow candidates are not spread evenly).
+    jobs = [(robot, {"part": (k, m)}) for robot in robots
+            for m in [2 * n_jobs if n_jobs > 1 and robot in DRAW_FREE else 1]
+            for k in range(m)]
+    jobs.sort(key=lambda job: job[1]["part"][1] == 1)  # the shares first: the longest jobs
+    done = _per_job(robot_unfiltered, jobs, n_jobs, home, n, seed, step_cap)
+    out = {}
+    for robot in robots:
+        shares = [records for (name, _), records in zip(jobs, done) if name == robot]
+        records = pd.concat(shares).sort_index() if len(shares) > 1 else shares[0]
+        records.attrs["cpu seconds"] = sum(r.attrs["cpu seconds"] for r in shares)
+        out[robot] = records
+    return out
 
 
 def _per_thousand(stats: dict) -> dict:

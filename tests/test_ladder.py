@@ -109,6 +109,14 @@ def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, u
     assert (unfiltered["outcome"] == "cycle").sum() == 30 - unfiltered["reached"].sum()
 
 
+def test_the_baseline_split_over_workers_gives_the_same_records(home, unfiltered):
+    split = ladder.unfiltered_records(robots=("Baseline",), data_home=home, n=30,
+                                      n_jobs=2)["Baseline"]
+    pd.testing.assert_frame_equal(split, unfiltered, check_exact=True)
+    with pytest.raises(ValueError, match="cannot be split"):
+        ladder.robot_unfiltered("Perfect", home, n=4, part=(0, 2))
+
+
 def _unfiltered_records(outcomes, steps, optimal, collisions):
     out = pd.DataFrame({"steps": pd.array(steps, dtype="Int64"),
                         "collisions": pd.array(collisions, dtype="Int64"),
