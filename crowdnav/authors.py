@@ -675,7 +675,8 @@ def _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions):
 
 
 def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
-                rs: np.random.RandomState, max_expansions: int = 8000) -> dict:
+                rs: np.random.RandomState, max_expansions: int = 8000,
+                step_cap: int | None = None) -> dict:
     """One episode of the authors' loop (their ``Robot.get_path``).
 
     Each step: count a collision when the robot's cell is occupied; give the
@@ -695,17 +696,41 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
     rs : numpy.random.RandomState
         The legacy stream the robot draws from (advanced in place).
     max_expansions : int
+    step_cap : int, optional
+        Stop after this many steps, the robot short of its goal.  None (the
+        default) runs until the goal is reached, as the authors' loop did: on
+        their 975 episodes it always is.  A guard for candidates their
+        generator discarded, where the robot may wait for ever; it counts
+        steps, never wall clock, so a capped run is deterministic.
 
     Returns
     -------
     dict
-        ``steps``, ``collisions`` and ``trajectory`` (the robot's cell at
-        each step from ``start_step``).
+        ``steps``, ``collisions``, ``trajectory`` (the robot's cell at each
+        step from ``start_step``), ``timeout`` (True when the cap stopped
+        the episode) and ``no_path``: the longest run of consecutive steps
+        without a path (the replan failed and so did the fresh planner, so
+        the robot stayed).
+
+    Notes
+    -----
+    On the 2,772 candidates of the authors' episode generator
+    (:func:`generator_candidates`, their ``virtual_robot_framework.ipynb``)
+    with the four robots of the paper's D* Lite rows
+    (:data:`crowdnav.ladder.ROBOTS`), the longest ``no_path`` of a
+    finishing episode is 3 steps (Baseline) or 1 (the others), and of any
+    episode 9 (Baseline, in a run that ends in a :class:`PathCycleError`).
+    The Baseline's 526 steps without a path are spread over 279 candidates,
+    a few per candidate: its slow runs (each such step is two searches that
+    hit the expansion cap) are not long waits, and a guard stopping a robot
+    after a wide margin above 3 such steps would stop none of them.
     """
     cell, goal, t = tuple(start), tuple(goal), int(start_step)
     planner, previous, _ = _planner(crowd, static, obstacles, rs, cell, goal, t, max_expansions)
     collisions, trajectory = 0, [cell]
-    while cell != goal:
+    end = INF if step_cap is None else t + int(step_cap)
+    no_path = longest = 0
+    while cell != goal and t < end:
         if cell in crowd.occupied(t):
             collisions += 1
         for c in previous:
@@ -721,10 +746,14 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
             planner, previous, found = _planner(crowd, static, obstacles, rs, cell, goal, t,
                                                 max_expansions)
         if found:
-            cell = planner.path[1]
+            cell, no_path = planner.path[1], 0
+        else:
+            no_path += 1
+            longest = max(longest, no_path)
         t += 1
         trajectory.append(cell)
-    return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory}
+    return {"steps": t - int(start_step), "collisions": collisions, "trajectory": trajectory,
+            "timeout": cell != goal, "no_path": longest}
 
 
 # --------------------------------------------------------------------------
