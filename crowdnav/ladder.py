@@ -257,6 +257,8 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
 
     home = str(locate(data_home))
     run = [r for r in rungs if r != 1] + ([0] if 1 in rungs and 0 not in rungs else [])
+    if episodes is not None and len(episodes) < IN_PROCESS_BELOW:
+        n_jobs = 1
     parts = _per_robot(robot_rungs, robots, n_jobs, run, home, episodes)
     out = {key: value for part in parts for key, value in part.items()}
     if 1 in rungs:
@@ -266,6 +268,12 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
             base["optimal_steps"] = optimal[base.index.to_numpy()]
             out[(1, robot)] = base
     return {key: out[key] for key in sorted(out) if key[0] in rungs}
+
+
+IN_PROCESS_BELOW = 100
+"""Fewer episodes per robot than this run in the calling process whatever
+``n_jobs`` says: each worker builds the crowds once (several seconds), which
+a few episodes do not repay (the records are the same)."""
 
 
 def _per_robot(func, robots, n_jobs: int, *args) -> list:
@@ -626,6 +634,8 @@ def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, s
     from crowdnav.data import data_home as locate
 
     home = str(locate(data_home))
+    if n is not None and n < IN_PROCESS_BELOW:
+        n_jobs = 1
     # The Baseline's runs cost nine tenths of the processor time; it draws no
     # random numbers, so its candidates are split over the workers, in
     # interleaved shares (the slow candidates are not spread evenly).

@@ -109,7 +109,8 @@ def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, u
     assert (unfiltered["outcome"] == "cycle").sum() == 30 - unfiltered["reached"].sum()
 
 
-def test_the_baseline_split_over_workers_gives_the_same_records(home, unfiltered):
+def test_the_baseline_split_over_workers_gives_the_same_records(home, unfiltered, monkeypatch):
+    monkeypatch.setattr(ladder, "IN_PROCESS_BELOW", 0)  # workers, however few the candidates
     split = ladder.unfiltered_records(robots=("Baseline",), data_home=home, n=30,
                                       n_jobs=2)["Baseline"]
     pd.testing.assert_frame_equal(split, unfiltered, check_exact=True)
