@@ -229,13 +229,14 @@ def _start_training(seed: int, log_file: Path, log):
     it make, and training runs on one core: started now, it runs beside
     notebooks 01-03, and notebook 04 waits for it (``experiment.grid_sacadrl``
     holds a lock while it trains) and loads its weights.  Weights already in
-    the model cache are only checked.
+    the model cache are only checked.  Its progress bar and the validation
+    rows of its training log go to ``log_file``.
     """
     import subprocess
 
     log_file.parent.mkdir(parents=True, exist_ok=True)
     code = ("from crowdnav import experiment; "
-            f"experiment.grid_sacadrl(experiment.load_scene(), seed={int(seed)})")
+            f"experiment.grid_sacadrl(experiment.load_scene(), seed={int(seed)}, progress=True)")
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_training
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
