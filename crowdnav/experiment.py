@@ -15,9 +15,10 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "behavior_cnns", "cnn_path", "extension_class",
-           "forest_path", "grid_policy_path", "grid_sacadrl", "held_out_episodes",
-           "load_extension", "load_scene", "make_predictor", "time_split"]
+__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining", "behavior_cnns", "cnn_path",
+           "extension_class", "forest_path", "grid_policy_path", "grid_sacadrl",
+           "held_out_episodes", "load_extension", "load_scene", "make_predictor",
+           "start_behavior_cnns", "time_split"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
               "none")
@@ -52,6 +53,7 @@ def behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = Fals
     annotations with the same parameters is loaded; the others are trained
     (:meth:`~crowdnav.predictors.BehaviorCNN.fit_windows`, one thread each),
     the protocols side by side in ``n_jobs`` processes, and saved.
+    :func:`start_behavior_cnns` does the same in the background.
 
     Parameters
     ----------
@@ -66,37 +68,67 @@ def behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = Fals
     -------
     dict of str to BehaviorCNN
     """
+    return start_behavior_cnns(windows, params, seed, smoke, digest, n_jobs).result()
+
+
+class CNNTraining:
+    """Behavior-CNNs training in worker processes (:func:`start_behavior_cnns`);
+    :meth:`result` waits for them, saves them and returns every protocol's."""
+
+    def __init__(self, order, loaded: dict, futures: dict, executor, smoke: bool):
+        self._order, self._models, self._futures = list(order), dict(loaded), futures
+        self._executor, self._smoke = executor, smoke
+
+    def result(self) -> dict:
+        for name, future in self._futures.items():
+            model = future.result()
+            model.save(cnn_path(name, self._smoke))
+            self._models[name] = model
+        self._futures = {}
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._executor = None
+        return {name: self._models[name] for name in self._order}
+
+
+def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = False,
+                        digest: str = "", n_jobs: int = 1) -> CNNTraining:
+    """:func:`behavior_cnns`, with the training started in ``n_jobs`` worker processes
+    and left to run: the caller goes on (notebook 03 fits its forests meanwhile) and
+    collects the networks with :meth:`CNNTraining.result`.  With ``n_jobs`` 1 the
+    networks are trained here, before it returns."""
     from crowdnav.predictors import BehaviorCNN
 
-    out, todo = {}, []
+    loaded, todo = {}, []
     for name, parts in windows.items():
         path = cnn_path(name, smoke)
         wanted = {"n_windows": len(parts["train"]), "annotation_digest": digest,
                   "params": BehaviorCNN(seed=seed, **params)._params}
         try:
-            out[name] = BehaviorCNN.load(path, expect=wanted)
+            loaded[name] = BehaviorCNN.load(path, expect=wanted)
         except (FileNotFoundError, ValueError):
             todo.append(name)
-    if todo:
-        from joblib import Parallel, delayed
+    args = {name: (params, seed, windows[name]["train"], windows[name]["val"], digest)
+            for name in todo}
+    jobs = min(int(n_jobs), len(todo))
+    if jobs <= 1:
+        fitted = {name: _Done(_fit_cnn(*a)) for name, a in args.items()}
+        return CNNTraining(windows, loaded, fitted, None, smoke)
+    # A pool of its own, not joblib's reusable one, which a later joblib call
+    # could resize under the running trainings.
+    from joblib.externals.loky import ProcessPoolExecutor
 
-        args = [(params, seed, windows[name]["train"], windows[name]["val"], digest)
-                for name in todo]
-        jobs = min(int(n_jobs), len(todo))
-        if jobs > 1:
-            import warnings
+    executor = ProcessPoolExecutor(max_workers=jobs)
+    futures = {name: executor.submit(_fit_cnn, *a) for name, a in args.items()}
+    return CNNTraining(windows, loaded, futures, executor, smoke)
 
-            with warnings.catch_warnings():
-                # loky's notice when it replaces an idle worker of its reused
-                # pool: harmless, and it would make notebook output vary.
-                warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
-                fitted = Parallel(n_jobs=jobs)(delayed(_fit_cnn)(*a) for a in args)
-        else:
-            fitted = [_fit_cnn(*a) for a in args]
-        for name, model in zip(todo, fitted):
-            model.save(cnn_path(name, smoke))
-            out[name] = model
-    return {name: out[name] for name in windows}
+
+class _Done:
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
 
 
 def _fit_cnn(params, seed, train, val, digest):
