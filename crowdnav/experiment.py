@@ -8,6 +8,7 @@ result for the same arguments.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import numpy as np
@@ -112,7 +113,11 @@ def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool 
             for name in todo}
     jobs = min(int(n_jobs), len(todo))
     if jobs <= 1:
-        fitted = {name: _Done(_fit_cnn(*a)) for name, a in args.items()}
+        from concurrent.futures import Future
+
+        fitted = {name: Future() for name in args}
+        for name, a in args.items():
+            fitted[name].set_result(_fit_cnn(*a))
         return CNNTraining(windows, loaded, fitted, None, smoke)
     # A pool of its own, not joblib's reusable one, which a later joblib call
     # could resize under the running trainings.
@@ -121,14 +126,6 @@ def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool 
     executor = ProcessPoolExecutor(max_workers=jobs)
     futures = {name: executor.submit(_fit_cnn, *a) for name, a in args.items()}
     return CNNTraining(windows, loaded, futures, executor, smoke)
-
-
-class _Done:
-    def __init__(self, value):
-        self._value = value
-
-    def result(self):
-        return self._value
 
 
 def _fit_cnn(params, seed, train, val, digest):
@@ -202,28 +199,19 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
     return policies, log, validation
 
 
-class _exclusive:
+@contextlib.contextmanager
+def _exclusive(path):
     """An exclusive lock on ``path`` (``flock``) for the ``with`` block; none where
     the platform has no ``fcntl``."""
-
-    def __init__(self, path):
-        self.path = path
-
-    def __enter__(self):
-        try:
-            import fcntl
-        except ImportError:  # not on POSIX: no concurrent training to wait for
-            self.file = None
-            return self
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = open(self.path, "w")  # noqa: SIM115 -- closed in __exit__
-        fcntl.flock(self.file, fcntl.LOCK_EX)
-        return self
-
-    def __exit__(self, *exc):
-        if self.file is not None:
-            self.file.close()  # releases the lock
-        return False
+    try:
+        import fcntl
+    except ImportError:  # not on POSIX: no concurrent training to wait for
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as file:  # closing it releases the lock
+        fcntl.flock(file, fcntl.LOCK_EX)
+        yield
 
 
 def _trained(path, notebook: str):

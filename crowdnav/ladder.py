@@ -242,6 +242,12 @@ def run_loop(robot: str, rung: int, data_home=None, episodes=None, seed: int = 0
     return out
 
 
+IN_PROCESS_BELOW = 100
+"""Fewer episodes per robot than this run in the calling process whatever
+``n_jobs`` says: each worker builds the crowds once (several seconds), which
+a few episodes do not repay (the records are the same)."""
+
+
 def robot_rungs(robot: str, rungs, data_home, episodes=None) -> dict:
     """:func:`run_loop` for one robot at several rungs (one worker's job:
     the crowds are loaded once per process)."""
@@ -268,12 +274,6 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
             base["optimal_steps"] = optimal[base.index.to_numpy()]
             out[(1, robot)] = base
     return {key: out[key] for key in sorted(out) if key[0] in rungs}
-
-
-IN_PROCESS_BELOW = 100
-"""Fewer episodes per robot than this run in the calling process whatever
-``n_jobs`` says: each worker builds the crowds once (several seconds), which
-a few episodes do not repay (the records are the same)."""
 
 
 def _per_robot(func, robots, n_jobs: int, *args) -> list:
