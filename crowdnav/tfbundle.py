@@ -22,6 +22,7 @@ naming the block or tensor that does not match.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import struct
 from pathlib import Path
@@ -40,6 +41,12 @@ DTYPES = {
     5: np.dtype("<i2"), 6: np.dtype("i1"), 9: np.dtype("<i8"), 10: np.dtype("?"),
     17: np.dtype("<u2"), 19: np.dtype("<f2"), 22: np.dtype("<u4"), 23: np.dtype("<u8"),
 }
+
+
+# Data files whose tensors all matched their checksums in this process, by SHA-256
+# with the entries they were checked against: the pure-Python CRC32C takes about
+# 0.25 s for the cadrl_ros checkpoint, which notebooks load many times.
+_verified: set = set()
 
 
 class BundleError(ValueError):
@@ -261,6 +268,8 @@ def read_bundle(prefix: os.PathLike | str) -> dict[str, np.ndarray]:
         data = path.read_bytes()
     except FileNotFoundError:
         raise BundleError(f"{path}: no such checkpoint data file") from None
+    known = (hashlib.sha256(data).digest(),
+             tuple((name, e["offset"], e["size"], e["crc32c"]) for name, e in entries.items()))
     tensors = {}
     for name, e in entries.items():
         if e["dtype"] not in DTYPES:
@@ -269,7 +278,8 @@ def read_bundle(prefix: os.PathLike | str) -> dict[str, np.ndarray]:
         if len(raw) != e["size"]:
             raise BundleError(f"tensor {name!r}: {path.name} ends before its {e['size']} bytes "
                               "(truncated)")
-        if e["crc32c"] is not None and _masked(crc32c(raw)) != e["crc32c"]:
+        if (known not in _verified and e["crc32c"] is not None
+                and _masked(crc32c(raw)) != e["crc32c"]):
             raise BundleError(f"tensor {name!r}: checksum mismatch in {path.name} (altered)")
         dtype = DTYPES[e["dtype"]]
         count = int(np.prod(e["shape"], dtype=np.int64))
@@ -278,4 +288,5 @@ def read_bundle(prefix: os.PathLike | str) -> dict[str, np.ndarray]:
                               f"{e['shape']} of {dtype}")
         tensors[name] = np.frombuffer(raw, dtype=dtype).reshape(e["shape"]).astype(
             dtype.newbyteorder("="), copy=True)
+    _verified.add(known)
     return tensors

@@ -47,6 +47,20 @@ def test_altered_tensor_bytes_name_the_tensor(checkpoint):
         read_bundle(checkpoint)
 
 
+def test_bytes_altered_after_a_good_read_are_still_caught(checkpoint):
+    # A data file is checked once per process, known by its digest: the same file
+    # read again after a change is checked anew.
+    read_bundle(checkpoint)
+    read_bundle(checkpoint)
+    entry = read_index(checkpoint)["layer1/bias:0"]
+    data = checkpoint.with_name(f"{NAME}.data-00000-of-00001")
+    raw = bytearray(data.read_bytes())
+    raw[entry["offset"]] ^= 0x80
+    data.write_bytes(bytes(raw))
+    with pytest.raises(BundleError, match=r"tensor 'layer1/bias:0': checksum mismatch"):
+        read_bundle(checkpoint)
+
+
 def test_truncated_data_file(checkpoint):
     data = checkpoint.with_name(f"{NAME}.data-00000-of-00001")
     data.write_bytes(data.read_bytes()[:-1000])
