@@ -1,5 +1,7 @@
 """Grid-SA-CADRL: goal-relative grid actions, seeded deterministic training, saved weights."""
 
+import tempfile
+
 import numpy as np
 import pytest
 import torch
@@ -67,3 +69,13 @@ def test_ppo_training_is_seeded_logged_and_saved(small, tmp_path):
     torch.testing.assert_close(again.network.grid_head.weight, a[4].network.grid_head.weight)
     with pytest.raises(ValueError, match="seed is 5, expected 6"):
         GridSACADRLPolicy.load(path, expect={"seed": 6})
+
+
+def test_training_leaves_no_log_folder_behind(small, tmp_path, monkeypatch):
+    scene, episodes, prefix = small
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3 would put SB3-<time>
+    train_grid_sacadrl(scene, episodes, prefix, n_episodes=2, seed=1, n_envs=2, n_steps=8,
+                       batch_size=8, n_epochs=1, step_cap=8)
+    assert list(scratch.iterdir()) == []

@@ -337,6 +337,7 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
     import pandas as pd
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from crowdnav.env import CrowdNavEnv
@@ -368,6 +369,9 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
         model = PPO(_sb3_policy_class(), vec, learning_rate=lr, n_steps=n_steps,
                     batch_size=batch_size, n_epochs=n_epochs, gamma=gamma, gae_lambda=lam,
                     clip_range=clip, ent_coef=entropy, seed=seed, device="cpu", verbose=0)
+        # A logger with no outputs: stable-baselines3's default one makes a new
+        # SB3-<time> folder under the temporary directory on every run.
+        model.set_logger(Logger(folder=None, output_formats=[]))
         _load_into_sb3(model, GridNetwork(load_ga3c_network(checkpoint_prefix)))
         log, policies = [], {}
         meta = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)", "seed": seed,
