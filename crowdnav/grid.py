@@ -26,6 +26,7 @@ __all__ = [
     "cell_center_px",
     "chebyshev",
     "in_bounds",
+    "mask_from_counts",
     "neighbours",
     "px_to_cell",
     "rasterise_segment",
@@ -177,9 +178,16 @@ def walkable_mask(
         Keep only the largest 8-connected walkable region, so that every
         walkable goal can be reached from every walkable start.
     """
+    return mask_from_counts(visit_counts(trajectories), min_visitors, largest_component)
+
+
+def mask_from_counts(counts, min_visitors: int = DEFAULT_MIN_VISITORS,
+                     largest_component: bool = True) -> np.ndarray:
+    """:func:`walkable_mask` from :func:`visit_counts` already computed (a sweep
+    over thresholds counts the visits once)."""
     if min_visitors < 1:
         raise ValueError(f"min_visitors must be at least 1, got {min_visitors}")
-    mask = visit_counts(trajectories) >= min_visitors
+    mask = np.asarray(counts) >= min_visitors
     if largest_component and mask.any():
         from scipy import ndimage
 

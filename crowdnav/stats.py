@@ -122,7 +122,7 @@ def walkable_sweep(trajectories, thresholds=(1, 2, 3, 5, 10, 20, 50, 100)) -> pd
     cells = trajectories.cells
     rows = []
     for k in thresholds:
-        mask = grid.walkable_mask(trajectories, k)
+        mask = grid.mask_from_counts(counts, k)
         outside = ~mask[cells[:, 0], cells[:, 1]]
         rows.append({
             "min_visitors": k,

@@ -93,6 +93,20 @@ def test_walkable_mask_threshold_and_largest_component():
         grid.walkable_mask(FakeTrajectories(paths), min_visitors=0)
 
 
+def test_walkable_sweep_counts_once_and_agrees_with_each_mask(grand_central, monkeypatch):
+    from crowdnav import stats
+
+    thresholds = (1, 5, 50)
+    masks = {k: grid.walkable_mask(grand_central, k) for k in thresholds}
+    calls = []
+    counted = grid.visit_counts
+    monkeypatch.setattr(grid, "visit_counts", lambda t: calls.append(1) or counted(t))
+    sweep = stats.walkable_sweep(grand_central, thresholds).set_index("min_visitors")
+    assert len(calls) == 1
+    for k, mask in masks.items():
+        assert sweep.loc[k, "walkable cells"] == mask.sum()
+
+
 def test_real_walkable_mask_is_connected_and_holds_most_positions(grand_central):
     from scipy import ndimage
 
