@@ -204,8 +204,8 @@ def run(
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
               "scheduler": scheduler, "extra": list(extra)}
     training = None
-    if not smoke and any(p.name.startswith("04") for p in todo):
-        training = _start_training(seed, build / "grid_sacadrl_training.log", log)
+    if any(p.name.startswith("04") for p in todo):
+        training = _start_training(seed, smoke, build / "grid_sacadrl_training.log", log)
     try:
         with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
             results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
@@ -222,7 +222,7 @@ def run(
     return results
 
 
-def _start_training(seed: int, log_file: Path, log):
+def _start_training(seed: int, smoke: bool, log_file: Path, log):
     """Start training Grid-SA-CADRL in a background process.
 
     Notebook 04 needs the trained weights, but nothing the notebooks before
@@ -236,7 +236,8 @@ def _start_training(seed: int, log_file: Path, log):
 
     log_file.parent.mkdir(parents=True, exist_ok=True)
     code = ("from crowdnav import experiment; "
-            f"experiment.grid_sacadrl(experiment.load_scene(), seed={int(seed)}, progress=True)")
+            f"experiment.grid_sacadrl(experiment.load_scene(), smoke={bool(smoke)}, "
+            f"seed={int(seed)}, progress=True)")
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_training
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
