@@ -16,7 +16,8 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.sim import EpisodeSet, Scene
 
-__all__ = ["GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining", "behavior_cnns", "cnn_path",
+__all__ = ["AUTHORS_LOOP_SIZES", "GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining",
+           "authors_loops", "behavior_cnns", "cnn_path",
            "extension_class", "forest_path", "grid_policy_path", "grid_sacadrl",
            "held_out_episodes", "load_extension", "load_scene", "make_predictor",
            "start_behavior_cnns", "time_split"]
@@ -197,6 +198,92 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
         policies[budgets[1]].save(weights)  # the one notebook 05 loads
         log.to_csv(weights.with_suffix(".csv"), index=False)
     return policies, log, validation
+
+
+AUTHORS_LOOP_SIZES = {False: (0, 0), True: (12, 40)}
+"""Notebook 05's runs of the authors' loop, full and smoke: how many of the
+authors' 975 episodes and of their generator's 2,772 candidates (0: all)."""
+
+AUTHORS_LOOPS_FORMAT = 1
+"""Saved runs' format (see :func:`authors_loops`)."""
+
+
+def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: int = 1):
+    """Notebook 05's runs of the authors' own loop, from the cache when they are there.
+
+    :func:`crowdnav.ladder.loop_records` (rungs 0-6 on the first episodes of
+    the authors' 975) and :func:`crowdnav.ladder.unfiltered_records` (rung 0
+    on their generator's candidates), at the sizes of
+    :data:`AUTHORS_LOOP_SIZES`.  They need nothing but the data and crowdnav's
+    code, so ``crowdnav reproduce`` starts them in a background process at the
+    lowest priority when the run begins: they take the processor time that
+    notebooks 01-04 leave idle, and notebook 05 waits (a lock) for what is
+    left, then loads them.  Runs saved with the same sizes, seed, data and
+    crowdnav source are loaded; anything else is run again.
+
+    Returns
+    -------
+    loop : dict
+        ``{(rung, robot): records}``.
+    unfiltered : dict
+        ``{robot: records}``.
+    """
+    import os
+    import pickle
+
+    from crowdnav import ladder
+
+    n_authors, n_candidates = AUTHORS_LOOP_SIZES[bool(smoke)]
+    path = _model_path("authors_loops", None, smoke, ".pkl")
+    key = {"format": AUTHORS_LOOPS_FORMAT, "seed": int(seed), "n_authors": n_authors,
+           "n_candidates": n_candidates, "code": _source_digest(),
+           "data": _authors_data_digest(data_home)}
+    with _exclusive(path.with_suffix(".lock")):
+        try:
+            with open(path, "rb") as file:
+                saved = pickle.load(file)
+            if saved["key"] == key:
+                return saved["loop"], saved["unfiltered"]
+        except (OSError, EOFError, pickle.UnpicklingError, KeyError, TypeError):
+            pass  # none yet, or unreadable: run them
+        loop = ladder.loop_records(data_home=data_home,
+                                   episodes=range(n_authors) if n_authors else None,
+                                   n_jobs=n_jobs)
+        unfiltered = ladder.unfiltered_records(data_home=data_home, n=n_candidates or None,
+                                               n_jobs=n_jobs, seed=seed)
+        partial = path.with_suffix(".pkl.partial")
+        with open(partial, "wb") as file:
+            pickle.dump({"key": key, "loop": loop, "unfiltered": unfiltered}, file)
+        os.replace(partial, path)  # whole or not at all
+    return loop, unfiltered
+
+
+def _source_digest() -> str:
+    """SHA-256 of crowdnav's own files: saved runs of its code are stale after any change."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*")):
+        if path.suffix in (".py", ".txt") and "__pycache__" not in path.parts:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _authors_data_digest(data_home=None) -> str:
+    """The annotations' digest and the authors' files' SHA-256: what their loop reads."""
+    import hashlib
+
+    home = data.data_home(data_home)
+    h = hashlib.sha256(data.load_grand_central(home, min_length=10, fill_gaps="none")
+                       .digest.encode())
+    for path in sorted((home / "paper-episodes").rglob("*")):
+        if path.is_file():
+            h.update(path.relative_to(home).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 @contextlib.contextmanager

@@ -203,15 +203,18 @@ def run(
             p for p in [os.getcwd(), os.environ.get("PYTHONPATH")] if p)
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
               "scheduler": scheduler, "extra": list(extra)}
-    training = None
+    background = []
     if any(p.name.startswith("04") for p in todo):
-        training = _start_training(seed, smoke, build / "grid_sacadrl_training.log", log)
+        background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
+    if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
+        background.append(_start_authors_loops(seed, smoke, n_jobs,
+                                               build / "authors_loops.log", log))
     try:
         with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
             results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
     finally:
-        if training is not None:
-            _finish_training(training, log)
+        for job in background:
+            _finish_background(job, log)
     written = sorted(p for p in figures.iterdir() if p.is_file() and p.stat().st_mtime >= started)
     log(f"wrote {plural(len(written), 'figure or table', 'figures and tables')} into "
         f"{figures}:")
@@ -232,29 +235,53 @@ def _start_training(seed: int, smoke: bool, log_file: Path, log):
     the model cache are only checked.  Its progress bar and the validation
     rows of its training log go to ``log_file``.
     """
-    import subprocess
-
-    log_file.parent.mkdir(parents=True, exist_ok=True)
     code = ("from crowdnav import experiment; "
             f"experiment.grid_sacadrl(experiment.load_scene(), smoke={bool(smoke)}, "
             f"seed={int(seed)}, progress=True)")
-    out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_training
+    log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
+    return _start_background(code, log_file, "notebook 04 trained the policy itself")
+
+
+def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
+    """Start notebook 05's runs of the authors' loop in a background process at the
+    lowest priority (``experiment.authors_loops``, which notebook 05 then loads).
+
+    They read only the data, and take some 10 minutes of processor time: at
+    the lowest priority they use what notebooks 01-04 leave idle (while
+    notebook 03 waits for its last network, one core) and barely slow them
+    otherwise.
+    """
+    code = ("from crowdnav import experiment; "
+            f"experiment.authors_loops(smoke={bool(smoke)}, seed={int(seed)}, "
+            f"n_jobs={int(n_jobs)})")
+    log(f"running the authors' loop for notebook 05 in the background, at the lowest priority "
+        f"(log: {log_file})")
+    return _start_background(code, log_file, "notebook 05 ran it itself", niceness=19)
+
+
+def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 0):
+    import subprocess
+
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
+    if niceness:
+        code = f"import os; os.nice({int(niceness)}); {code}"  # its workers inherit it
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-    log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
-    return process, out, log_file
+    return process, out, log_file, fallback
 
 
-def _finish_training(training, log) -> None:
-    process, out, log_file = training
+def _finish_background(job, log) -> None:
+    process, out, log_file, fallback = job
     if process.poll() is None:
-        # Notebook 04 loaded the weights, so it finished; or the run stopped early.
+        # The notebook that needed it has loaded its results, so it finished; or
+        # the run stopped early.
         process.terminate()
         process.wait()
     out.close()
     if process.returncode not in (0, -signal.SIGTERM):
-        log(f"the background training failed (exit {process.returncode}; see {log_file}); "
-            "notebook 04 trained the policy itself")
+        log(f"a background job failed (exit {process.returncode}; see {log_file}); "
+            f"{fallback}")
 
 
 def _local_kernels(folder: str):

@@ -242,3 +242,17 @@ def test_a_second_trainer_waits_for_the_first(tmp_path):
         order.write_text(order.read_text() + "second")
     holder.wait()
     assert order.read_text() == "first done second"
+
+
+@pytest.mark.skipif(not hasattr(os, "nice"), reason="no process priorities here")
+def test_a_background_job_runs_at_the_lowest_priority_and_reports_a_failure(tmp_path):
+    job = reproduce._start_background("import os; print(os.nice(0))", tmp_path / "ok.log",
+                                      "nothing lost", niceness=19)
+    job[0].wait(timeout=60)
+    said = []
+    reproduce._finish_background(job, said.append)
+    assert int((tmp_path / "ok.log").read_text()) == 19 and said == []
+    job = reproduce._start_background("raise SystemExit(3)", tmp_path / "bad.log", "redone here")
+    job[0].wait(timeout=60)
+    reproduce._finish_background(job, said.append)
+    assert said == [f"a background job failed (exit 3; see {tmp_path / 'bad.log'}); redone here"]

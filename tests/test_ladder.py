@@ -164,3 +164,32 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert "**Perfect**: of 4 candidates, 1 end in a cycle" in text
     assert "lowers delay by 62.86 points (all candidates 70.00%" in text
     assert "Baseline robot's planner finishing" in text and "1 of 3 candidates" in text
+
+
+def test_authors_loops_are_run_once_and_rerun_when_their_inputs_change(home, tmp_path,
+                                                                      monkeypatch):
+    from crowdnav import experiment
+
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path))
+    runs = []
+
+    def loop_records(**kwargs):
+        runs.append("loop")
+        return {(0, "Perfect"): pd.DataFrame({"steps": [3]})}
+
+    def unfiltered_records(**kwargs):
+        runs.append("unfiltered")
+        return {"Perfect": pd.DataFrame({"steps": [4]})}
+
+    monkeypatch.setattr(ladder, "loop_records", loop_records)
+    monkeypatch.setattr(ladder, "unfiltered_records", unfiltered_records)
+    first = experiment.authors_loops(smoke=True, data_home=home)
+    again = experiment.authors_loops(smoke=True, data_home=home)
+    assert runs == ["loop", "unfiltered"]
+    assert again[0][(0, "Perfect")].equals(first[0][(0, "Perfect")])
+    assert again[1]["Perfect"]["steps"].tolist() == [4]
+    experiment.authors_loops(smoke=True, seed=1, data_home=home)
+    assert len(runs) == 4  # another seed
+    monkeypatch.setattr(experiment, "_source_digest", lambda: "changed code")
+    experiment.authors_loops(smoke=True, seed=1, data_home=home)
+    assert len(runs) == 6  # the same seed, but other code
