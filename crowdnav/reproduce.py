@@ -233,13 +233,17 @@ def _start_training(seed: int, smoke: bool, log_file: Path, log):
     notebooks 01-03, and notebook 04 waits for it (``experiment.grid_sacadrl``
     holds a lock while it trains) and loads its weights.  Weights already in
     the model cache are only checked.  Its progress bar and the validation
-    rows of its training log go to ``log_file``.
+    rows of its training log go to ``log_file``.  It runs at a low priority
+    (niceness 10): the networks notebook 03 trains come first, and the
+    training takes the core notebook 03 leaves idle while it waits for the
+    last of them.
     """
     code = ("from crowdnav import experiment; "
             f"experiment.grid_sacadrl(experiment.load_scene(), smoke={bool(smoke)}, "
             f"seed={int(seed)}, progress=True)")
     log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
-    return _start_background(code, log_file, "notebook 04 trained the policy itself")
+    return _start_background(code, log_file, "notebook 04 trained the policy itself",
+                             niceness=10)
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
@@ -259,15 +263,36 @@ def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, lo
     return _start_background(code, log_file, "notebook 05 ran it itself", niceness=19)
 
 
+_LOWER_PRIORITY = """\
+import os
+try:  # Linux groups processes by session and shares the processor between the groups
+    with open("/proc/self/autogroup", "w") as group:
+        group.write("{n}")
+except OSError:
+    pass
+os.nice({n})
+"""
+
+
 def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 0):
+    """Run ``code`` in a Python process of its own session, at ``niceness``, its output
+    into ``log_file``.
+
+    The notebooks' kernels run in sessions of their own, and Linux (with
+    ``sched_autogroup``) divides the processor between sessions before it
+    looks at a process's niceness: so the job gets its own session and sets
+    the niceness of that session's group as well as its own (its worker
+    processes inherit both).
+    """
     import subprocess
 
     log_file.parent.mkdir(parents=True, exist_ok=True)
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
-        code = f"import os; os.nice({int(niceness)}); {code}"  # its workers inherit it
+        code = _LOWER_PRIORITY.format(n=int(niceness)) + code
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
-                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                               start_new_session=True)
     return process, out, log_file, fallback
 
 

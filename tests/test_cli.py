@@ -246,12 +246,14 @@ def test_a_second_trainer_waits_for_the_first(tmp_path):
 
 @pytest.mark.skipif(not hasattr(os, "nice"), reason="no process priorities here")
 def test_a_background_job_runs_at_the_lowest_priority_and_reports_a_failure(tmp_path):
-    job = reproduce._start_background("import os; print(os.nice(0))", tmp_path / "ok.log",
-                                      "nothing lost", niceness=19)
+    code = ("import os, pathlib\n"
+            "group = pathlib.Path('/proc/self/autogroup')\n"
+            "print(os.nice(0), group.read_text().split()[-1] if group.exists() else 19)")
+    job = reproduce._start_background(code, tmp_path / "ok.log", "nothing lost", niceness=19)
     job[0].wait(timeout=60)
     said = []
     reproduce._finish_background(job, said.append)
-    assert int((tmp_path / "ok.log").read_text()) == 19 and said == []
+    assert (tmp_path / "ok.log").read_text().split() == ["19", "19"] and said == []
     job = reproduce._start_background("raise SystemExit(3)", tmp_path / "bad.log", "redone here")
     job[0].wait(timeout=60)
     reproduce._finish_background(job, said.append)
