@@ -250,7 +250,7 @@ def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, lo
     """Start notebook 05's runs of the authors' loop in a background process at the
     lowest priority (``experiment.authors_loops``, which notebook 05 then loads).
 
-    They read only the data, and take some 10 minutes of processor time: at
+    They read only the data, and take some 8 minutes of processor time: at
     the lowest priority they use what notebooks 01-04 leave idle (while
     notebook 03 waits for its last network, one core) and barely slow them
     otherwise.
