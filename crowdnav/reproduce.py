@@ -270,7 +270,8 @@ try:  # Linux groups processes by session and shares the processor between the g
         group.write("{n}")
 except OSError:
     pass
-os.nice({n})
+if hasattr(os, "nice"):  # not on Windows
+    os.nice({n})
 """
 
 
