@@ -1,4 +1,4 @@
-"""The ``crowdnav`` command: ``fetch``, ``reproduce``, ``evaluate``."""
+"""The ``crowdnav`` command: ``fetch``, ``train``, ``reproduce``, ``evaluate``."""
 
 from __future__ import annotations
 
@@ -39,6 +39,49 @@ def _fetch(args) -> int:
                               progress=not args.quiet):
         print(f"{folder.name}: verified in {folder}")
     return 0
+
+
+def _train(args) -> int:
+    from crowdnav.training import behavior_cnn as cnn_training
+
+    if args.name == "behavior-cnn":
+        protocols = args.protocol or list(cnn_training.PROTOCOLS)
+        for protocol in protocols:
+            config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
+                                                      max_hours=args.max_hours or 2.0)
+            try:
+                item = cnn_training.train_behavior_cnn(config, args.data_home, args.out,
+                                                       progress=not args.quiet)
+            except KeyboardInterrupt:
+                print(f"crowdnav train: interrupted; {config.name}'s last finished epoch is "
+                      "saved in the model cache: run the same command to resume",
+                      file=sys.stderr)
+                return 130
+            print(_trained_line(config.name, item))
+        return 0
+    from crowdnav.training import grid_sacadrl as grid_training
+
+    seeds = args.seeds or [0, 1, 2]
+    try:
+        items = grid_training.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
+                                          max_hours=args.max_hours, n_jobs=args.n_jobs,
+                                          progress=not args.quiet)
+    except KeyboardInterrupt:
+        print("crowdnav train: interrupted; each seed's last validation is saved in the model "
+              "cache: run the same command to resume", file=sys.stderr)
+        return 130
+    for name, item in items.items():
+        print(_trained_line(name, item))
+    return 0
+
+
+def _trained_line(name: str, item: dict) -> str:
+    stopped = item["stopped"]
+    where = f"epoch {stopped['epoch']}" if "epoch" in stopped else \
+        f"{stopped['episodes']} episodes"
+    state = "converged" if stopped["converged"] else "NOT converged"
+    return (f"{name}: {state} ({stopped['reason']}) at {where}, "
+            f"{item['processor_seconds'] / 60:.1f} processor-min; wrote {item['file']}")
 
 
 def _reproduce(args) -> int:
@@ -168,6 +211,21 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--check", action="store_true", help="only verify what is there")
     f.add_argument("--quiet", action="store_true", help="no progress output")
     f.set_defaults(func=_fetch)
+
+    t = sub.add_parser("train", parents=[common],
+                       help="train a learned model to its stopping rule into models/")
+    t.add_argument("name", choices=["behavior-cnn", "grid-sacadrl"])
+    t.add_argument("--protocol", nargs="+", choices=["random split", "time split"],
+                   help="behavior-cnn: which protocols (default both)")
+    t.add_argument("--seed", type=int, default=0, help="behavior-cnn: the seed")
+    t.add_argument("--seeds", type=int, nargs="+", help="grid-sacadrl: seeds (default 0 1 2)")
+    t.add_argument("--n-jobs", type=int, default=1,
+                   help="grid-sacadrl: seeds trained side by side, one process each")
+    t.add_argument("--max-hours", type=float,
+                   help="the cap, in processor hours per model (default: the training's)")
+    t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=_train)
 
     r = sub.add_parser("reproduce", parents=[common],
                        help="run the notebooks end to end with papermill")

@@ -140,6 +140,40 @@ def masked_loss(prediction, target) -> torch.Tensor:
     return (((prediction - target) ** 2) * mask).sum() / (cells * prediction.shape[1])
 
 
+def _read_checkpoint(path, key: dict):
+    """The training state saved at ``path`` for the same ``key``, else None.
+
+    A missing file, one written for another training, or one that cannot be
+    read (an interrupted write, say) means starting afresh: a checkpoint is a
+    cache, never a reason to fail."""
+    import warnings
+    from pathlib import Path
+
+    if path is None or not Path(path).exists():
+        return None
+    try:
+        saved = torch.load(path, weights_only=False)
+    except Exception as err:  # noqa: BLE001 - any unreadable file is rebuilt
+        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); "
+                      "training starts afresh", stacklevel=3)
+        return None
+    if not isinstance(saved, dict) or any(saved.get(k) != v for k, v in key.items()):
+        return None
+    return saved
+
+
+def _write_checkpoint(path, state: dict) -> None:
+    """``torch.save`` into a temporary file beside ``path``, then rename it."""
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
 def _scenes(step) -> list[np.ndarray]:
     """Indices of the windows of each step, in step order."""
     step = np.asarray(step)
@@ -163,7 +197,10 @@ class BehaviorCNN(Predictor):
         Scenes per update.
     lr : float, default 1e-3
     patience : int, default 2
-        Epochs without a better validation loss before stopping.
+        Epochs in a row without a better validation loss before stopping.
+    min_delta : float, default 0
+        The relative margin a validation loss must beat the best by to count
+        as better (0.01: one percent lower).
     seed : int, default 0
     """
 
@@ -171,10 +208,12 @@ class BehaviorCNN(Predictor):
     needs_fit = True
 
     def __init__(self, filters: int = 64, epochs: int = 6, batch_size: int = 16,
-                 lr: float = 1e-3, patience: int = 2, seed: int = 0):
+                 lr: float = 1e-3, patience: int = 2, min_delta: float = 0.0,
+                 seed: int = 0):
         self._params = {"filters": int(filters), "epochs": int(epochs),
                         "batch_size": int(batch_size), "lr": float(lr),
-                        "patience": int(patience), "seed": int(seed)}
+                        "patience": int(patience), "min_delta": float(min_delta),
+                        "seed": int(seed)}
         self.network = BehaviorCNNNetwork(filters)
         self.metadata: dict = {}
         self.history = None
@@ -201,14 +240,44 @@ class BehaviorCNN(Predictor):
                 weight += len(chunk)
         return total / max(weight, 1)
 
-    def fit_windows(self, train, val=None, digest: str = "", progress: bool = False):
-        """Train on :class:`~crowdnav.features.Windows`, early-stopping on ``val``."""
+    def fit_windows(self, train, val=None, digest: str = "", progress: bool = False,
+                    checkpoint=None, max_seconds: float | None = None, on_epoch=None):
+        """Train on :class:`~crowdnav.features.Windows`, early-stopping on ``val``.
+
+        The stopping rule: training ends when the validation loss has not
+        improved on the best so far by more than the relative margin
+        ``min_delta`` for ``patience`` epochs in a row (the run has
+        *converged*), or after ``epochs`` epochs, or once ``max_seconds`` of
+        processor time are spent (both: *not converged*).  The best epoch's
+        weights are kept.  ``metadata`` records which rule stopped it.
+
+        Parameters
+        ----------
+        train, val : Windows
+        digest : str
+            The annotations' digest, kept in the metadata.
+        progress : bool
+            A progress bar over the epochs.
+        checkpoint : path-like, optional
+            Where the state is saved after every epoch (atomically).  When the
+            file is there and was written for the same parameters, windows and
+            digest, training resumes from it and ends with the same weights as
+            a run that was never interrupted.
+        max_seconds : float, optional
+            Cap on this training's processor time, summed over resumptions.
+        on_epoch : callable, optional
+            Called with each epoch's log row after its checkpoint is saved.
+        """
         import copy
         import time
 
         import pandas as pd
 
         p = self._params
+        # The caps are not part of the key: a capped run resumed with a larger
+        # cap goes on where it stopped.
+        key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),
+               "n_val": 0 if val is None else len(val), "annotation_digest": digest}
         torch.manual_seed(p["seed"])
         rng = np.random.default_rng(p["seed"])
         # One thread and channels-last tensors: on this small network a second
@@ -221,17 +290,35 @@ class BehaviorCNN(Predictor):
         optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
         train_scenes = _scenes(train.step)
         val_scenes = _scenes(val.step) if val is not None else []
-        best, best_state, stale, rows = np.inf, None, 0, []
-        start = time.perf_counter()
-        epochs = range(p["epochs"])
+        state = {"best": np.inf, "best_state": None, "stale": 0, "rows": [], "epoch": 0,
+                 "cpu_seconds": 0.0, "wall_seconds": 0.0, "resumed": 0, "stopped": None}
+        saved = _read_checkpoint(checkpoint, key)
+        if saved is not None:
+            self.network.load_state_dict(saved["network"])
+            optimiser.load_state_dict(saved["optimiser"])
+            rng.bit_generator.state = saved["rng"]
+            torch.set_rng_state(saved["torch_rng"])
+            state = {k: saved[k] for k in state}
+            state["resumed"] += 1
+            if state["stopped"] != "patience":
+                state["stopped"] = None
+        cpu0, wall0 = time.process_time() - state["cpu_seconds"], \
+            time.perf_counter() - state["wall_seconds"]
+        bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            epochs = tqdm(epochs, desc="training Behavior-CNN")
+            bar = tqdm(total=p["epochs"], initial=state["epoch"], desc="training Behavior-CNN")
         previous = torch.are_deterministic_algorithms_enabled()
         torch.use_deterministic_algorithms(True)
         try:
-            for epoch in epochs:
+            while state["stopped"] is None:
+                if state["epoch"] >= p["epochs"]:
+                    state["stopped"] = "max epochs"
+                    break
+                if max_seconds is not None and time.process_time() - cpu0 >= max_seconds:
+                    state["stopped"] = "time cap"
+                    break
                 self.network.train()
                 order = rng.permutation(len(train_scenes))
                 losses = []
@@ -244,30 +331,57 @@ class BehaviorCNN(Predictor):
                     optimiser.step()
                     losses.append(loss.item())
                 val_loss = self._loss(val, val_scenes) if val_scenes else np.nan
-                rows.append({"epoch": epoch + 1, "train loss": float(np.mean(losses)),
-                             "validation loss": val_loss,
-                             "seconds": time.perf_counter() - start})
+                state["epoch"] += 1
+                state["cpu_seconds"] = time.process_time() - cpu0
+                state["wall_seconds"] = time.perf_counter() - wall0
+                row = {"epoch": state["epoch"], "train loss": float(np.mean(losses)),
+                       "validation loss": val_loss, "seconds": state["wall_seconds"],
+                       "processor seconds": state["cpu_seconds"]}
+                state["rows"].append(row)
                 if val_scenes:
-                    if val_loss < best:
-                        best, best_state, stale = val_loss, copy.deepcopy(
-                            self.network.state_dict()), 0
+                    if val_loss < state["best"] * (1 - p["min_delta"]):
+                        state["stale"] = 0
                     else:
-                        stale += 1
-                        if stale >= p["patience"]:
-                            break
+                        state["stale"] += 1
+                    if val_loss < state["best"]:
+                        state["best"] = val_loss
+                        state["best_state"] = copy.deepcopy(self.network.state_dict())
+                    if state["stale"] >= p["patience"]:
+                        state["stopped"] = "patience"
+                if checkpoint is not None:
+                    _write_checkpoint(checkpoint, {
+                        **key, **state, "network": self.network.state_dict(),
+                        "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
+                        "torch_rng": torch.get_rng_state()})
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(val=f"{val_loss:.4g}", stale=state["stale"])
+                if on_epoch is not None:
+                    on_epoch(row)
         finally:
+            if bar is not None:
+                bar.close()
             torch.use_deterministic_algorithms(previous)
             torch.set_num_threads(threads)
         self.network = self.network.to(memory_format=torch.contiguous_format)
-        if best_state is not None:
-            self.network.load_state_dict(best_state)
+        if state["best_state"] is not None:
+            self.network.load_state_dict(state["best_state"])
         self.network.eval()
+        rows = state["rows"]
         self.history = pd.DataFrame(rows)
         self._fitted = True
+        best_epoch = (int(np.nanargmin([r["validation loss"] for r in rows])) + 1
+                      if val_scenes and rows else len(rows))
         self.metadata = {"format": MODEL_FORMAT, "params": dict(p), "torch": torch.__version__,
                          "n_windows": len(train), "n_scenes": len(train_scenes),
                          "annotation_digest": digest,
-                         "fit_seconds": time.perf_counter() - start}
+                         "fit_seconds": state["wall_seconds"],
+                         "processor_seconds": state["cpu_seconds"],
+                         "epochs_run": len(rows), "best_epoch": best_epoch,
+                         "best_validation_loss": float(state["best"]),
+                         "stopped": state["stopped"],
+                         "converged": state["stopped"] == "patience",
+                         "resumed": state["resumed"]}
         return self
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
@@ -289,10 +403,9 @@ class BehaviorCNN(Predictor):
 
         self._check_fitted()
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"metadata": self.metadata, "state_dict": self.network.state_dict(),
-                    "history": None if self.history is None else self.history.to_dict("list")},
-                   path)
+        _write_checkpoint(path, {
+            "metadata": self.metadata, "state_dict": self.network.state_dict(),
+            "history": None if self.history is None else self.history.to_dict("list")})
         return path
 
     @classmethod

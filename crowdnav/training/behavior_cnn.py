@@ -1,0 +1,152 @@
+"""``crowdnav train behavior-cnn``: Behavior-CNN trained to its stopping rule.
+
+Notebook 03's two protocols (the random 80/10/10 split of the trajectories
+and the time split of the recording), every training window, early stopping
+on every validation window.  The run is resumable: its state is saved in the
+model cache after every epoch, and the same command continues from there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from crowdnav import data, features, splits
+from crowdnav.training import manifest
+
+__all__ = ["PROTOCOLS", "BehaviorCNNTraining", "check_numbers", "protocol_windows",
+           "train_behavior_cnn"]
+
+PROTOCOLS = ("random split", "time split")
+
+
+@dataclass(frozen=True)
+class BehaviorCNNTraining:
+    """Everything that decides a Behavior-CNN training run (also its cache key).
+
+    Attributes
+    ----------
+    protocol : str
+        ``"random split"`` or ``"time split"`` (notebook 03).
+    filters, batch_size, lr, seed
+        As :class:`~crowdnav.predictors.BehaviorCNN`; the learning rate is
+        the one measured in notebook 03's four-epoch runs, where the
+        validation loss fell every epoch.
+    patience, min_delta
+        The stopping rule: stop when the validation loss has not beaten the
+        best so far by more than ``min_delta`` (relative) for ``patience``
+        epochs in a row; keep the best epoch.
+    max_epochs, max_hours
+        The caps: a run stopped by either is reported as not converged.
+        ``max_hours`` is processor time (one thread), over resumptions.
+    """
+
+    protocol: str = "time split"
+    filters: int = 64
+    batch_size: int = 16
+    lr: float = 1e-3
+    patience: int = 3
+    min_delta: float = 0.01
+    max_epochs: int = 60
+    max_hours: float = 2.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
+        if self.patience < 1 or self.max_epochs < 1 or self.max_hours <= 0:
+            raise ValueError("patience, max_epochs and max_hours must be positive")
+
+    @property
+    def name(self) -> str:
+        """The model's name in ``models/``."""
+        return "behavior_cnn_" + self.protocol.replace(" ", "_")
+
+    def model_params(self) -> dict:
+        return {"filters": self.filters, "epochs": self.max_epochs,
+                "batch_size": self.batch_size, "lr": self.lr, "patience": self.patience,
+                "min_delta": self.min_delta, "seed": self.seed}
+
+
+def protocol_windows(protocol: str, data_home=None, seed: int = 0) -> tuple:
+    """The training and validation windows of one of notebook 03's protocols,
+    and the annotations' digest."""
+    trajectories = data.load_grand_central(data_home)
+    if protocol == "random split":
+        split = splits.RandomSplit.from_trajectories(trajectories, seed=seed)
+    else:
+        annotated = data.load_grand_central(data_home, min_length=1, fill_gaps="none")
+        split = splits.TimeSplit.from_recording(annotated)
+    windows = {part: features.make_windows(split.select(trajectories, part))
+               for part in ("train", "val")}
+    return windows["train"], windows["val"], trajectories.digest
+
+
+CHECK_SCENES = 8
+"""Validation scenes (the first steps) whose loss the MANIFEST records as a check."""
+
+
+def check_numbers(model, val) -> dict:
+    """The masked loss of ``model`` on the first :data:`CHECK_SCENES` validation scenes."""
+    from crowdnav.predictors.behavior_cnn import _scenes
+
+    scenes = _scenes(val.step)[:CHECK_SCENES]
+    steps = [int(val.step[s[0]]) for s in scenes]
+    return {"validation_steps": steps, "loss": float(model._loss(val, scenes))}
+
+
+def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None,
+                       progress: bool = True) -> dict:
+    """Train (or resume) one Behavior-CNN to its stopping rule; write it to ``out_dir``.
+
+    Returns
+    -------
+    dict
+        Its MANIFEST entry.
+    """
+    from crowdnav.predictors import BehaviorCNN  # torch, loaded only for training
+
+    out_dir = Path(out_dir or manifest.default_models_dir())
+    train, val, digest = protocol_windows(config.protocol, data_home, config.seed)
+    # The caps apart: a capped run resumed with a larger cap goes on.
+    fixed = {k: v for k, v in dataclasses.asdict(config).items()
+             if k not in ("max_epochs", "max_hours")}
+    key = manifest.text_digest(repr(fixed) + digest)[:16]
+    checkpoint = data.models_dir() / "checkpoints" / f"{config.name}-{key}.pt"
+    log_path = checkpoint.with_suffix(".csv")
+    started = time.perf_counter()
+
+    def log(row):
+        frame = pd.read_csv(log_path) if log_path.exists() and row["epoch"] > 1 else None
+        frame = pd.concat([frame, pd.DataFrame([row])]) if frame is not None else \
+            pd.DataFrame([row])
+        frame = frame.drop_duplicates("epoch", keep="last")
+        tmp = log_path.with_name(f".{log_path.name}.{os.getpid()}.tmp")
+        frame.to_csv(tmp, index=False)
+        os.replace(tmp, log_path)
+
+    model = BehaviorCNN(**config.model_params()).fit_windows(
+        train, val, digest=digest, progress=progress, checkpoint=checkpoint,
+        max_seconds=config.max_hours * 3600, on_epoch=log)
+    meta = model.metadata
+    weights = model.save(out_dir / f"{config.name}.pt")
+    log_file = out_dir / f"{config.name}.csv"
+    model.history.to_csv(log_file, index=False)
+    item = manifest.entry(
+        weights, command=f"crowdnav train behavior-cnn --protocol '{config.protocol}' "
+        f"--seed {config.seed}", seed=config.seed, data_digest=digest,
+        settings=dataclasses.asdict(config), wall_seconds=meta["fit_seconds"],
+        processor_seconds=meta["processor_seconds"],
+        stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
+                 "reason": meta["stopped"], "converged": meta["converged"]},
+        validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
+        check=check_numbers(model, val), log=log_file.name,
+        kind="behavior-cnn", protocol=config.protocol, n_windows=len(train),
+        resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
+    manifest.record(config.name, item, out_dir)
+    return item
