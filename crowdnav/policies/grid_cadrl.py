@@ -20,7 +20,9 @@ potential-based progress term (:class:`GoalRelativeEnv`).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -41,8 +43,8 @@ from crowdnav.policies.cadrl import (
     load_ga3c_network,
 )
 
-__all__ = ["GoalRelativeEnv", "GridNetwork", "GridSACADRLPolicy", "snapshot_path",
-           "train_grid_sacadrl", "validate"]
+__all__ = ["GoalRelativeEnv", "GridNetwork", "GridSACADRLPolicy", "PPOSettings", "make_ppo",
+           "snapshot_path", "train_grid_sacadrl", "validate"]
 
 MODEL_FORMAT = 3
 """Saved weights' format; 3: trained on the observation with cadrl_ros's radii."""
@@ -281,6 +283,79 @@ def validate(policy, scene, episodes, step_cap: int = 100) -> dict:
     return summarise(evaluate(policy, scene, episodes, n_jobs=1, step_cap=step_cap))
 
 
+@dataclass(frozen=True)
+class PPOSettings:
+    """Grid-SA-CADRL's PPO schedule, reward and environment, declared once.
+
+    ``n_steps`` is per environment; ``reward`` holds
+    :data:`crowdnav.env.REWARD_WEIGHTS`-style pairs (a tuple, so the
+    settings stay hashable and serve as a cache key).  :meth:`metadata` is
+    what saved weights record of them.
+    """
+
+    n_envs: int = 4
+    n_steps: int = 256
+    lr: float = 1e-4
+    gamma: float = 0.97
+    lam: float = 0.95
+    entropy: float = 0.01
+    clip: float = 0.1
+    n_epochs: int = 4
+    batch_size: int = 256
+    shaping: float = 0.05
+    step_cap: int = 100
+    reward: tuple = tuple(sorted(REWARD_WEIGHTS.items()))
+
+    @property
+    def rollout_batch(self) -> int:
+        # A mini-batch cannot exceed the rollout (short smoke rollouts would make
+        # PPO warn and truncate every batch); full-scale rollouts are larger.
+        return min(int(self.batch_size), int(self.n_envs) * int(self.n_steps))
+
+    def metadata(self) -> dict:
+        meta = dataclasses.asdict(self)
+        meta["reward"] = dict(self.reward)
+        meta["batch_size"] = self.rollout_batch
+        return meta
+
+
+def make_ppo(scene, episodes, checkpoint_prefix, settings: PPOSettings, seed: int):
+    """stable-baselines3's PPO over ``settings.n_envs`` :class:`GoalRelativeEnv`
+    copies of :class:`~crowdnav.env.CrowdNavEnv` on ``episodes``, its body and
+    heads loaded from the cadrl_ros checkpoint (:class:`GridNetwork`)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from crowdnav.env import CrowdNavEnv
+
+    weights = dict(settings.reward)
+    walkable = episodes.walkable_for(scene)
+    if walkable is not scene.walkable:
+        raise ValueError("train on walled episodes (open_grid=False)")
+
+    def make(i):
+        def build():
+            env = CrowdNavEnv(scene, episodes, n_observed=1, step_cap=settings.step_cap,
+                              reward_goal=weights["goal"], reward_caused=weights["caused"],
+                              reward_suffered=weights["suffered"], reward_step=weights["step"])
+            net = GridNetwork(GA3CNetwork())  # only its observer is used
+            return GoalRelativeEnv(env, GridSACADRLPolicy(net), settings.shaping)
+        return build
+
+    vec = DummyVecEnv([make(i) for i in range(settings.n_envs)])
+    vec.seed(seed)
+    model = PPO(_sb3_policy_class(), vec, learning_rate=settings.lr, n_steps=settings.n_steps,
+                batch_size=settings.rollout_batch, n_epochs=settings.n_epochs,
+                gamma=settings.gamma, gae_lambda=settings.lam, clip_range=settings.clip,
+                ent_coef=settings.entropy, seed=seed, device="cpu", verbose=0)
+    # A logger with no outputs: stable-baselines3's default one makes a new
+    # SB3-<time> folder under the temporary directory on every run.
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    _load_into_sb3(model, GridNetwork(load_ga3c_network(checkpoint_prefix)))
+    return model
+
+
 def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 1000,
                        validation=None, snapshots=(), validate_every: int = 250,
                        seed: int = 0, n_envs: int = 4, n_steps: int = 256, lr: float = 1e-4,
@@ -335,44 +410,21 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
         collisions since the previous row.
     """
     import pandas as pd
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from crowdnav.env import CrowdNavEnv
 
-    weights = {**REWARD_WEIGHTS, **(reward or {})}
-    walkable = episodes.walkable_for(scene)
-    if walkable is not scene.walkable:
-        raise ValueError("train on walled episodes (open_grid=False)")
+    settings = PPOSettings(n_envs=n_envs, n_steps=n_steps, lr=lr, gamma=gamma, lam=lam,
+                           entropy=entropy, clip=clip, n_epochs=n_epochs,
+                           batch_size=batch_size, shaping=shaping, step_cap=step_cap,
+                           reward=tuple(sorted({**REWARD_WEIGHTS, **(reward or {})}.items())))
+    batch_size = settings.rollout_batch
+    weights = dict(settings.reward)
     snapshots = sorted({int(n) for n in snapshots if 0 < int(n) < n_episodes} | {n_episodes})
-
-    def make(i):
-        def build():
-            env = CrowdNavEnv(scene, episodes, n_observed=1, step_cap=step_cap,
-                              reward_goal=weights["goal"], reward_caused=weights["caused"],
-                              reward_suffered=weights["suffered"], reward_step=weights["step"])
-            net = GridNetwork(GA3CNetwork())  # only its observer is used
-            return GoalRelativeEnv(env, GridSACADRLPolicy(net), shaping)
-        return build
-
-    # A mini-batch cannot exceed the rollout (short smoke rollouts would make
-    # PPO warn and truncate every batch); full-scale rollouts are larger.
-    batch_size = min(int(batch_size), int(n_envs) * int(n_steps))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one core: the machine is shared, and it is deterministic
     start = time.perf_counter()
     try:
-        vec = DummyVecEnv([make(i) for i in range(n_envs)])
-        vec.seed(seed)
-        model = PPO(_sb3_policy_class(), vec, learning_rate=lr, n_steps=n_steps,
-                    batch_size=batch_size, n_epochs=n_epochs, gamma=gamma, gae_lambda=lam,
-                    clip_range=clip, ent_coef=entropy, seed=seed, device="cpu", verbose=0)
-        # A logger with no outputs: stable-baselines3's default one makes a new
-        # SB3-<time> folder under the temporary directory on every run.
-        model.set_logger(Logger(folder=None, output_formats=[]))
-        _load_into_sb3(model, GridNetwork(load_ga3c_network(checkpoint_prefix)))
+        model = make_ppo(scene, episodes, checkpoint_prefix, settings, seed)
         log, policies = [], {}
         meta = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)", "seed": seed,
                 "n_envs": n_envs, "n_steps": n_steps, "lr": lr, "gamma": gamma, "lam": lam,

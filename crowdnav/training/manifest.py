@@ -13,6 +13,8 @@ a model fails a test.  Reproduction loads the weights only after
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -73,12 +75,23 @@ def record(name: str, item: dict, models_dir=None) -> Path:
     """Add or replace the entry ``name`` of the MANIFEST (atomically)."""
     folder = Path(models_dir or default_models_dir())
     folder.mkdir(parents=True, exist_ok=True)
-    models = read_manifest(folder)
-    models[name] = item
     path = folder / MANIFEST
-    _write_atomic(path, json.dumps({"models": dict(sorted(models.items()))}, indent=1,
-                                   sort_keys=True) + "\n")
+    # Seeds and protocols train in processes of their own: one writer at a time.
+    with open(folder / ".MANIFEST.lock", "w") as lock, _locked(lock):
+        models = read_manifest(folder)
+        models[name] = item
+        _write_atomic(path, json.dumps({"models": dict(sorted(models.items()))}, indent=1,
+                                       sort_keys=True) + "\n")
     return path
+
+
+@contextlib.contextmanager
+def _locked(handle):
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    try:
+        yield
+    finally:
+        fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _commit() -> str:

@@ -1,0 +1,370 @@
+"""``crowdnav train grid-sacadrl``: Grid-SA-CADRL trained by PPO to a stopping rule.
+
+Each seed is an independent job.  Training runs in *segments* of
+``validate_every`` episodes; after each one the greedy policy is scored on a
+fixed validation set (:data:`GridSACADRLTraining.n_validation` episodes of the
+time split's validation window, the same for every seed), and the state --
+the weights, the optimiser, the log -- is saved in the model cache.  Every
+segment starts from a seed derived from ``(seed, segment)``, with the
+environments reset, so a run that was interrupted and resumed ends with the
+same weights as one that never was.
+
+The stopping rule (:func:`converged`): from ``min_episodes`` on, stop when the
+last quarter of training moved neither validation MRP nor delay by as much
+as the half-width of their 95% bootstrap intervals on the validation set.
+The caps (``max_episodes``, ``max_hours`` of processor time) stop a run that
+never settles; it is then reported as not converged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import data, experiment
+from crowdnav.evaluate import bootstrap, evaluate, summarise
+from crowdnav.sim import EpisodeSet
+from crowdnav.training import manifest
+
+__all__ = ["GridSACADRLTraining", "converged", "train_grid_sacadrl_seed", "train_seeds"]
+
+
+def _ppo_defaults():
+    from crowdnav.policies.grid_cadrl import PPOSettings
+
+    return PPOSettings()
+
+
+@dataclass(frozen=True)
+class GridSACADRLTraining:
+    """Everything that decides one seed's Grid-SA-CADRL training (also its cache key).
+
+    Attributes
+    ----------
+    seed : int
+        PPO's seed (sampling, mini-batches, which training episode each
+        environment draws).  The network starts from the cadrl_ros
+        checkpoint whatever the seed.
+    ppo : PPOSettings
+        The schedule and reward (:class:`~crowdnav.policies.grid_cadrl.PPOSettings`).
+    n_pool, pool_seed
+        The training episodes the environments draw from: generated in the
+        time split's training window, the same for every seed.
+    n_validation, validation_seed
+        The fixed validation set, in the validation window.
+    validate_every, min_episodes, max_episodes, max_hours
+        The stopping rule's step and floor, and the caps.
+    paper_budget : int
+        The paper's 1000 training episodes: that snapshot is kept too.
+    """
+
+    seed: int = 0
+    ppo: object = field(default_factory=_ppo_defaults)
+    n_pool: int = 4000
+    pool_seed: int = 1
+    n_validation: int = 300
+    validation_seed: int = 2
+    validate_every: int = 1000
+    min_episodes: int = 4000
+    max_episodes: int = 60000
+    max_hours: float = 2.0
+    paper_budget: int = 1000
+
+    def __post_init__(self):
+        if self.validate_every < 1 or self.paper_budget % self.validate_every:
+            raise ValueError("validate_every must be positive and divide paper_budget")
+        if self.min_episodes < 2 * self.validate_every:
+            raise ValueError("min_episodes must cover at least two validations")
+
+    @property
+    def name(self) -> str:
+        return f"grid_sacadrl_seed{self.seed}"
+
+    def key(self) -> dict:
+        """The settings that decide the weights (the caps apart)."""
+        out = dataclasses.asdict(self)
+        for cap in ("max_episodes", "max_hours"):
+            out.pop(cap)
+        return out
+
+
+def converged(log: pd.DataFrame, min_episodes: int) -> bool:
+    """The stopping rule on a training log (one row per validation).
+
+    At the last row's ``n`` episodes (at least ``min_episodes``): the mean of
+    validation MRP over the rows of the last quarter, ``(0.75 n, n]``, and the
+    mean over the quarter before, ``(0.5 n, 0.75 n]``, differ by less than
+    the half-width of the last row's MRP interval; the same for delay.
+    """
+    if log.empty:
+        return False
+    n = float(log["episodes"].iloc[-1])
+    if n < min_episodes:
+        return False
+    last = log[(log["episodes"] > 0.75 * n) & (log["episodes"] <= n)]
+    before = log[(log["episodes"] > 0.5 * n) & (log["episodes"] <= 0.75 * n)]
+    if last.empty or before.empty:
+        return False
+    row = log.iloc[-1]
+    for stat, half in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
+        if not abs(last[stat].mean() - before[stat].mean()) < row[half]:
+            return False
+    return True
+
+
+def _validation_row(policy, scene, validation, step_cap: int) -> dict:
+    records = evaluate(policy, scene, validation, n_jobs=1, step_cap=step_cap)
+    s = summarise(records)
+    interval = bootstrap(records, n_resamples=1000, seed=0)
+    row = {k: s[k] for k in ("delay (%)", "success rate", "timeouts", "SR", "SP", "MRP",
+                             "held", "swaps")}
+    for stat, name in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
+        row[name] = float(interval.loc[stat, "high"] - interval.loc[stat, "low"]) / 2
+    return row
+
+
+CHECK_EPISODES = 4
+"""Validation episodes whose results (and first observations' logits) the MANIFEST records."""
+
+
+def check_numbers(policy, scene, validation, step_cap: int) -> dict:
+    """Outputs of ``policy`` on a small fixed sample, for the MANIFEST's check."""
+    from crowdnav.sim import Simulator
+
+    sample = validation.head(CHECK_EPISODES)
+    records = evaluate(policy, scene, sample, n_jobs=1, step_cap=step_cap)
+    logits = []
+    for i in range(len(sample)):
+        episode = sample[i]
+        walkable = sample.walkable_for(scene)
+        policy.reset(scene, episode, walkable)
+        obs = policy.observe(Simulator(scene, episode, walkable, step_cap).state())
+        logits.append([round(float(v), 6) for v in policy._forward.logits(obs)])
+    return {"episodes": CHECK_EPISODES, "steps": records["steps"].astype(int).tolist(),
+            "caused": (records["SP"] + records["MRP"] + records["swaps"]).astype(int).tolist(),
+            "first_logits": logits, "logits_atol": 1e-4}
+
+
+def _segment_seed(seed: int, segment: int) -> int:
+    return int(np.random.SeedSequence([int(seed), int(segment)]).generate_state(1)[0])
+
+
+def _save_state(path: Path, state: dict) -> None:
+    import torch  # heavy: only where weights are written
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def _load_state(path: Path, key: dict):
+    import warnings
+
+    import torch
+
+    if not path.exists():
+        return None
+    try:
+        saved = torch.load(path, weights_only=False)
+    except Exception as err:  # noqa: BLE001 - an unreadable checkpoint is rebuilt
+        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); "
+                      "training starts afresh", stacklevel=2)
+        return None
+    return saved if isinstance(saved, dict) and saved.get("key") == key else None
+
+
+def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir=None,
+                            progress: bool = True, position: int = 0) -> dict:
+    """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
+
+    Returns
+    -------
+    dict
+        ``{name: MANIFEST entry}`` for the converged weights and the
+        paper-budget snapshot.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    from crowdnav.policies.cadrl import PEDESTRIAN_RADIUS, ROBOT_RADIUS
+    from crowdnav.policies.grid_cadrl import (
+        MODEL_FORMAT,
+        GridSACADRLPolicy,
+        _from_sb3,
+        make_ppo,
+    )
+
+    out_dir = Path(out_dir or manifest.default_models_dir())
+    scene = experiment.load_scene(data_home)
+    split = experiment.time_split(data_home)
+    pool = EpisodeSet.generate(scene, config.n_pool, seed=config.pool_seed,
+                               window=split.window("train"))
+    validation = EpisodeSet.generate(scene, config.n_validation, seed=config.validation_seed,
+                                     window=split.window("val"))
+    digest = scene.trajectories.digest
+    key = {**config.key(), "data": digest}
+    checkpoint = (data.models_dir() / "checkpoints"
+                  / f"{config.name}-{manifest.text_digest(repr(key))[:16]}.pt")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one core per seed: deterministic, and seeds run side by side
+    step_cap = config.ppo.step_cap
+    model = make_ppo(scene, pool, data.data_home(data_home) / "cadrl_ros" / "network_01900000",
+                     config.ppo, config.seed)
+    saved = _load_state(checkpoint, key)
+    state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
+             "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0}
+    if saved is not None:
+        model.policy.load_state_dict(saved["policy"])
+        model.policy.optimizer.load_state_dict(saved["optimizer"])
+        model.num_timesteps = saved["timesteps"]
+        state = {k: saved[k] for k in state}
+        state["resumed"] += 1
+        if state["stopped"] != "converged":
+            state["stopped"] = None
+    cpu0 = time.process_time() - state["cpu_seconds"]
+    wall0 = time.perf_counter() - state["wall_seconds"]
+
+    def greedy():
+        return GridSACADRLPolicy(_from_sb3(model))
+
+    def save():
+        state["cpu_seconds"] = time.process_time() - cpu0
+        state["wall_seconds"] = time.perf_counter() - wall0
+        _save_state(checkpoint, {"key": key, **state, "timesteps": model.num_timesteps,
+                                 "policy": model.policy.state_dict(),
+                                 "optimizer": model.policy.optimizer.state_dict()})
+
+    class Segment(BaseCallback):
+        def __init__(self, target):
+            super().__init__()
+            self.target, self.caused, self.suffered, self.finished = target, 0, 0, 0
+
+        def _on_step(self) -> bool:
+            for info, done in zip(self.locals["infos"], self.locals["dones"]):
+                c = info["step_collisions"]
+                self.caused += c["SP"] + c["MRP"] + c["swaps"]
+                self.suffered += c["SR"] + c["held"]
+                if done:
+                    state["episodes"] += 1
+                    self.finished += 1
+                    if bar is not None:
+                        bar.update(1)
+            return state["episodes"] < self.target
+
+    bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
+               desc=f"Grid-SA-CADRL seed {config.seed}", disable=not progress)
+    try:
+        if not state["rows"]:
+            state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
+                                  "processor seconds": 0.0,
+                                  **_validation_row(greedy(), scene, validation, step_cap)})
+            save()
+        while state["stopped"] is None:
+            if state["episodes"] >= config.max_episodes:
+                state["stopped"] = "max episodes"
+                break
+            if time.process_time() - cpu0 >= config.max_hours * 3600:
+                state["stopped"] = "time cap"
+                break
+            # Each segment from its own seed, environments reset: a resumed run
+            # continues exactly as an uninterrupted one.
+            model.set_random_seed(_segment_seed(config.seed, state["segment"]))
+            model._last_obs = None
+            segment = Segment(state["episodes"] + config.validate_every)
+            model.learn(total_timesteps=10**9, callback=segment, reset_num_timesteps=False)
+            state["segment"] += 1
+            n = max(segment.finished, 1)
+            row = {"episodes": state["episodes"], "timesteps": model.num_timesteps,
+                   "seconds": time.perf_counter() - wall0,
+                   "processor seconds": time.process_time() - cpu0,
+                   "caused per episode": segment.caused / n,
+                   "suffered per episode": segment.suffered / n,
+                   **_validation_row(greedy(), scene, validation, step_cap)}
+            state["rows"].append(row)
+            if state["snapshot"] is None and state["episodes"] >= config.paper_budget:
+                state["snapshot"] = {"episodes": state["episodes"],
+                                     "network": _from_sb3(model).state_dict()}
+            if converged(pd.DataFrame(state["rows"]), config.min_episodes):
+                state["stopped"] = "converged"
+            bar.set_postfix(MRP=row["MRP"], delay=f"{row['delay (%)']:.1f}")
+            save()
+    finally:
+        bar.close()
+        torch.set_num_threads(threads)
+    save()
+
+    log = pd.DataFrame(state["rows"])
+    log_file = out_dir / f"{config.name}.csv"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = log_file.with_name(f".{log_file.name}.tmp")
+    log.to_csv(tmp, index=False)
+    os.replace(tmp, log_file)
+    base = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)",
+            "seed": config.seed, "radius": ROBOT_RADIUS, "pedestrian_radius": PEDESTRIAN_RADIUS,
+            "settings": {**config.key(), "ppo": config.ppo.metadata()},
+            "episodes_seed": config.pool_seed, "validation_seed": config.validation_seed}
+    from crowdnav.policies.cadrl import GA3CNetwork
+    from crowdnav.policies.grid_cadrl import GridNetwork
+
+    final = greedy()
+    snapshot = None
+    if state["snapshot"] is not None:
+        network = GridNetwork(GA3CNetwork())
+        network.load_state_dict(state["snapshot"]["network"])
+        snapshot = GridSACADRLPolicy(network.eval())
+    items = {}
+    settings = {**dataclasses.asdict(config), "ppo": config.ppo.metadata()}
+    for name, policy, episodes, stopped in (
+            (config.name, final, state["episodes"], state["stopped"]),
+            (f"{config.name}_{config.paper_budget}", snapshot,
+             None if snapshot is None else state["snapshot"]["episodes"], "the paper's budget")):
+        if policy is None:
+            continue
+        policy.metadata = {**base, "n_episodes": episodes, "stopped": stopped}
+        path = policy.save(out_dir / f"{name}.pt")
+        row = log[log["episodes"] == episodes].iloc[-1].to_dict()
+        items[name] = manifest.entry(
+            path, command=f"crowdnav train grid-sacadrl --seeds {config.seed}",
+            seed=config.seed, data_digest=digest, settings=settings,
+            wall_seconds=row["seconds"], processor_seconds=row["processor seconds"],
+            stopped={"episodes": int(episodes), "reason": stopped,
+                     "converged": stopped == "converged"},
+            validation={k: row[k] for k in ("delay (%)", "MRP", "SP", "SR", "success rate",
+                                            "MRP half-width", "delay half-width")},
+            check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
+            kind="grid-sacadrl", n_validation=config.n_validation, resumed=state["resumed"])
+        manifest.record(name, items[name], out_dir)
+    return items
+
+
+def _train_one(config, data_home, out_dir, progress, position):
+    return train_grid_sacadrl_seed(config, data_home, out_dir, progress, position)
+
+
+def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int = 1,
+                progress: bool = True, **settings) -> dict:
+    """Train several seeds, ``n_jobs`` side by side in processes of their own."""
+    configs = [GridSACADRLTraining(seed=int(s), **settings,
+                                   **({} if max_hours is None else {"max_hours": max_hours}))
+               for s in seeds]
+    if n_jobs <= 1 or len(configs) == 1:
+        items = {}
+        for config in configs:
+            items.update(train_grid_sacadrl_seed(config, data_home, out_dir, progress))
+        return items
+    items = {}
+    with ProcessPoolExecutor(max_workers=int(n_jobs)) as pool:
+        futures = [pool.submit(_train_one, c, data_home, out_dir, progress, i)
+                   for i, c in enumerate(configs)]
+        for future in futures:
+            items.update(future.result())
+    return items

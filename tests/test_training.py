@@ -1,0 +1,135 @@
+"""``crowdnav train``: the stopping rules, resuming after an interrupt, the MANIFEST."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from crowdnav import features, splits
+from crowdnav.policies.grid_cadrl import PPOSettings
+from crowdnav.predictors import BehaviorCNN
+from crowdnav.training import manifest
+from crowdnav.training.grid_sacadrl import (
+    GridSACADRLTraining,
+    converged,
+    train_grid_sacadrl_seed,
+)
+
+
+@pytest.fixture(scope="module")
+def small_windows(grand_central):
+    # Some 60 steps of training scenes and 30 of validation scenes.
+    split = splits.TimeSplit.from_fractions(grand_central.n_steps, (0.01, 0.005, 0.985))
+    return tuple(features.make_windows(split.select(grand_central, part))
+                 for part in ("train", "val"))
+
+
+def _fit(windows, checkpoint=None, on_epoch=None, **params):
+    params = {"filters": 2, "epochs": 3, "batch_size": 8, "seed": 3, **params}
+    return BehaviorCNN(**params).fit_windows(*windows, digest="d", checkpoint=checkpoint,
+                                             on_epoch=on_epoch)
+
+
+def test_behavior_cnn_resumes_to_the_same_weights(small_windows, tmp_path):
+    straight = _fit(small_windows)
+    checkpoint = tmp_path / "cnn.pt"
+
+    def interrupt(row):
+        if row["epoch"] == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _fit(small_windows, checkpoint, interrupt)
+    assert checkpoint.exists()
+    resumed = _fit(small_windows, checkpoint)
+    assert resumed.metadata["resumed"] == 1 and resumed.metadata["epochs_run"] == 3
+    for name, value in straight.network.state_dict().items():
+        assert torch.equal(value, resumed.network.state_dict()[name]), name
+    pd.testing.assert_series_equal(straight.history["validation loss"],
+                                   resumed.history["validation loss"])
+
+
+def test_behavior_cnn_stopping_rule(small_windows, tmp_path):
+    # A learning rate of zero never improves on the first epoch: patience stops it.
+    stuck = _fit(small_windows, lr=0.0, patience=2, epochs=10)
+    assert stuck.metadata["stopped"] == "patience" and stuck.metadata["converged"]
+    assert stuck.metadata["epochs_run"] == 3 and stuck.metadata["best_epoch"] == 1
+    capped = _fit(small_windows, epochs=2)
+    assert capped.metadata["stopped"] == "max epochs" and not capped.metadata["converged"]
+    # A margin no epoch can beat counts every epoch as stale.
+    strict = _fit(small_windows, min_delta=0.99, patience=1, epochs=10)
+    assert strict.metadata["epochs_run"] == 2  # the first sets the best, the second is stale
+
+
+def test_a_corrupt_checkpoint_is_rebuilt(small_windows, tmp_path):
+    checkpoint = tmp_path / "cnn.pt"
+    checkpoint.write_bytes(b"not a checkpoint")
+    with pytest.warns(UserWarning, match="unreadable checkpoint"):
+        model = _fit(small_windows, checkpoint, epochs=1)
+    assert model.metadata["epochs_run"] == 1 and model.metadata["resumed"] == 0
+
+
+def _log(mrp, delay, half=(10.0, 2.0), every=1000):
+    return pd.DataFrame({"episodes": np.arange(len(mrp)) * every, "MRP": mrp,
+                         "delay (%)": delay, "MRP half-width": half[0],
+                         "delay half-width": half[1]})
+
+
+def test_grid_stopping_rule():
+    flat = _log([90, 80, 70, 60, 61, 60, 59, 60, 61], [20, 18, 16, 15, 15, 15, 15, 15, 15])
+    assert converged(flat, min_episodes=8000)
+    assert not converged(flat.head(8), min_episodes=8000)  # below the floor
+    falling = _log([90, 85, 80, 75, 70, 65, 60, 55, 50], [15] * 9)
+    assert not converged(falling, min_episodes=4000)  # the last quarter moved MRP by 15
+    wandering = _log([60] * 6 + [60, 60, 60], [15, 15, 15, 15, 15, 15, 15, 19, 19])
+    assert not converged(wandering, min_episodes=4000)  # delay moved 4 > 2
+
+
+@pytest.fixture(scope="module")
+def tiny_grid(real_data_home):
+    return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
+                n_pool=12, n_validation=4, validate_every=4, min_episodes=8, paper_budget=4,
+                seed=1)
+
+
+def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp_path,
+                                                  monkeypatch):
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-a"))
+    straight = train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=12, **tiny_grid),
+                                       real_data_home, tmp_path / "a", progress=False)
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-b"))
+    train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=8, **tiny_grid), real_data_home,
+                            tmp_path / "b", progress=False)
+    resumed = train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=12, **tiny_grid),
+                                      real_data_home, tmp_path / "b", progress=False)
+    assert resumed["grid_sacadrl_seed1"]["resumed"] == 1
+    a = torch.load(tmp_path / "a" / "grid_sacadrl_seed1.pt", weights_only=False)
+    b = torch.load(tmp_path / "b" / "grid_sacadrl_seed1.pt", weights_only=False)
+    for name, value in a["state_dict"].items():
+        assert torch.equal(value, b["state_dict"][name]), name
+    assert straight["grid_sacadrl_seed1"]["check"] == resumed["grid_sacadrl_seed1"]["check"]
+    # The paper-budget snapshot, the log and the MANIFEST entries are written beside it.
+    log = pd.read_csv(tmp_path / "b" / "grid_sacadrl_seed1.csv")
+    assert list(log["episodes"][:2]) == [0, 4] and log["episodes"].iloc[-1] >= 12
+    entries = manifest.read_manifest(tmp_path / "b")
+    assert set(entries) == {"grid_sacadrl_seed1", "grid_sacadrl_seed1_4"}
+    assert entries["grid_sacadrl_seed1"]["stopped"]["reason"] in ("converged", "max episodes")
+
+
+def test_manifest_records_and_verifies(tmp_path):
+    weights = tmp_path / "m.pt"
+    weights.write_bytes(b"weights")
+    item = manifest.entry(weights, command="crowdnav train x", seed=0, data_digest="d",
+                          settings={}, wall_seconds=1, processor_seconds=1,
+                          stopped={"epoch": 1, "reason": "patience", "converged": True},
+                          validation={}, check={})
+    manifest.record("m", item, tmp_path)
+    assert json.loads((tmp_path / "MANIFEST").read_text())["models"]["m"]["bytes"] == 7
+    assert manifest.verify_file("m", tmp_path) == weights
+    weights.write_bytes(b"changed")
+    with pytest.raises(manifest.ModelFileError, match=r"m\.pt: sha256 .* --retrain"):
+        manifest.verify_file("m", tmp_path)
+    with pytest.raises(manifest.ModelFileError, match="no entry 'other'"):
+        manifest.verify_file("other", tmp_path)
