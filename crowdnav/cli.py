@@ -101,6 +101,7 @@ def _reproduce(args) -> int:
             backend=args.backend,
             scheduler=args.scheduler,
             extra=args.extra,
+            retrain=args.retrain,
         )
     except reproduce.NotebookFailed as err:
         print(f"crowdnav reproduce: {err}", file=sys.stderr)
@@ -241,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default build/html, or build/smoke/html with --smoke)")
     r.add_argument("--no-fetch", action="store_true",
                    help="run on the data home as it is: neither fetch nor verify")
+    r.add_argument("--retrain", action="store_true",
+                   help="train Behavior-CNN and Grid-SA-CADRL again at the run's budget (into "
+                   "the model cache) instead of loading the pinned models of models/")
     r.add_argument("--extra", nargs="+", metavar="MODULE:CLASS", default=[],
                    help="predictors or policies of your own, added to notebook 05's tables")
     _add_backend(r)

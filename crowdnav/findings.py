@@ -18,8 +18,8 @@ import pandas as pd
 from crowdnav import paper
 from crowdnav.plotting import format_number
 
-__all__ = ["error_by_horizon", "forest_subset", "horizon", "learning_curve", "prediction_errors",
-           "quality_vs_navigation"]
+__all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
+           "prediction_errors", "quality_vs_navigation", "seed_learning_curves"]
 
 
 def _n(value, digits: int = 3) -> str:
@@ -232,3 +232,51 @@ def learning_curve(log: pd.DataFrame, snapshot: int, stats=("SP", "MRP", "delay 
                      f"{_span(values)}{unit}: it {settled})")
     return (f"From {_n(at['episodes'], 4)} training episodes to {_n(end['episodes'], 4)}, "
             + "; ".join(parts) + ".")
+
+
+def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
+                         stats=("MRP", "delay (%)")) -> str:
+    """Notebook 04: where each seed's Grid-SA-CADRL training stopped, and what
+    training beyond the paper's budget changed on the validation set.
+
+    ``logs``: seed -> training log (``episodes`` and the validation columns);
+    ``stopped``: seed -> ``{"episodes", "reason", "converged"}``.
+    """
+    settled = [s for s, v in stopped.items() if v["converged"]]
+    where = ", ".join(f"seed {s} at {_n(v['episodes'], 5)} episodes ({v['reason']})"
+                      for s, v in stopped.items())
+    parts = []
+    for stat in stats:
+        at, end = [], []
+        for log in logs.values():
+            log = log.sort_values("episodes")
+            at.append(float(log[log["episodes"] >= paper_budget].iloc[0][stat]))
+            end.append(float(log.iloc[-1][stat]))
+        unit = "%" if "%" in stat else ""
+        parts.append(f"validation {stat.split(' ')[0]} {_span(at)}{unit} at the paper's "
+                     f"budget against {_span(end)}{unit} where training stopped")
+    verdict = (f"{len(settled)} of {len(stopped)} seeds met the stopping rule"
+               if stopped else "no seed was trained")
+    return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
+
+
+def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
+    """Notebook 04 and 05: does Grid-SA-CADRL make fewer MRP collisions than
+    D* Lite + RandomForest at no more than ``max_delay`` percent delay (the
+    paper's claim), seed by seed?
+
+    ``rl``: summaries by policy label; ``labels``: the seeds' rows to judge;
+    ``forest``: D* Lite + RandomForest's summary on the same episodes.
+    """
+    labels = list(labels)
+    held = [lab for lab in labels if rl.loc[lab, "MRP"] < forest["MRP"]
+            and rl.loc[lab, "delay (%)"] <= max_delay]
+    mrp = _span(rl.loc[labels, "MRP"].astype(float))
+    delay = _span(rl.loc[labels, "delay (%)"].astype(float))
+    verdict = ("holds for every seed" if len(held) == len(labels) else
+               "holds for no seed" if not held else
+               f"holds for {len(held)} of {len(labels)} seeds")
+    return (f"Grid-SA-CADRL ({len(labels)} seeds): MRP {mrp} at {delay}% delay; D* Lite + "
+            f"RandomForest: MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
+            f"paper's claim (fewer MRP collisions at no more than {_n(max_delay)}% delay) "
+            f"{verdict} here.")

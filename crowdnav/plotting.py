@@ -15,6 +15,7 @@ from pathlib import Path
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 
 from crowdnav import grid
 
@@ -647,3 +648,52 @@ def selection_bars(axes, table, stats=("delay (%)", "collisions per 1000")):
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
     return axes
+
+
+def cnn_learning_curves(ax, histories: dict, kept: dict | None = None):
+    """Behavior-CNN's training and validation loss per epoch, one colour per
+    protocol, with the kept (best) epoch marked by a star.
+
+    ``histories``: protocol -> history (``epoch, train loss, validation loss``);
+    ``kept``: protocol -> the epoch whose weights were kept.
+    """
+    for i, (name, h) in enumerate(histories.items()):
+        colour = f"C{i}"
+        ax.plot(h["epoch"], h["train loss"], "o-", ms=3, color=colour, label=f"{name}, train")
+        ax.plot(h["epoch"], h["validation loss"], "s--", ms=3, color=colour,
+                label=f"{name}, validation")
+        best = (kept or {}).get(name)
+        if best is not None and best in set(h["epoch"]):
+            value = float(h.loc[h["epoch"] == best, "validation loss"].iloc[0])
+            ax.plot([best], [value], "*", ms=12, color=colour, mec="k",
+                    label=f"{name}, kept (epoch {best})")
+    ax.set(xlabel="epoch", ylabel="masked squared error", yscale="log")
+    ax.legend(fontsize=7)
+
+
+def seed_learning_curves(axes, logs: dict, paper_budget: int | None = None,
+                         stopped: dict | None = None, stats=("MRP", "SP", "delay (%)")):
+    """Validation statistics of several seeds' trainings: the mean over seeds,
+    the band between the lowest and highest seed, each seed thin, the paper's
+    budget (dotted) and each seed's stopping point (a cross) marked.
+
+    ``logs``: seed -> training log (``episodes`` and the statistics), one row
+    per validation; ``stopped``: seed -> ``{"episodes": ...}``.
+    """
+    frames = {seed: log.set_index("episodes") for seed, log in logs.items()}
+    for ax, stat in zip(axes, stats):
+        joined = pd.concat({seed: f[stat].astype(float) for seed, f in frames.items()}, axis=1)
+        for seed in joined:
+            ax.plot(joined.index, joined[seed], lw=0.7, alpha=0.6, label=f"seed {seed}")
+        if joined.shape[1] > 1:
+            ax.fill_between(joined.index, joined.min(axis=1), joined.max(axis=1), color="0.5",
+                            alpha=0.2, lw=0, label="lowest to highest seed")
+        ax.plot(joined.index, joined.mean(axis=1), "k-", lw=1.6, label="mean over seeds")
+        for seed, stop in (stopped or {}).items():
+            if stop["episodes"] in joined.index:
+                ax.plot([stop["episodes"]], [joined.loc[stop["episodes"], seed]], "x", ms=8,
+                        color="k")
+        if paper_budget:
+            ax.axvline(paper_budget, color="0.4", ls=":", lw=1, label="the paper's budget")
+        ax.set(xlabel="training episodes", ylabel=f"{stat} (validation)")
+    axes[0].legend(fontsize=7)

@@ -112,6 +112,7 @@ def run(
     backend: str | None = None,
     scheduler: str | None = None,
     extra=(),
+    retrain: bool = False,
     log=print,
 ) -> list[Result]:
     """Execute the notebooks in order.
@@ -144,6 +145,10 @@ def run(
         notebooks that declare ``extra`` (05 adds them to its tables); the
         current folder is put on the kernels' ``PYTHONPATH`` so they import.
         Each is imported (not constructed) before the first notebook runs.
+    retrain : bool
+        Train Behavior-CNN and Grid-SA-CADRL again at the run's budgets
+        (into the model cache, never over ``models/``) instead of loading the
+        pinned models of ``models/``, whose sha256 is checked first.
 
     Raises
     ------
@@ -202,9 +207,11 @@ def run(
         os.environ["PYTHONPATH"] = os.pathsep.join(
             p for p in [os.getcwd(), os.environ.get("PYTHONPATH")] if p)
     values = {"smoke": smoke, "seed": seed, "n_jobs": n_jobs, "backend": backend,
-              "scheduler": scheduler, "extra": list(extra)}
+              "scheduler": scheduler, "extra": list(extra), "retrain": bool(retrain)}
+    if not retrain:
+        _check_pinned(todo)
     background = []
-    if any(p.name.startswith("04") for p in todo):
+    if retrain and any(p.name.startswith("04") for p in todo):
         background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
         background.append(_start_authors_loops(seed, smoke, n_jobs,
@@ -223,6 +230,26 @@ def run(
     if results:
         log(f"read the executed notebooks in a browser: {html_dir}/*.html")
     return results
+
+
+def _check_pinned(todo) -> None:
+    """Fail before any notebook when a pinned model the run needs is missing or changed."""
+    from crowdnav.training import manifest
+
+    needs = {"03": ["behavior_cnn_random_split", "behavior_cnn_time_split"],
+             "05": ["behavior_cnn_time_split"]}
+    for notebook in todo:
+        for name in needs.get(notebook.name[:2], []):
+            manifest.verify_file(name)
+    if any(p.name[:2] in ("04", "05") for p in todo):
+        entries = manifest.read_manifest()
+        grids = [n for n, e in entries.items() if e.get("kind") == "grid-sacadrl"]
+        if not grids:
+            raise manifest.ModelFileError("models/MANIFEST lists no Grid-SA-CADRL: train it "
+                                          "with `crowdnav train grid-sacadrl` or run "
+                                          "`crowdnav reproduce --retrain`")
+        for name in grids:
+            manifest.verify_file(name)
 
 
 def _start_training(seed: int, smoke: bool, log_file: Path, log):

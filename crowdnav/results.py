@@ -136,3 +136,43 @@ def occupancy_agreement(forecast, truth, steps, ahead: int = 1) -> dict:
         "marked per step": marked / n if n else np.nan,
         "occupied per step": occupied / n if n else np.nan,
     }
+
+
+def across_seeds(summaries: pd.DataFrame, groups: dict,
+                 stats=("delay (%)", "SR", "SP", "MRP", "held", "swaps", "success rate",
+                        "timeouts")) -> pd.DataFrame:
+    """Each group of seeds' statistics as mean, min and max over its seeds.
+
+    Parameters
+    ----------
+    summaries : pandas.DataFrame
+        One row per policy (index: its label), the :func:`crowdnav.evaluate.summarise`
+        statistics as columns.
+    groups : dict
+        Group label -> the labels of its seeds' rows.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: group label; for each statistic ``s`` the columns ``s``
+        (the mean), ``s min`` and ``s max``, and ``seeds``.
+    """
+    rows = {}
+    for group, labels in groups.items():
+        part = summaries.loc[list(labels), list(stats)].astype(float)
+        row = {"seeds": len(labels)}
+        for stat in stats:
+            row.update({stat: part[stat].mean(), f"{stat} min": part[stat].min(),
+                        f"{stat} max": part[stat].max()})
+        rows[group] = row
+    return pd.DataFrame(rows).T
+
+
+def formatted_across_seeds(table: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
+    """:func:`across_seeds` as ``mean [min, max]`` strings, one column per statistic."""
+    stats = [c for c in table.columns if c != "seeds" and not c.endswith((" min", " max"))]
+    out = pd.DataFrame({stat: [_with_interval(r[stat], r[f"{stat} min"], r[f"{stat} max"],
+                                              digits) for _, r in table.iterrows()]
+                        for stat in stats}, index=table.index)
+    out.insert(0, "seeds", table["seeds"].astype(int))
+    return out

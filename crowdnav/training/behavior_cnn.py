@@ -73,18 +73,18 @@ class BehaviorCNNTraining:
                 "min_delta": self.min_delta, "seed": self.seed}
 
 
-def protocol_windows(protocol: str, data_home=None, seed: int = 0) -> tuple:
-    """The training and validation windows of one of notebook 03's protocols,
-    and the annotations' digest."""
+def protocol_windows(protocol: str, data_home=None, seed: int = 0,
+                     parts=("train", "val")) -> tuple:
+    """The windows of ``parts`` of one of notebook 03's protocols, then the
+    annotations' digest."""
     trajectories = data.load_grand_central(data_home)
     if protocol == "random split":
         split = splits.RandomSplit.from_trajectories(trajectories, seed=seed)
     else:
         annotated = data.load_grand_central(data_home, min_length=1, fill_gaps="none")
         split = splits.TimeSplit.from_recording(annotated)
-    windows = {part: features.make_windows(split.select(trajectories, part))
-               for part in ("train", "val")}
-    return windows["train"], windows["val"], trajectories.digest
+    return (*(features.make_windows(split.select(trajectories, part)) for part in parts),
+            trajectories.digest)
 
 
 CHECK_SCENES = 8
@@ -120,6 +120,7 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
     checkpoint = data.models_dir() / "checkpoints" / f"{config.name}-{key}.pt"
     log_path = checkpoint.with_suffix(".csv")
     started = time.perf_counter()
+    commit = manifest.current_commit()  # the code that trains, not the code at the end
 
     def log(row):
         frame = pd.read_csv(log_path) if log_path.exists() and row["epoch"] > 1 else None
@@ -145,7 +146,7 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
         stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
                  "reason": meta["stopped"], "converged": meta["converged"]},
         validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
-        check=check_numbers(model, val), log=log_file.name,
+        commit=commit, check=check_numbers(model, val), log=log_file.name,
         kind="behavior-cnn", protocol=config.protocol, n_windows=len(train),
         resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
     manifest.record(config.name, item, out_dir)

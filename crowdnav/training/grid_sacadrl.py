@@ -33,7 +33,8 @@ from crowdnav.evaluate import bootstrap, evaluate, summarise
 from crowdnav.sim import EpisodeSet
 from crowdnav.training import manifest
 
-__all__ = ["GridSACADRLTraining", "converged", "train_grid_sacadrl_seed", "train_seeds"]
+__all__ = ["GridSACADRLTraining", "check_numbers", "converged", "train_grid_sacadrl_seed",
+           "train_seeds", "training_pool", "validation_episodes"]
 
 
 def _ppo_defaults():
@@ -72,7 +73,7 @@ class GridSACADRLTraining:
     n_validation: int = 300
     validation_seed: int = 2
     validate_every: int = 1000
-    min_episodes: int = 4000
+    min_episodes: int = 8000
     max_episodes: int = 60000
     max_hours: float = 2.0
     paper_budget: int = 1000
@@ -117,6 +118,23 @@ def converged(log: pd.DataFrame, min_episodes: int) -> bool:
         if not abs(last[stat].mean() - before[stat].mean()) < row[half]:
             return False
     return True
+
+
+def training_pool(scene, config: GridSACADRLTraining, data_home=None) -> EpisodeSet:
+    """The episodes the environments draw from, in the time split's training window."""
+    window = experiment.time_split(data_home).window("train")
+    return EpisodeSet.generate(scene, config.n_pool, seed=config.pool_seed, window=window)
+
+
+def validation_episodes(scene, config: GridSACADRLTraining, data_home=None,
+                        n: int | None = None) -> EpisodeSet:
+    """The fixed validation episodes (the first ``n`` of them), in the validation window.
+
+    The generator draws one episode after another from one stream, so the
+    first ``n`` are the same whatever the set's size."""
+    window = experiment.time_split(data_home).window("val")
+    return EpisodeSet.generate(scene, config.n_validation if n is None else n,
+                               seed=config.validation_seed, window=window)
 
 
 def _validation_row(policy, scene, validation, step_cap: int) -> dict:
@@ -205,11 +223,9 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
 
     out_dir = Path(out_dir or manifest.default_models_dir())
     scene = experiment.load_scene(data_home)
-    split = experiment.time_split(data_home)
-    pool = EpisodeSet.generate(scene, config.n_pool, seed=config.pool_seed,
-                               window=split.window("train"))
-    validation = EpisodeSet.generate(scene, config.n_validation, seed=config.validation_seed,
-                                     window=split.window("val"))
+    commit = manifest.current_commit()  # the code that trains, not the code at the end
+    pool = training_pool(scene, config, data_home)
+    validation = validation_episodes(scene, config, data_home)
     digest = scene.trajectories.digest
     key = {**config.key(), "data": digest}
     checkpoint = (data.models_dir() / "checkpoints"
@@ -340,7 +356,8 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
                      "converged": stopped == "converged"},
             validation={k: row[k] for k in ("delay (%)", "MRP", "SP", "SR", "success rate",
                                             "MRP half-width", "delay half-width")},
-            check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
+            commit=commit, check=check_numbers(policy, scene, validation, step_cap),
+            log=log_file.name,
             kind="grid-sacadrl", n_validation=config.n_validation, resumed=state["resumed"])
         manifest.record(name, items[name], out_dir)
     return items

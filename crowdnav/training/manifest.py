@@ -22,8 +22,8 @@ import platform
 import subprocess
 from pathlib import Path
 
-__all__ = ["ModelFileError", "default_models_dir", "entry", "file_digest", "read_manifest",
-           "record", "text_digest", "verify_file"]
+__all__ = ["ModelFileError", "current_commit", "default_models_dir", "entry", "file_digest",
+           "read_manifest", "record", "text_digest", "verify_file"]
 
 MANIFEST = "MANIFEST"
 
@@ -94,8 +94,9 @@ def _locked(handle):
         fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _commit() -> str:
-    """The crowdnav commit the training ran on (``+dirty`` for uncommitted changes)."""
+def current_commit() -> str:
+    """The crowdnav commit of this checkout (``+dirty`` for uncommitted changes
+    under ``crowdnav/``); a training reads it when it starts."""
     root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
@@ -120,12 +121,12 @@ def _processor() -> str:
 
 def entry(path, *, command: str, seed: int, data_digest: str, settings: dict,
           wall_seconds: float, processor_seconds: float, stopped: dict, validation: dict,
-          check: dict, log: str | None = None, **extra) -> dict:
+          check: dict, log: str | None = None, commit: str | None = None, **extra) -> dict:
     """A MANIFEST entry for the weights at ``path`` (see the module docstring)."""
     path = Path(path)
     return {"file": path.name, "sha256": file_digest(path), "bytes": path.stat().st_size,
             "command": command, "seed": int(seed), "data_digest": data_digest,
-            "crowdnav_commit": _commit(), "settings": settings,
+            "crowdnav_commit": commit or current_commit(), "settings": settings,
             "wall_seconds": round(float(wall_seconds), 1),
             "processor_seconds": round(float(processor_seconds), 1),
             "processor": _processor(), "stopped": stopped, "validation": validation,

@@ -1,0 +1,66 @@
+"""The pinned models of ``models/`` load with today's code and give the numbers that
+their MANIFEST recorded when they were trained.
+
+The check of each model is small (a few validation scenes or episodes), so a code
+change that silently alters a model -- its encoding, its network, its observation or
+its action mapping -- fails here in seconds.  Tolerances: the losses and logits agree
+to about 1e-7 between one and two torch threads on the same processor, and to the
+same order between processors; the tolerances below leave three orders of
+magnitude to spare, far below any change that matters.
+"""
+
+import numpy as np
+import pytest
+
+from crowdnav import experiment
+from crowdnav.pinned import pinned_behavior_cnn
+from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
+from crowdnav.training import behavior_cnn as cnn_training
+from crowdnav.training import grid_sacadrl as grid_training
+from crowdnav.training import manifest
+
+ENTRIES = manifest.read_manifest()
+CNNS = sorted(n for n, e in ENTRIES.items() if e["kind"] == "behavior-cnn")
+GRIDS = sorted(n for n, e in ENTRIES.items() if e["kind"] == "grid-sacadrl")
+LOSS_RTOL = 1e-4
+
+
+def test_every_learned_model_is_pinned():
+    assert CNNS == ["behavior_cnn_random_split", "behavior_cnn_time_split"]
+    seeds = sorted({ENTRIES[n]["seed"] for n in GRIDS})
+    assert len(seeds) >= 3, "Grid-SA-CADRL is pinned for three seeds"
+    for seed in seeds:
+        assert {f"grid_sacadrl_seed{seed}", f"grid_sacadrl_seed{seed}_1000"} <= set(GRIDS)
+    for name, item in ENTRIES.items():
+        manifest.verify_file(name)  # sha256 as recorded
+        assert {"command", "seed", "data_digest", "crowdnav_commit", "wall_seconds",
+                "processor_seconds", "stopped", "validation", "check"} <= set(item), name
+
+
+@pytest.mark.parametrize("name", CNNS)
+def test_pinned_behavior_cnn_gives_its_recorded_loss(name, real_data_home):
+    item = ENTRIES[name]
+    val, digest = cnn_training.protocol_windows(item["protocol"], real_data_home,
+                                                item["seed"], parts=("val",))
+    assert digest == item["data_digest"]
+    model = pinned_behavior_cnn(item["protocol"])
+    check = cnn_training.check_numbers(model, val)
+    assert check["validation_steps"] == item["check"]["validation_steps"]
+    assert check["loss"] == pytest.approx(item["check"]["loss"], rel=LOSS_RTOL)
+
+
+@pytest.mark.parametrize("name", GRIDS)
+def test_pinned_grid_sacadrl_drives_as_recorded(name, real_data_home):
+    item = ENTRIES[name]
+    scene = experiment.load_scene(real_data_home)
+    config = grid_training.GridSACADRLTraining(
+        seed=item["seed"], n_validation=item["settings"]["n_validation"],
+        validation_seed=item["settings"]["validation_seed"])
+    sample = grid_training.validation_episodes(scene, config, real_data_home,
+                                               n=item["check"]["episodes"])
+    policy = GridSACADRLPolicy.load(manifest.verify_file(name))
+    check = grid_training.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
+    np.testing.assert_allclose(check["first_logits"], item["check"]["first_logits"],
+                               atol=item["check"]["logits_atol"])
+    assert check["steps"] == item["check"]["steps"]
+    assert check["caused"] == item["check"]["caused"]
