@@ -65,7 +65,7 @@ def _train(args) -> int:
     try:
         items = grid_training.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
                                           max_hours=args.max_hours, n_jobs=args.n_jobs,
-                                          progress=not args.quiet)
+                                          progress=not args.quiet, robot=args.name)
     except KeyboardInterrupt:
         print("crowdnav train: interrupted; each seed's last validation is saved in the model "
               "cache: run the same command to resume", file=sys.stderr)
@@ -215,13 +215,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", parents=[common],
                        help="train a learned model to its stopping rule into models/")
-    t.add_argument("name", choices=["behavior-cnn", "grid-sacadrl"])
+    t.add_argument("name", choices=["behavior-cnn", "grid-sacadrl", "ego-grid"],
+                   help="behavior-cnn (both protocols), grid-sacadrl (the paper's RL robot), "
+                   "ego-grid (an RL robot over the occupancy grid, not in the paper)")
     t.add_argument("--protocol", nargs="+", choices=["random split", "time split"],
                    help="behavior-cnn: which protocols (default both)")
     t.add_argument("--seed", type=int, default=0, help="behavior-cnn: the seed")
-    t.add_argument("--seeds", type=int, nargs="+", help="grid-sacadrl: seeds (default 0 1 2)")
+    t.add_argument("--seeds", type=int, nargs="+", help="RL robots: seeds (default 0 1 2)")
     t.add_argument("--n-jobs", type=int, default=1,
-                   help="grid-sacadrl: seeds trained side by side, one process each")
+                   help="RL robots: seeds trained side by side, one process each")
     t.add_argument("--max-hours", type=float,
                    help="the cap, in processor hours per model (default: the training's)")
     t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")

@@ -154,8 +154,12 @@ class GridSACADRLPolicy(Policy):
             return False
         return walkable is None or bool(walkable[cell])
 
+    def logits(self, observation) -> np.ndarray:
+        """The grid head's logits of an observation (after :meth:`reset`)."""
+        return self._forward.logits(observation)
+
     def act(self, state) -> int:
-        logits = self._forward.logits(self.observe(state))
+        logits = self.logits(self.observe(state))
         if self.sample:
             p = np.exp(logits - logits.max())
             action = int(self.rng.choice(len(p), p=p / p.sum()))
@@ -493,3 +497,27 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
     finally:
         torch.set_num_threads(threads)
     return policies, pd.DataFrame(log)
+
+
+# The trainer's interface (crowdnav.training.grid_sacadrl.Robot): every RL robot
+# module has these four.
+POLICY = GridSACADRLPolicy
+
+
+def greedy_from_sb3(model) -> GridSACADRLPolicy:
+    """The greedy policy of a PPO model built by :func:`make_ppo`."""
+    return GridSACADRLPolicy(_from_sb3(model))
+
+
+def policy_from_state(state_dict) -> GridSACADRLPolicy:
+    """A policy from a :class:`GridNetwork` state dict."""
+    network = GridNetwork(GA3CNetwork())
+    network.load_state_dict(state_dict)
+    return GridSACADRLPolicy(network.eval())
+
+
+def model_metadata() -> dict:
+    """What saved weights record of the code that reads them."""
+    return {"format": MODEL_FORMAT, "radius": ROBOT_RADIUS,
+            "pedestrian_radius": PEDESTRIAN_RADIUS}
+

@@ -33,14 +33,37 @@ from crowdnav.evaluate import bootstrap, evaluate, summarise
 from crowdnav.sim import EpisodeSet
 from crowdnav.training import manifest
 
-__all__ = ["GridSACADRLTraining", "check_numbers", "converged", "train_grid_sacadrl_seed",
-           "train_seeds", "training_pool", "validation_episodes"]
+__all__ = ["ROBOTS", "GridSACADRLTraining", "check_numbers", "converged", "default_config",
+           "train_grid_sacadrl_seed", "train_seeds", "training_pool", "validation_episodes"]
 
 
 def _ppo_defaults():
     from crowdnav.policies.grid_cadrl import PPOSettings
 
     return PPOSettings()
+
+
+@dataclass(frozen=True)
+class Robot:
+    """An RL robot the trainer knows: a policy module with ``make_ppo``,
+    ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``."""
+
+    name: str
+    module: str
+
+    @property
+    def code(self):
+        import importlib
+
+        return importlib.import_module(self.module)
+
+
+ROBOTS = {
+    "grid-sacadrl": Robot("grid-sacadrl", "crowdnav.policies.grid_cadrl"),
+    "ego-grid": Robot("ego-grid", "crowdnav.policies.ego_grid"),
+}
+"""The RL robots ``crowdnav train`` knows: the paper's Grid-SA-CADRL (from the
+cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +90,7 @@ class GridSACADRLTraining:
     """
 
     seed: int = 0
+    robot: str = "grid-sacadrl"
     ppo: object = field(default_factory=_ppo_defaults)
     n_pool: int = 4000
     pool_seed: int = 1
@@ -79,6 +103,8 @@ class GridSACADRLTraining:
     paper_budget: int = 1000
 
     def __post_init__(self):
+        if self.robot not in ROBOTS:
+            raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {self.robot!r}")
         if self.validate_every < 1 or self.paper_budget % self.validate_every:
             raise ValueError("validate_every must be positive and divide paper_budget")
         if self.min_episodes < 2 * self.validate_every:
@@ -86,7 +112,7 @@ class GridSACADRLTraining:
 
     @property
     def name(self) -> str:
-        return f"grid_sacadrl_seed{self.seed}"
+        return f"{self.robot.replace('-', '_')}_seed{self.seed}"
 
     def key(self) -> dict:
         """The settings that decide the weights (the caps apart)."""
@@ -164,7 +190,7 @@ def check_numbers(policy, scene, validation, step_cap: int) -> dict:
         walkable = sample.walkable_for(scene)
         policy.reset(scene, episode, walkable)
         obs = policy.observe(Simulator(scene, episode, walkable, step_cap).state())
-        logits.append([round(float(v), 6) for v in policy._forward.logits(obs)])
+        logits.append([round(float(v), 6) for v in policy.logits(obs)])
     return {"episodes": CHECK_EPISODES, "steps": records["steps"].astype(int).tolist(),
             "caused": (records["SP"] + records["MRP"] + records["swaps"]).astype(int).tolist(),
             "first_logits": logits, "logits_atol": 1e-4}
@@ -213,13 +239,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm.auto import tqdm
 
-    from crowdnav.policies.cadrl import PEDESTRIAN_RADIUS, ROBOT_RADIUS
-    from crowdnav.policies.grid_cadrl import (
-        MODEL_FORMAT,
-        GridSACADRLPolicy,
-        _from_sb3,
-        make_ppo,
-    )
+    robot = ROBOTS[config.robot].code
 
     out_dir = Path(out_dir or manifest.default_models_dir())
     scene = experiment.load_scene(data_home)
@@ -233,8 +253,8 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one core per seed: deterministic, and seeds run side by side
     step_cap = config.ppo.step_cap
-    model = make_ppo(scene, pool, data.data_home(data_home) / "cadrl_ros" / "network_01900000",
-                     config.ppo, config.seed)
+    prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
+    model = robot.make_ppo(scene, pool, prefix, config.ppo, config.seed)
     saved = _load_state(checkpoint, key)
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
              "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0}
@@ -250,7 +270,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
     wall0 = time.perf_counter() - state["wall_seconds"]
 
     def greedy():
-        return GridSACADRLPolicy(_from_sb3(model))
+        return robot.greedy_from_sb3(model)
 
     def save():
         state["cpu_seconds"] = time.process_time() - cpu0
@@ -277,7 +297,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
             return state["episodes"] < self.target
 
     bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
-               desc=f"Grid-SA-CADRL seed {config.seed}", disable=not progress)
+               desc=f"{robot.POLICY.name} seed {config.seed}", disable=not progress)
     try:
         if not state["rows"]:
             state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
@@ -308,7 +328,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
             state["rows"].append(row)
             if state["snapshot"] is None and state["episodes"] >= config.paper_budget:
                 state["snapshot"] = {"episodes": state["episodes"],
-                                     "network": _from_sb3(model).state_dict()}
+                                     "network": greedy().network.state_dict()}
             if converged(pd.DataFrame(state["rows"]), config.min_episodes):
                 state["stopped"] = "converged"
             bar.set_postfix(MRP=row["MRP"], delay=f"{row['delay (%)']:.1f}")
@@ -324,19 +344,12 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
     tmp = log_file.with_name(f".{log_file.name}.tmp")
     log.to_csv(tmp, index=False)
     os.replace(tmp, log_file)
-    base = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)",
-            "seed": config.seed, "radius": ROBOT_RADIUS, "pedestrian_radius": PEDESTRIAN_RADIUS,
-            "settings": {**config.key(), "ppo": config.ppo.metadata()},
+    base = {**robot.model_metadata(), "algorithm": "PPO (stable-baselines3)",
+            "seed": config.seed, "settings": {**config.key(), "ppo": config.ppo.metadata()},
             "episodes_seed": config.pool_seed, "validation_seed": config.validation_seed}
-    from crowdnav.policies.cadrl import GA3CNetwork
-    from crowdnav.policies.grid_cadrl import GridNetwork
-
     final = greedy()
-    snapshot = None
-    if state["snapshot"] is not None:
-        network = GridNetwork(GA3CNetwork())
-        network.load_state_dict(state["snapshot"]["network"])
-        snapshot = GridSACADRLPolicy(network.eval())
+    snapshot = (None if state["snapshot"] is None
+                else robot.policy_from_state(state["snapshot"]["network"]))
     items = {}
     settings = {**dataclasses.asdict(config), "ppo": config.ppo.metadata()}
     for name, policy, episodes, stopped in (
@@ -349,7 +362,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
         path = policy.save(out_dir / f"{name}.pt")
         row = log[log["episodes"] == episodes].iloc[-1].to_dict()
         items[name] = manifest.entry(
-            path, command=f"crowdnav train grid-sacadrl --seeds {config.seed}",
+            path, command=f"crowdnav train {config.robot} --seeds {config.seed}",
             seed=config.seed, data_digest=digest, settings=settings,
             wall_seconds=row["seconds"], processor_seconds=row["processor seconds"],
             stopped={"episodes": int(episodes), "reason": stopped,
@@ -358,9 +371,22 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
                                             "MRP half-width", "delay half-width")},
             commit=commit, check=check_numbers(policy, scene, validation, step_cap),
             log=log_file.name,
-            kind="grid-sacadrl", n_validation=config.n_validation, resumed=state["resumed"])
+            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"])
         manifest.record(name, items[name], out_dir)
     return items
+
+
+def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> GridSACADRLTraining:
+    """A seed's training as ``crowdnav train ROBOT`` runs it.
+
+    The ego-grid robot's network starts from its path prior, not from a
+    trained checkpoint, so it takes PPO's usual learning rate (3e-4) where
+    Grid-SA-CADRL, fine-tuning cadrl_ros's weights, takes 1e-4.
+    """
+    from crowdnav.policies.grid_cadrl import PPOSettings
+
+    ppo = PPOSettings(lr=3e-4) if robot == "ego-grid" else PPOSettings()
+    return GridSACADRLTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
 
 def _train_one(config, data_home, out_dir, progress, position):
@@ -368,11 +394,10 @@ def _train_one(config, data_home, out_dir, progress, position):
 
 
 def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int = 1,
-                progress: bool = True, **settings) -> dict:
-    """Train several seeds, ``n_jobs`` side by side in processes of their own."""
-    configs = [GridSACADRLTraining(seed=int(s), **settings,
-                                   **({} if max_hours is None else {"max_hours": max_hours}))
-               for s in seeds]
+                progress: bool = True, robot: str = "grid-sacadrl", **settings) -> dict:
+    """Train several seeds of a robot, ``n_jobs`` side by side in processes of their own."""
+    caps = {} if max_hours is None else {"max_hours": max_hours}
+    configs = [default_config(robot, int(s), **settings, **caps) for s in seeds]
     if n_jobs <= 1 or len(configs) == 1:
         items = {}
         for config in configs:
