@@ -19,7 +19,7 @@ from crowdnav import paper
 from crowdnav.plotting import format_number
 
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
-           "prediction_errors", "quality_vs_navigation", "seed_learning_curves"]
+           "prediction_errors", "quality_vs_navigation", "rl_goal", "seed_learning_curves"]
 
 
 def _n(value, digits: int = 3) -> str:
@@ -280,3 +280,23 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
             f"RandomForest: MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
             f"paper's claim (fewer MRP collisions at no more than {_n(max_delay)}% delay) "
             f"{verdict} here.")
+
+
+def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
+    """Notebook 04: does an RL robot beyond the paper make fewer MRP collisions than
+    D* Lite + RandomForest at no more delay, seed by seed?
+
+    ``table``: summaries by policy label; ``labels``: its seeds' rows;
+    ``forest``: D* Lite + RandomForest's summary on the same episodes.
+    """
+    labels = list(labels)
+    reached = [lab for lab in labels if table.loc[lab, "MRP"] < forest["MRP"]
+               and table.loc[lab, "delay (%)"] <= forest["delay (%)"]]
+    verdict = ("reached by every seed" if len(reached) == len(labels) else
+               "reached by no seed" if not reached else
+               f"reached by {len(reached)} of {len(labels)} seeds")
+    return (f"{name} ({len(labels)} seed{'s' if len(labels) > 1 else ''}): MRP "
+            f"{_span(table.loc[labels, 'MRP'].astype(float))} at "
+            f"{_span(table.loc[labels, 'delay (%)'].astype(float))}% delay, against D* Lite + "
+            f"RandomForest's MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
+            f"goal (fewer MRP collisions at no more delay) is {verdict}.")

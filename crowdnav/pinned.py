@@ -18,7 +18,8 @@ import pandas as pd
 from crowdnav import experiment
 from crowdnav.training import manifest
 
-__all__ = ["GridModels", "behavior_cnns", "grid_sacadrl", "pinned_behavior_cnn"]
+__all__ = ["ROBOT_NAMES", "GridModels", "behavior_cnns", "grid_sacadrl", "is_pinned",
+           "pinned_behavior_cnn", "pinned_robots"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
@@ -93,38 +94,54 @@ class GridModels:
     training: str = "pinned"
 
 
-def _pinned_grid(models_dir=None) -> GridModels:
-    from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
+ROBOT_NAMES = {"grid-sacadrl": "Grid-SA-CADRL", "ego-grid": "Ego-grid PPO (not in the paper)"}
+"""How tables name each pinned RL robot."""
 
+
+def is_pinned(kind: str, models_dir=None) -> bool:
+    """Whether the MANIFEST lists any seed of the RL robot ``kind``."""
+    return any(item.get("kind") == kind for item in manifest.read_manifest(models_dir).values())
+
+
+def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
+                  snapshots: bool = True) -> GridModels:
+    """Every pinned seed of an RL robot (``kind`` as in the MANIFEST), its sha256
+    checked: the policy trained to its stopping rule and (``snapshots``) the
+    one at the paper's budget of 1000 episodes."""
+    from crowdnav.training.grid_sacadrl import ROBOTS
+
+    display, prefix = ROBOT_NAMES[kind], kind.replace("-", "_")
     entries = manifest.read_manifest(models_dir)
     seeds = sorted(item["seed"] for name, item in entries.items()
-                   if item.get("kind") == "grid-sacadrl" and name.endswith(f"seed{item['seed']}"))
+                   if item.get("kind") == kind and name == f"{prefix}_seed{item['seed']}")
     if not seeds:
         raise manifest.ModelFileError(
-            "models/MANIFEST lists no Grid-SA-CADRL: train it with `crowdnav train "
-            "grid-sacadrl` or run `crowdnav reproduce --retrain`")
+            f"models/MANIFEST lists no {display}: train it with `crowdnav train {kind}` "
+            "or run `crowdnav reproduce --retrain`")
+    load = ROBOTS[kind].code.POLICY.load
     folder = manifest.default_models_dir() if models_dir is None else models_dir
     policies, slugs, logs, stopped = {}, {}, {}, {}
-    converged, budget = [], []
-    paper = 1000
+    final_labels, budget_labels = [], []
+    slug = display.split(" (")[0].replace(" ", "-")
     for seed in seeds:
-        name = f"grid_sacadrl_seed{seed}"
-        final = GridSACADRLPolicy.load(manifest.verify_file(name, models_dir))
-        snap_name = f"{name}_{paper}"
-        snapshot = GridSACADRLPolicy.load(manifest.verify_file(snap_name, models_dir))
+        name = f"{prefix}_seed{seed}"
+        paper = entries[name]["settings"]["paper_budget"]
         stopped[seed] = entries[name]["stopped"]
         state = "converged" if stopped[seed]["converged"] else "NOT converged"
-        label = (f"Grid-SA-CADRL, {state} at {stopped[seed]['episodes']} episodes, "
-                 f"seed {seed}")
-        snap_label = f"Grid-SA-CADRL, {paper} episodes (the paper's budget), seed {seed}"
-        policies[label], slugs[label] = final, f"Grid-SA-CADRL-final-seed{seed}"
-        policies[snap_label], slugs[snap_label] = snapshot, f"Grid-SA-CADRL-{paper}-seed{seed}"
-        converged.append(label)
-        budget.append(snap_label)
+        label = f"{display}, {state} at {stopped[seed]['episodes']} episodes, seed {seed}"
+        policies[label] = load(manifest.verify_file(name, models_dir))
+        slugs[label] = f"{slug}-final-seed{seed}"
+        final_labels.append(label)
+        if snapshots:
+            snap = f"{display}, {paper} episodes (the paper's budget), seed {seed}"
+            policies[snap] = load(manifest.verify_file(f"{name}_{paper}", models_dir))
+            slugs[snap] = f"{slug}-{paper}-seed{seed}"
+            budget_labels.append(snap)
         logs[seed] = pd.read_csv(folder / entries[name]["log"])
-    k = len(seeds)
-    groups = {f"Grid-SA-CADRL, trained to its stopping rule ({k} seeds)": converged,
-              f"Grid-SA-CADRL, {paper} episodes, the paper's budget ({k} seeds)": budget}
+    k = f"{len(seeds)} seed" + ("s" if len(seeds) > 1 else "")
+    groups = {f"{display}, trained to its stopping rule ({k})": final_labels}
+    if snapshots:
+        groups[f"{display}, {paper} episodes, the paper's budget ({k})"] = budget_labels
     return GridModels(policies, slugs, groups, logs, stopped, paper, "pinned")
 
 
@@ -133,7 +150,7 @@ def grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=None,
     """Notebook 04's Grid-SA-CADRL policies: pinned, or (``retrain``) trained
     again at the run's budgets (:func:`crowdnav.experiment.grid_sacadrl`)."""
     if not retrain:
-        return _pinned_grid()
+        return pinned_robots("grid-sacadrl")
     policies, log, _ = experiment.grid_sacadrl(scene, smoke, seed, data_home)
     first, last = experiment.GRID_SACADRL_BUDGETS[bool(smoke)]
     scale = "smoke" if smoke else "this run's"

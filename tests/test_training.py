@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import torch
 
-from crowdnav import features, splits
+from crowdnav import features, pinned, splits
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import BehaviorCNN
 from crowdnav.training import manifest
@@ -116,6 +116,15 @@ def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp
     entries = manifest.read_manifest(tmp_path / "b")
     assert set(entries) == {"grid_sacadrl_seed1", "grid_sacadrl_seed1_4"}
     assert entries["grid_sacadrl_seed1"]["stopped"]["reason"] in ("converged", "max episodes")
+    # Reproduction reads them back, checked, labelled by where they stopped.
+    models = pinned.pinned_robots("grid-sacadrl", tmp_path / "b")
+    assert list(models.groups) == [
+        "Grid-SA-CADRL, trained to its stopping rule (1 seed)",
+        "Grid-SA-CADRL, 4 episodes, the paper's budget (1 seed)"]
+    assert models.logs[1]["episodes"].iloc[-1] == log["episodes"].iloc[-1]
+    (tmp_path / "b" / "grid_sacadrl_seed1_4.pt").write_bytes(b"tampered")
+    with pytest.raises(manifest.ModelFileError, match="grid_sacadrl_seed1_4.pt: sha256"):
+        pinned.pinned_robots("grid-sacadrl", tmp_path / "b")
 
 
 def test_manifest_records_and_verifies(tmp_path):
