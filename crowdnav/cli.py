@@ -45,6 +45,11 @@ def _train(args) -> int:
     from crowdnav.training import behavior_cnn as cnn_training
 
     if args.name == "behavior-cnn":
+        given = [f"--{k.replace('_', '-')}" for k in ("seeds", "backend", "scheduler")
+                 if getattr(args, k) is not None]
+        if given or args.n_jobs != 1:
+            raise UsageError(f"{', '.join(given) or '--n-jobs'} applies to the RL robots only, "
+                             "not to behavior-cnn (its protocols train one after the other)")
         protocols = args.protocol or list(cnn_training.PROTOCOLS)
         for protocol in protocols:
             config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
@@ -65,7 +70,8 @@ def _train(args) -> int:
     try:
         items = grid_training.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
                                           max_hours=args.max_hours, n_jobs=args.n_jobs,
-                                          progress=not args.quiet, robot=args.name)
+                                          progress=not args.quiet, robot=args.name,
+                                          backend=args.backend, scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("crowdnav train: interrupted; each seed's last validation is saved in the model "
               "cache: run the same command to resume", file=sys.stderr)
@@ -228,6 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the cap, in processor hours per model (default: the training's)")
     t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_backend(t)
     t.set_defaults(func=_train)
 
     r = sub.add_parser("reproduce", parents=[common],

@@ -142,3 +142,29 @@ def test_manifest_records_and_verifies(tmp_path):
         manifest.verify_file("m", tmp_path)
     with pytest.raises(manifest.ModelFileError, match="no entry 'other'"):
         manifest.verify_file("other", tmp_path)
+
+
+def test_seeds_in_worker_processes_write_the_same_models(tiny_grid, real_data_home, tmp_path,
+                                                         monkeypatch):
+    from crowdnav.training.grid_sacadrl import train_seeds
+
+    settings = {k: v for k, v in tiny_grid.items() if k != "seed"}
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-here"))
+    here = train_seeds([1], real_data_home, tmp_path / "here", progress=False, max_episodes=8,
+                       **settings)
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-there"))
+    there = train_seeds([1], real_data_home, tmp_path / "there", n_jobs=2, progress=False,
+                        max_episodes=8, **settings)
+    assert here.keys() == there.keys()
+    for name in here:
+        assert here[name]["sha256"] != "" and (tmp_path / "there" / f"{name}.pt").exists()
+        assert here[name]["check"] == there[name]["check"]
+    assert manifest.read_manifest(tmp_path / "there").keys() == here.keys()
+
+
+def test_train_refuses_options_that_do_not_apply(capsys):
+    from crowdnav.cli import main
+
+    assert main(["train", "behavior-cnn", "--seeds", "1", "2"]) == 2
+    assert "--seeds applies to the RL robots only" in capsys.readouterr().err
+

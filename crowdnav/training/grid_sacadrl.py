@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -389,24 +389,51 @@ def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> G
     return GridSACADRLTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
 
-def _train_one(config, data_home, out_dir, progress, position):
-    return train_grid_sacadrl_seed(config, data_home, out_dir, progress, position)
+def _train_one(config, data_home, progress, position):
+    """One seed in a worker (a local process or a Dask worker on another machine):
+    trained into a scratch folder, returned as its MANIFEST entries and file bytes,
+    so the caller writes them into its own ``models/``."""
+    with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
+        items = train_grid_sacadrl_seed(config, data_home, scratch, progress, position)
+        files = {p.name: p.read_bytes() for p in Path(scratch).iterdir()
+                 if p.is_file() and not p.name.startswith(".") and p.name != manifest.MANIFEST}
+    return items, files
 
 
 def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int = 1,
-                progress: bool = True, robot: str = "grid-sacadrl", **settings) -> dict:
-    """Train several seeds of a robot, ``n_jobs`` side by side in processes of their own."""
+                progress: bool = True, robot: str = "grid-sacadrl", backend=None,
+                scheduler=None, **settings) -> dict:
+    """Train several seeds of a robot, ``n_jobs`` side by side.
+
+    The seeds are independent jobs: local processes (joblib's loky), or the
+    workers of a Dask cluster (``backend="dask"``, ``scheduler`` its address,
+    as for evaluation: :func:`crowdnav.parallel.use`).  Each worker's model
+    cache keeps its checkpoints, so the same command resumes there.
+    """
+    import joblib
+
+    from crowdnav import parallel
+
+    out_dir = Path(out_dir or manifest.default_models_dir())
     caps = {} if max_hours is None else {"max_hours": max_hours}
     configs = [default_config(robot, int(s), **settings, **caps) for s in seeds]
-    if n_jobs <= 1 or len(configs) == 1:
+    if n_jobs <= 1 and backend in (None, "loky"):
         items = {}
         for config in configs:
             items.update(train_grid_sacadrl_seed(config, data_home, out_dir, progress))
         return items
+    with parallel.use(backend, scheduler):
+        done = joblib.Parallel(n_jobs=int(n_jobs))(
+            joblib.delayed(_train_one)(c, data_home, progress, i) for i, c in enumerate(configs))
     items = {}
-    with ProcessPoolExecutor(max_workers=int(n_jobs)) as pool:
-        futures = [pool.submit(_train_one, c, data_home, out_dir, progress, i)
-                   for i, c in enumerate(configs)]
-        for future in futures:
-            items.update(future.result())
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for entries, files in done:
+        for name, blob in files.items():
+            target = out_dir / name
+            tmp = target.with_name(f".{name}.{os.getpid()}.tmp")
+            tmp.write_bytes(blob)
+            os.replace(tmp, target)
+        for name, item in entries.items():
+            manifest.record(name, item, out_dir)
+        items.update(entries)
     return items
