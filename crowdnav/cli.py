@@ -64,11 +64,11 @@ def _train(args) -> int:
                 return 130
             print(_trained_line(config.name, item))
         return 0
-    from crowdnav.training import grid_sacadrl as grid_training
+    from crowdnav.training import ppo
 
     seeds = args.seeds or [0, 1, 2]
     try:
-        items = grid_training.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
+        items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
                                           max_hours=args.max_hours, n_jobs=args.n_jobs,
                                           progress=not args.quiet, robot=args.name,
                                           backend=args.backend, scheduler=args.scheduler)

@@ -108,7 +108,7 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
     """Every pinned seed of an RL robot (``kind`` as in the MANIFEST), its sha256
     checked: the policy trained to its stopping rule and (``snapshots``) the
     one at the paper's budget of 1000 episodes."""
-    from crowdnav.training.grid_sacadrl import ROBOTS
+    from crowdnav.training.ppo import ROBOTS
 
     display, prefix = ROBOT_NAMES[kind], kind.replace("-", "_")
     entries = manifest.read_manifest(models_dir)

@@ -3,7 +3,7 @@
 Each run trains one seed for ``--episodes`` episodes and scores the greedy
 policy every ``--every`` episodes on the first ``--validation`` episodes of
 the robot's fixed validation set; every other setting is the robot's default
-(:func:`crowdnav.training.grid_sacadrl.default_config`).  The logs go, one
+(:func:`crowdnav.training.ppo.default_config`).  The logs go, one
 row per validation, into ``models/tuning/ROBOT_learning_rates.csv``, which
 ``docs/training.md`` cites for the learning rate that ``crowdnav train`` uses.
 
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from crowdnav.training import grid_sacadrl as training
+from crowdnav.training import ppo as training
 
 
 def main(argv=None) -> int:
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
             validate_every=args.every, paper_budget=args.every,
             min_episodes=10 * args.episodes, max_episodes=args.episodes)
         with tempfile.TemporaryDirectory() as scratch:
-            training.train_grid_sacadrl_seed(config, out_dir=scratch, progress=True)
+            training.train_seed(config, out_dir=scratch, progress=True)
             log = pd.read_csv(Path(scratch) / f"{config.name}.csv")
         rows.append(log.assign(robot=args.robot, lr=lr, seed=args.seed))
     table = pd.concat(rows)

@@ -16,8 +16,7 @@ from crowdnav import experiment
 from crowdnav.pinned import pinned_behavior_cnn
 from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
 from crowdnav.training import behavior_cnn as cnn_training
-from crowdnav.training import grid_sacadrl as grid_training
-from crowdnav.training import manifest
+from crowdnav.training import manifest, ppo
 
 ENTRIES = manifest.read_manifest()
 CNNS = sorted(n for n, e in ENTRIES.items() if e["kind"] == "behavior-cnn")
@@ -53,13 +52,13 @@ def test_pinned_behavior_cnn_gives_its_recorded_loss(name, real_data_home):
 def test_pinned_grid_sacadrl_drives_as_recorded(name, real_data_home):
     item = ENTRIES[name]
     scene = experiment.load_scene(real_data_home)
-    config = grid_training.GridSACADRLTraining(
+    config = ppo.PPOTraining(
         seed=item["seed"], n_validation=item["settings"]["n_validation"],
         validation_seed=item["settings"]["validation_seed"])
-    sample = grid_training.validation_episodes(scene, config, real_data_home,
+    sample = ppo.validation_episodes(scene, config, real_data_home,
                                                n=item["check"]["episodes"])
     policy = GridSACADRLPolicy.load(manifest.verify_file(name))
-    check = grid_training.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
+    check = ppo.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
     np.testing.assert_allclose(check["first_logits"], item["check"]["first_logits"],
                                atol=item["check"]["logits_atol"])
     assert check["steps"] == item["check"]["steps"]

@@ -11,10 +11,10 @@ from crowdnav import features, pinned, splits
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import BehaviorCNN
 from crowdnav.training import manifest
-from crowdnav.training.grid_sacadrl import (
-    GridSACADRLTraining,
+from crowdnav.training.ppo import (
+    PPOTraining,
     converged,
-    train_grid_sacadrl_seed,
+    train_seed,
 )
 
 
@@ -97,12 +97,12 @@ def tiny_grid(real_data_home):
 def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp_path,
                                                   monkeypatch):
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-a"))
-    straight = train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=12, **tiny_grid),
+    straight = train_seed(PPOTraining(max_episodes=12, **tiny_grid),
                                        real_data_home, tmp_path / "a", progress=False)
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-b"))
-    train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=8, **tiny_grid), real_data_home,
+    train_seed(PPOTraining(max_episodes=8, **tiny_grid), real_data_home,
                             tmp_path / "b", progress=False)
-    resumed = train_grid_sacadrl_seed(GridSACADRLTraining(max_episodes=12, **tiny_grid),
+    resumed = train_seed(PPOTraining(max_episodes=12, **tiny_grid),
                                       real_data_home, tmp_path / "b", progress=False)
     assert resumed["grid_sacadrl_seed1"]["resumed"] == 1
     a = torch.load(tmp_path / "a" / "grid_sacadrl_seed1.pt", weights_only=False)
@@ -146,7 +146,7 @@ def test_manifest_records_and_verifies(tmp_path):
 
 def test_seeds_in_worker_processes_write_the_same_models(tiny_grid, real_data_home, tmp_path,
                                                          monkeypatch):
-    from crowdnav.training.grid_sacadrl import train_seeds
+    from crowdnav.training.ppo import train_seeds
 
     settings = {k: v for k, v in tiny_grid.items() if k != "seed"}
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-here"))

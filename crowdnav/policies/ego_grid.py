@@ -297,7 +297,7 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings, seed: int):
     return model
 
 
-# The trainer's interface (crowdnav.training.grid_sacadrl.Robot).
+# The trainer's interface (crowdnav.training.ppo.Robot).
 POLICY = EgoGridPolicy
 
 

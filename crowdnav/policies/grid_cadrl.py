@@ -499,7 +499,7 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
     return policies, pd.DataFrame(log)
 
 
-# The trainer's interface (crowdnav.training.grid_sacadrl.Robot): every RL robot
+# The trainer's interface (crowdnav.training.ppo.Robot): every RL robot
 # module has these four.
 POLICY = GridSACADRLPolicy
 

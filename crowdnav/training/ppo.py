@@ -1,8 +1,8 @@
-"""``crowdnav train grid-sacadrl``: Grid-SA-CADRL trained by PPO to a stopping rule.
+"""``crowdnav train grid-sacadrl | ego-grid``: an RL robot trained by PPO to a stopping rule.
 
 Each seed is an independent job.  Training runs in *segments* of
 ``validate_every`` episodes; after each one the greedy policy is scored on a
-fixed validation set (:data:`GridSACADRLTraining.n_validation` episodes of the
+fixed validation set (:data:`PPOTraining.n_validation` episodes of the
 time split's validation window, the same for every seed), and the state --
 the weights, the optimiser, the log -- is saved in the model cache.  Every
 segment starts from a seed derived from ``(seed, segment)``, with the
@@ -33,8 +33,8 @@ from crowdnav.evaluate import bootstrap, evaluate, summarise
 from crowdnav.sim import EpisodeSet
 from crowdnav.training import manifest
 
-__all__ = ["ROBOTS", "GridSACADRLTraining", "check_numbers", "converged", "default_config",
-           "train_grid_sacadrl_seed", "train_seeds", "training_pool", "validation_episodes"]
+__all__ = ["ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
+           "train_seed", "train_seeds", "training_pool", "validation_episodes"]
 
 
 def _ppo_defaults():
@@ -67,7 +67,7 @@ cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
 
 
 @dataclass(frozen=True)
-class GridSACADRLTraining:
+class PPOTraining:
     """Everything that decides one seed's Grid-SA-CADRL training (also its cache key).
 
     Attributes
@@ -146,13 +146,13 @@ def converged(log: pd.DataFrame, min_episodes: int) -> bool:
     return True
 
 
-def training_pool(scene, config: GridSACADRLTraining, data_home=None) -> EpisodeSet:
+def training_pool(scene, config: PPOTraining, data_home=None) -> EpisodeSet:
     """The episodes the environments draw from, in the time split's training window."""
     window = experiment.time_split(data_home).window("train")
     return EpisodeSet.generate(scene, config.n_pool, seed=config.pool_seed, window=window)
 
 
-def validation_episodes(scene, config: GridSACADRLTraining, data_home=None,
+def validation_episodes(scene, config: PPOTraining, data_home=None,
                         n: int | None = None) -> EpisodeSet:
     """The fixed validation episodes (the first ``n`` of them), in the validation window.
 
@@ -225,7 +225,7 @@ def _load_state(path: Path, key: dict):
     return saved if isinstance(saved, dict) and saved.get("key") == key else None
 
 
-def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir=None,
+def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                             progress: bool = True, position: int = 0) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
 
@@ -376,7 +376,7 @@ def train_grid_sacadrl_seed(config: GridSACADRLTraining, data_home=None, out_dir
     return items
 
 
-def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> GridSACADRLTraining:
+def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> PPOTraining:
     """A seed's training as ``crowdnav train ROBOT`` runs it.
 
     The ego-grid robot's network starts from its path prior, not from a
@@ -386,7 +386,7 @@ def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> G
     from crowdnav.policies.grid_cadrl import PPOSettings
 
     ppo = PPOSettings(lr=3e-4) if robot == "ego-grid" else PPOSettings()
-    return GridSACADRLTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
+    return PPOTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
 
 def _train_one(config, data_home, progress, position):
@@ -394,7 +394,7 @@ def _train_one(config, data_home, progress, position):
     trained into a scratch folder, returned as its MANIFEST entries and file bytes,
     so the caller writes them into its own ``models/``."""
     with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
-        items = train_grid_sacadrl_seed(config, data_home, scratch, progress, position)
+        items = train_seed(config, data_home, scratch, progress, position)
         files = {p.name: p.read_bytes() for p in Path(scratch).iterdir()
                  if p.is_file() and not p.name.startswith(".") and p.name != manifest.MANIFEST}
     return items, files
@@ -420,7 +420,7 @@ def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int
     if n_jobs <= 1 and backend in (None, "loky"):
         items = {}
         for config in configs:
-            items.update(train_grid_sacadrl_seed(config, data_home, out_dir, progress))
+            items.update(train_seed(config, data_home, out_dir, progress))
         return items
     with parallel.use(backend, scheduler):
         done = joblib.Parallel(n_jobs=int(n_jobs))(
