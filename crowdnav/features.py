@@ -87,6 +87,18 @@ class Windows:
             return self
         return self.subset(np.sort(rng.choice(len(self), size=n, replace=False)))
 
+    def sample_scenes(self, n: int, rng) -> Windows:
+        """Every window of whole steps drawn at random until at least ``n`` windows
+        (all of them if fewer): a smaller sample of *scenes*, for predictors that
+        read a step's pedestrians all at once (Behavior-CNN runs once per step)."""
+        rng = np.random.default_rng(rng)
+        if n >= len(self):
+            return self
+        steps, counts = np.unique(self.step, return_counts=True)
+        order = rng.permutation(len(steps))
+        chosen = steps[order[: int(np.searchsorted(np.cumsum(counts[order]), n)) + 1]]
+        return self.subset(np.flatnonzero(np.isin(self.step, chosen)))
+
 
 def make_windows(trajectories, include_interpolated: bool = False) -> Windows:
     """Every window of 5 past and 5 future positions.

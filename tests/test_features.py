@@ -87,3 +87,16 @@ def test_real_windows(real_data_home):
     w = features.make_windows(load_grand_central(real_data_home))
     assert len(w) > 300_000
     assert np.isfinite(features.features(w.past[:1000])).all()
+
+
+def test_sample_scenes_takes_whole_steps():
+    from crowdnav.features import Windows
+
+    step = np.repeat(np.arange(10), 5)
+    w = Windows(np.zeros((50, 5, 2)), np.zeros((50, 5, 2)), np.arange(50), step)
+    sample = w.sample_scenes(12, 0)
+    assert 12 <= len(sample) <= 15  # three whole steps
+    kept = np.unique(sample.step)
+    assert all((sample.step == s).sum() == 5 for s in kept)
+    assert len(w.sample_scenes(12, 0)) == len(sample)  # seeded
+    assert len(w.sample_scenes(100, 0)) == 50
