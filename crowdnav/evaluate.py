@@ -9,15 +9,25 @@ Episodes are independent, so they are split into chunks and run with
 joblib; every episode gets its own random generator spawned from one
 :class:`numpy.random.SeedSequence`, so the records are the same whatever
 the number of workers.
+
+The recorded pedestrians never react to the robot, so a deterministic
+predictor's forecast at a step is the same in every episode that passes it:
+:func:`evaluate` builds the policy's forecasts once per step before the
+episodes run (:func:`forecasts_once`), which gives the records of asking the
+predictor at every step of every episode, only faster.
 """
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
+from crowdnav.predictors.precomputed import episode_steps, tabled
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
-__all__ = ["bootstrap", "evaluate", "run_reusing", "saved_records", "summarise"]
+__all__ = ["bootstrap", "evaluate", "forecasts_once", "run_reusing", "saved_records",
+           "summarise"]
 
 IN_PROCESS_BELOW = 32
 """Fewer episodes than this run in the calling process whatever ``n_jobs``
@@ -61,8 +71,39 @@ def _sent_once(backend, *shared):
     return contextlib.nullcontext()
 
 
+@contextlib.contextmanager
+def forecasts_once(policy, scene, episodes, step_cap: int = DEFAULT_STEP_CAP):
+    """Inside the block, ``policy`` asks a table of its predictor's forecasts.
+
+    The one place where an evaluation's forecasts enter.  A policy that
+    asks its predictor for nothing but the occupancy forecast at the
+    current step (``asks_occupancy_only``, as
+    :class:`~crowdnav.policies.DStarLitePolicy` does) gets, for the block,
+    :func:`crowdnav.predictors.precomputed.tabled` of its predictor: the
+    forecasts of every step the episodes can reach, computed once (in one
+    vectorised pass where the predictor has one).  Afterwards the policy
+    has its own predictor back.  Any other policy or predictor runs as it
+    is, asked step by step.
+
+    Yields
+    ------
+    The predictor the policy asks (None for a policy without one).
+    """
+    predictor = getattr(policy, "predictor", None)
+    if not getattr(policy, "asks_occupancy_only", False) or predictor is None or len(episodes) == 0:
+        yield predictor
+        return
+    table = tabled(predictor, scene, episode_steps(episodes, scene, step_cap))
+    policy.predictor = table
+    try:
+        yield table
+    finally:
+        policy.predictor = predictor
+
+
 def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_STEP_CAP,
-             seed: int = 0, progress: bool = False, backend: str | None = None):
+             seed: int = 0, progress: bool = False, backend: str | None = None,
+             precompute: bool = True):
     """Run ``policy`` on every episode.
 
     Parameters
@@ -81,6 +122,11 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     backend : str, optional
         A joblib backend name; by default the one :func:`crowdnav.parallel.use`
         set, else ``"loky"`` (local processes).
+    precompute : bool, default True
+        Compute the policy's forecasts once per step before the episodes
+        (:func:`forecasts_once`).  False asks the predictor at every step
+        of every episode: the same records, slower (the reference the tests
+        compare with).
 
     Returns
     -------
@@ -89,6 +135,13 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
         optimal_steps, reached, timeout, end_of_recording, SR, SP, MRP,
         held, swaps, refused_moves``.
     """
+    once = forecasts_once(policy, scene, episodes, step_cap) if precompute else \
+        contextlib.nullcontext()
+    with once:
+        return _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend)
+
+
+def _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend):
     import joblib
     import pandas as pd
 

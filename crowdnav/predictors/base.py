@@ -6,9 +6,19 @@ import numpy as np
 from sklearn.exceptions import NotFittedError as _SklearnNotFitted
 
 from crowdnav import grid
-from crowdnav.features import N_FUTURE, _check_past
+from crowdnav.features import N_FUTURE, N_PAST, _check_past
 
-__all__ = ["NotFittedError", "Predictor", "occupancy_from_paths"]
+__all__ = ["PACKED_BYTES", "NotFittedError", "Predictor", "histories_of_steps",
+           "occupancy_from_paths", "occupancy_from_paths_of_steps", "pack"]
+
+PACKED_BYTES = N_FUTURE * grid.N_ROWS * grid.N_COLS // 8
+"""Bytes of one step's ``(5, 36, 64)`` forecast packed by :func:`pack` (1,440:
+each layer is 288 whole bytes, so a packed forecast is its five layers'
+packed bytes one after another)."""
+
+TABLE_BLOCK = 512
+"""Steps predicted in one call by :meth:`Predictor.occupancy_table` for a
+row-wise predictor: some 40,000 pedestrians, a few MB of forecasts."""
 
 
 class NotFittedError(_SklearnNotFitted):
@@ -32,22 +42,116 @@ def occupancy_from_paths(current, future) -> np.ndarray:
         px positions at ``t+1 .. t+5``.
     """
     current = np.asarray(current, dtype=np.float64).reshape(-1, 2)
+    return occupancy_from_paths_of_steps(current, future, np.zeros(len(current), np.int64), 1)[0]
+
+
+def occupancy_from_paths_of_steps(current, future, step_index, n_steps: int) -> np.ndarray:
+    """:func:`occupancy_from_paths` of many steps in one vectorised pass.
+
+    Parameters
+    ----------
+    current : array_like, shape (n, 2)
+    future : array_like, shape (n, 5, 2)
+        As for :func:`occupancy_from_paths`, for the pedestrians of all steps.
+    step_index : array_like of int, shape (n,)
+        Which forecast, ``0 .. n_steps - 1``, each pedestrian belongs to.
+    n_steps : int
+
+    Returns
+    -------
+    ndarray of bool, shape (n_steps, 5, 36, 64)
+        Forecast ``i`` is :func:`occupancy_from_paths` of the pedestrians
+        with ``step_index == i``, bit for bit (a test checks it).
+    """
+    current = np.asarray(current, dtype=np.float64).reshape(-1, 2)
     future = np.asarray(future, dtype=np.float64).reshape(-1, N_FUTURE, 2)
-    occupied = np.zeros((N_FUTURE, *grid.SHAPE), dtype=bool)
+    step_index = np.asarray(step_index, dtype=np.int64).reshape(-1)
+    if not len(current) == len(future) == len(step_index):
+        raise ValueError(f"{len(current)} current positions, {len(future)} futures and "
+                         f"{len(step_index)} step indices: one of each per pedestrian")
+    cells_per_layer = grid.N_ROWS * grid.N_COLS
+    occupied = np.zeros(int(n_steps) * N_FUTURE * cells_per_layer, dtype=bool)
     points = np.concatenate([current[:, None], future], axis=1)  # (n, 6, 2)
     valid = np.isfinite(points).all(axis=2)
     cells = grid.px_to_cell(np.where(valid[..., None], points, 0.0))
-    for k in range(1, N_FUTURE + 1):
-        ok = valid[:, k] & valid[:, k - 1]
-        seg, path = grid.rasterise_segments(cells[ok, k - 1], cells[ok, k])
+    flat = cells[..., 0] * grid.N_COLS + cells[..., 1]  # (n, 6)
+    # Where layer k (0-based) of each pedestrian's forecast starts in ``occupied``.
+    base = (step_index[:, None] * N_FUTURE + np.arange(N_FUTURE)) * cells_per_layer  # (n, 5)
+    who, k = np.nonzero(valid[:, 1:] & valid[:, :-1])
+    seg, path = grid.rasterise_segments(cells[who, k], cells[who, k + 1])
+    if len(seg):
         first = np.r_[True, seg[1:] != seg[:-1]]
-        single = np.bincount(seg, minlength=int(ok.sum())) == 1
+        single = np.bincount(seg, minlength=len(who)) == 1
         keep = ~first | single[seg]
-        occupied[k - 1, path[keep, 0], path[keep, 1]] = True
-        # A pedestrian who (re)appears at k without a position at k-1 still occupies its cell.
-        fresh = valid[:, k] & ~valid[:, k - 1]
-        occupied[k - 1, cells[fresh, k, 0], cells[fresh, k, 1]] = True
-    return occupied
+        occupied[base[who, k][seg[keep]] + path[keep, 0] * grid.N_COLS + path[keep, 1]] = True
+    # A pedestrian who (re)appears at k without a position at k-1 still occupies its cell.
+    who, k = np.nonzero(valid[:, 1:] & ~valid[:, :-1])
+    occupied[base[who, k] + flat[who, k + 1]] = True
+    return occupied.reshape(int(n_steps), N_FUTURE, *grid.SHAPE)
+
+
+def pack(occupied) -> np.ndarray:
+    """``(m, 5, 36, 64)`` boolean forecasts as ``(m, 1440)`` bytes (``np.packbits``)."""
+    occupied = np.asarray(occupied, dtype=bool)
+    return np.packbits(occupied.reshape(len(occupied), -1), axis=1)
+
+
+def present_at_steps(trajectories, steps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Who is present at each of many steps, as one flat list.
+
+    Parameters
+    ----------
+    trajectories : crowdnav.data.Trajectories
+    steps : ndarray of int
+        Sorted, distinct.
+
+    Returns
+    -------
+    step_index : ndarray of int
+        For each entry, its step's position in ``steps``.
+    trajectory : ndarray of int
+        The trajectory present.
+    row : ndarray of int
+        Its row at that step, as :func:`crowdnav.features.scene_history`
+        finds it; within a step, in the order that function lists them.
+    """
+    steps = np.asarray(steps, dtype=np.int64)
+    wanted = np.zeros(trajectories.n_steps + 1, dtype=bool)
+    wanted[steps[(steps >= 0) & (steps < trajectories.n_steps)]] = True
+    # In row order, which is scene_history's order within a step (a stable
+    # sort of the rows by step).
+    rows = np.flatnonzero(wanted[trajectories.step])
+    rows = rows[np.argsort(trajectories.step[rows], kind="stable")]
+    trajectory = trajectories.row_trajectory[rows]
+    step = trajectories.step[rows]
+    row = trajectories.offsets[trajectory] + (step - trajectories.first_step[trajectory])
+    return np.searchsorted(steps, step), trajectory, row
+
+
+def histories_of_steps(trajectories, steps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`crowdnav.features.scene_history` of many steps at once.
+
+    Returns
+    -------
+    step_index : ndarray of int, shape (n,)
+        Each pedestrian's step, as a position in ``steps``.
+    ped_id : ndarray of int, shape (n,)
+    past : ndarray, shape (n, 5, 2)
+        The very positions ``scene_history`` gives at each step.
+    """
+    index, trajectory, row = present_at_steps(trajectories, steps)
+    since = row - trajectories.offsets[trajectory]
+    back = np.minimum(np.arange(N_PAST - 1, -1, -1)[None, :], since[:, None])
+    return index, trajectories.ped_id[trajectory], trajectories.xy[row[:, None] - back]
+
+
+def _declares_rowwise(predictor) -> bool:
+    """Whether the class that defines ``predict`` also says it is row-wise (a
+    subclass that redefines ``predict`` does not inherit the promise)."""
+    for cls in type(predictor).__mro__:
+        if "predict" in vars(cls):
+            return bool(vars(cls).get("rowwise", False))
+    return False
 
 
 class Predictor:
@@ -70,6 +174,16 @@ class Predictor:
 
     name = "predictor"
     needs_fit = False
+    rowwise = False
+    """Each pedestrian's forecast depends on its own history alone (not on
+    the others present), so many steps can be predicted in one call."""
+    precomputable = True
+    """Whether its forecast for a step depends on that step alone (through
+    the pedestrians' histories, ids and the step), so that one table by step
+    can answer for every episode; :func:`crowdnav.evaluate.evaluate` then
+    builds that table once.  Set it to False for a predictor that keeps
+    state from one call to the next; one that draws anew in every episode
+    (overrides :meth:`reset`) is never precomputed."""
 
     def fit(self, trajectories) -> Predictor:
         """Learn from :class:`crowdnav.data.Trajectories`; returns ``self``."""
@@ -94,6 +208,50 @@ class Predictor:
         """Cells predicted occupied at ``t+1 .. t+5``, shape ``(5, 36, 64)``."""
         past = _check_past(past)
         return occupancy_from_paths(past[:, -1], self.predict(past, ped_id=ped_id, step=step))
+
+    def occupancy_table(self, scene, steps) -> np.ndarray | None:
+        """:meth:`occupancy` at every step of ``steps``, in one vectorised pass.
+
+        Parameters
+        ----------
+        scene : crowdnav.sim.Scene
+            Whose pedestrians are asked about (``scene.history(t)``).
+        steps : ndarray of int, shape (m,)
+            Sorted, distinct steps of the recording.
+
+        Returns
+        -------
+        ndarray of uint8, shape (m, 1440) or None
+            :func:`pack` of each step's forecast, equal bit for bit to asking
+            :meth:`occupancy` at that step; None when the predictor has no
+            such pass, and :func:`~crowdnav.predictors.precompute` asks it
+            step by step.
+
+        Notes
+        -----
+        The default serves a predictor that is ``rowwise`` (each
+        pedestrian's forecast depends on its own history alone, declared by
+        the class that defines ``predict``) and keeps the default
+        :meth:`occupancy`: it predicts :data:`TABLE_BLOCK` steps' pedestrians
+        per call and rasterises them with
+        :func:`occupancy_from_paths_of_steps`.  Others return None unless
+        they override this method (:class:`~crowdnav.predictors.Perfect`,
+        :class:`~crowdnav.predictors.Baseline`).
+        """
+        if not (_declares_rowwise(self) and type(self).occupancy is Predictor.occupancy):
+            return None
+        self._check_fitted()
+        steps = np.asarray(steps, dtype=np.int64)
+        out = np.zeros((len(steps), PACKED_BYTES), dtype=np.uint8)
+        for lo in range(0, len(steps), TABLE_BLOCK):
+            block = steps[lo:lo + TABLE_BLOCK]
+            index, ids, past = histories_of_steps(scene.trajectories, block)
+            # Row-wise: predicting many steps' pedestrians together gives each
+            # the numbers of predicting its step alone.
+            future = self.predict(_check_past(past), ped_id=ids, step=block[index])
+            out[lo:lo + len(block)] = pack(
+                occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))
+        return out
 
     def __repr__(self) -> str:
         params = getattr(self, "_params", {})

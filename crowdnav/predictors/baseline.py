@@ -36,6 +36,34 @@ class Baseline(Predictor):
         past = _check_past(past)
         return np.repeat(past[:, -1:], N_FUTURE, axis=1)
 
+    def occupancy_table(self, scene, steps) -> np.ndarray | None:
+        """:meth:`occupancy` of every step of ``steps`` in one vectorised pass.
+
+        The blocks are the Chebyshev dilation of each step's occupied cells,
+        clipped to the grid (what ``binary_dilation`` with a 3x3 square and
+        ``radius`` iterations gives): a maximum over shifted copies, one
+        along the columns and one along the rows, for all steps at once.
+        """
+        if type(self).occupancy is not Baseline.occupancy:
+            return None  # a subclass forecasts otherwise
+        from crowdnav.predictors.base import PACKED_BYTES, pack, present_at_steps
+
+        steps = np.asarray(steps, dtype=np.int64)
+        index, _, row = present_at_steps(scene.trajectories, steps)
+        current = scene.trajectories.xy[row]
+        if not np.isfinite(current).all():
+            raise ValueError("histories contain NaN or infinite positions")
+        cells = grid.px_to_cell(current)
+        now = np.zeros((len(steps), *grid.SHAPE), dtype=bool)
+        now[index, cells[:, 0], cells[:, 1]] = True
+        if not self.grow:
+            return np.tile(pack(_dilate(now, self.radius)), N_FUTURE)
+        out = np.zeros((len(steps), PACKED_BYTES), dtype=np.uint8)
+        width = PACKED_BYTES // N_FUTURE
+        for k in range(N_FUTURE):
+            out[:, k * width:(k + 1) * width] = pack(_dilate(now, self.radius * (k + 1)))
+        return out
+
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         past = _check_past(past)
         cells = grid.px_to_cell(past[:, -1])
@@ -50,3 +78,17 @@ class Baseline(Predictor):
                 marks = ndimage.binary_dilation(marks, structure=np.ones((3, 3)), iterations=r)
             occupied[k] = marks
         return occupied
+
+
+def _dilate(masks, radius: int) -> np.ndarray:
+    """Mark every cell within Chebyshev ``radius`` of a marked one, ``(m, 36, 64)``."""
+    radius = min(int(radius), max(grid.SHAPE))
+    cols = masks.copy()
+    for s in range(1, radius + 1):
+        cols[..., s:] |= masks[..., :-s]
+        cols[..., :-s] |= masks[..., s:]
+    out = cols.copy()
+    for s in range(1, radius + 1):
+        out[..., s:, :] |= cols[..., :-s, :]
+        out[..., :-s, :] |= cols[..., s:, :]
+    return out

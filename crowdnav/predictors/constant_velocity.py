@@ -18,6 +18,9 @@ class ConstantVelocity(Predictor):
     """
 
     name = "ConstantVelocity"
+    rowwise = True
+    """Each forecast is its pedestrian's last step extended: the evaluator's
+    table of all steps is one vectorised pass (:meth:`Predictor.occupancy_table`)."""
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         past = _check_past(past)

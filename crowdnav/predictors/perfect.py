@@ -63,6 +63,49 @@ class Perfect(Predictor):
         out[~present] = np.nan
         return out
 
+    def occupancy_table(self, scene, steps) -> np.ndarray | None:
+        """:meth:`occupancy` of every step of ``steps`` in one pass over the recording.
+
+        Layer ``k`` of the forecast at ``t`` marks what happens between steps
+        ``t+k-1`` and ``t+k``: each pedestrian present at both marks the
+        segment it walks (without the cell it left, unless it stays), each
+        one who first appears at ``t+k`` its cell.  That depends on ``t+k``
+        alone, so every transition of the recording is rasterised once and
+        the forecast at ``t`` is the transitions ``t+1 .. t+5`` side by side.
+        ``scene`` is not read: the future is the fitted recording's.
+        """
+        if type(self).occupancy is not Perfect.occupancy:
+            return None  # a subclass forecasts otherwise
+        from crowdnav import grid
+        from crowdnav.predictors.base import PACKED_BYTES
+
+        self._check_fitted()
+        steps = np.asarray(steps, dtype=np.int64)
+        if len(steps) == 0:
+            return np.zeros((0, PACKED_BYTES), dtype=np.uint8)
+        t = self._trajectories
+        lo, hi = int(steps[0]) + 1, int(steps[-1]) + N_FUTURE + 1  # transitions lo .. hi-1
+        n_cells = grid.N_ROWS * grid.N_COLS
+        marks = np.zeros((hi - lo) * n_cells, dtype=bool)
+        rows = np.flatnonzero((t.step >= lo) & (t.step < hi))
+        arrives = t.step[rows] == t.first_step[t.row_trajectory[rows]]
+        cells = t.cells
+        # Gap-filled (fit checks it): the row before a non-first row is the same
+        # pedestrian one step earlier.
+        walks = rows[~arrives]
+        seg, path = grid.rasterise_segments(cells[walks - 1], cells[walks])
+        if len(seg):
+            first = np.r_[True, seg[1:] != seg[:-1]]
+            single = np.bincount(seg, minlength=len(walks)) == 1
+            keep = ~first | single[seg]
+            where = (t.step[walks][seg[keep]] - lo) * n_cells
+            marks[where + path[keep, 0] * grid.N_COLS + path[keep, 1]] = True
+        new = rows[arrives]
+        marks[(t.step[new] - lo) * n_cells + cells[new, 0] * grid.N_COLS + cells[new, 1]] = True
+        packed = np.packbits(marks.reshape(hi - lo, n_cells), axis=1)  # 288 bytes a layer
+        layers = (steps - steps[0])[:, None] + np.arange(N_FUTURE)
+        return packed[layers].reshape(len(steps), PACKED_BYTES)
+
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         """Every recorded pedestrian's cells at ``step+1 .. step+5``, arrivals included."""
         self._check_fitted()

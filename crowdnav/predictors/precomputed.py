@@ -13,15 +13,17 @@ a few megabytes of packed bits instead of a trained model.
 from __future__ import annotations
 
 import contextlib
+import copy
 import sys
 
 import numpy as np
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.base import PACKED_BYTES, Predictor
+from crowdnav.predictors.noisy_oracle import NoisyOracle
 
-__all__ = ["Precomputed", "precompute", "steps_for"]
+__all__ = ["Precomputed", "episode_steps", "precompute", "steps_for", "tabled"]
 
 _CELLS = N_FUTURE * grid.N_ROWS * grid.N_COLS
 
@@ -33,6 +35,23 @@ def steps_for(episodes, scene, step_cap: int) -> range:
     first = int(np.min(episodes.start_step))
     last = min(int(np.max(episodes.start_step)) + step_cap, scene.n_steps - 1)
     return range(first, last + 1)
+
+
+def episode_steps(episodes, scene, step_cap: int) -> np.ndarray:
+    """The steps at which some episode of ``episodes`` can ask for a forecast.
+
+    The union of each episode's ``start_step .. start_step + step_cap``
+    (within the recording), sorted: a subset of :func:`steps_for`, and far
+    fewer steps than that for a few episodes spread over the recording.
+    """
+    if len(episodes) == 0:
+        return np.empty(0, dtype=np.int64)
+    start = np.asarray(episodes.start_step, dtype=np.int64)
+    stop = np.minimum(start + int(step_cap), scene.n_steps - 1) + 1
+    cover = np.zeros(scene.n_steps + 1, dtype=np.int64)
+    np.add.at(cover, start, 1)
+    np.add.at(cover, stop, -1)
+    return np.flatnonzero(np.cumsum(cover)[:-1] > 0)
 
 
 class Precomputed(Predictor):
@@ -49,18 +68,26 @@ class Precomputed(Predictor):
         The step of ``packed[0]``.
     name : str
         Shown in tables: the wrapped predictor's name.
+    known : ndarray of bool, shape (n_steps,), optional
+        Which rows hold a forecast, when not all do (the steps of some
+        episodes, not a whole range); asking another step is an error.
     """
 
     uses_history = False
     """The policies need not build the pedestrians' histories to ask it."""
 
-    def __init__(self, packed, first_step: int, name: str):
+    def __init__(self, packed, first_step: int, name: str, known=None):
         self.packed = np.asarray(packed, dtype=np.uint8)
         self.first_step = int(first_step)
         self.name = name
+        self.known = None if known is None else np.asarray(known, dtype=bool)
+        if self.known is not None and self.known.shape != (len(self.packed),):
+            raise ValueError(f"known must have one flag per packed step ({len(self.packed)}), "
+                             f"got shape {self.known.shape}")
 
     @property
     def steps(self) -> range:
+        """The range of steps the table spans (see ``known`` for gaps)."""
         return range(self.first_step, self.first_step + len(self.packed))
 
     def predict(self, past, ped_id=None, step=None):
@@ -70,31 +97,52 @@ class Precomputed(Predictor):
         )
 
     def occupancy(self, past=None, ped_id=None, step=None) -> np.ndarray:
-        if step is None or int(step) not in self.steps:
+        i = -1 if step is None else int(step) - self.first_step
+        if not (0 <= i < len(self.packed) and (self.known is None or self.known[i])):
             raise KeyError(
                 f"step {step} was not precomputed for {self.name} (steps {self.steps.start}.."
                 f"{self.steps.stop - 1}); precompute the steps of these episodes"
             )
-        bits = np.unpackbits(self.packed[int(step) - self.first_step], count=_CELLS)
+        bits = np.unpackbits(self.packed[i], count=_CELLS)
         return bits.view(bool).reshape(N_FUTURE, *grid.SHAPE)  # 0/1 bytes: no copy needed
 
     def __repr__(self) -> str:
         return f"Precomputed({self.name}, steps {self.steps.start}..{self.steps.stop - 1})"
 
 
+def _as_steps(steps) -> np.ndarray:
+    if isinstance(steps, range):
+        if steps.step != 1:
+            raise TypeError("steps must be a range of consecutive steps or an array of steps")
+        return np.arange(steps.start, steps.stop, dtype=np.int64)
+    array = np.asarray(steps)
+    if array.ndim != 1 or (len(array) and not np.issubdtype(array.dtype, np.integer)):
+        raise TypeError("steps must be a range of consecutive steps or a 1-D array of "
+                        f"whole steps, got {type(steps).__name__} of shape {array.shape}")
+    return np.unique(array.astype(np.int64))
+
+
 def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     """Ask ``predictor`` for its forecast at every step of ``steps``, once.
+
+    A predictor with a vectorised :meth:`~crowdnav.predictors.Predictor.occupancy_table`
+    (:class:`~crowdnav.predictors.Perfect`, :class:`~crowdnav.predictors.Baseline`,
+    and the row-wise :class:`~crowdnav.predictors.ConstantVelocity` and
+    :class:`~crowdnav.predictors.RandomForest`) builds the whole table in
+    one pass; any other is asked step by step, as the policies call it,
+    ``occupancy(past, ped_id=ids, step=t)`` with ``scene.history(t)``.
+    Either way the forecasts are the predictor's own, bit for bit.
 
     Parameters
     ----------
     predictor : crowdnav.predictors.Predictor
-        Fitted; called as the policies call it,
-        ``occupancy(past, ped_id=ids, step=t)`` with ``scene.history(t)``.
+        Fitted.
     scene : crowdnav.sim.Scene
-    steps : range
-        Consecutive steps, e.g. :func:`steps_for` of an episode set.
+    steps : range or array_like of int
+        Consecutive steps (e.g. :func:`steps_for` of an episode set), or any
+        steps (:func:`episode_steps`).
     progress : bool
-        A progress bar over the steps.
+        A progress bar over the steps asked one by one.
 
     Returns
     -------
@@ -110,26 +158,54 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     if type(predictor).reset is not Predictor.reset:
         raise ValueError(f"{getattr(predictor, 'name', predictor)} draws anew in every episode "
                          "(it overrides reset); its forecasts cannot be precomputed")
-    if not isinstance(steps, range) or steps.step != 1:
-        raise TypeError("steps must be a range of consecutive steps")
-    packed = np.zeros((len(steps), (_CELLS + 7) // 8), dtype=np.uint8)
-    batched = (getattr(predictor, "rowwise", False)
-               and type(predictor).occupancy is Predictor.occupancy)
-    size = _BLOCK if batched else 1
-    blocks = [steps[i:i + size] for i in range(0, len(steps), size)]
-    if progress:
-        from tqdm.auto import tqdm
+    wanted = _as_steps(steps)
+    first = int(wanted[0]) if len(wanted) else (steps.start if isinstance(steps, range) else 0)
+    span = int(wanted[-1]) - first + 1 if len(wanted) else 0
+    packed = np.zeros((span, PACKED_BYTES), dtype=np.uint8)
+    table = (predictor.occupancy_table(scene, wanted)
+             if hasattr(predictor, "occupancy_table") else None)
+    if table is None:
+        asked = wanted
+        if progress:
+            from tqdm.auto import tqdm
 
-        blocks = tqdm(blocks, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
-    i = 0
-    with _one_torch_thread():
-        for block in blocks:
-            for occupied in (_batched(predictor, scene, block) if batched else
-                             [predictor.occupancy(past, ped_id=ids, step=t)
-                              for t in block for ids, past in [scene.history(t)]]):
-                packed[i] = np.packbits(occupied.ravel())
-                i += 1
-    return Precomputed(packed, steps.start, getattr(predictor, "name", type(predictor).__name__))
+            asked = tqdm(asked, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
+        table = np.zeros((len(wanted), PACKED_BYTES), dtype=np.uint8)
+        with _one_torch_thread():
+            for i, t in enumerate(asked):
+                ids, past = scene.history(int(t))
+                table[i] = np.packbits(predictor.occupancy(past, ped_id=ids, step=int(t)).ravel())
+    packed[wanted - first] = table
+    known = None
+    if len(wanted) != span:
+        known = np.zeros(span, dtype=bool)
+        known[wanted - first] = True
+    return Precomputed(packed, first, getattr(predictor, "name", type(predictor).__name__), known)
+
+
+def tabled(predictor, scene, steps):
+    """``predictor`` answering from tables of ``steps``, where it can.
+
+    What :func:`crowdnav.evaluate.evaluate` asks in place of a policy's
+    predictor: a :class:`Precomputed` table of a deterministic predictor
+    (its forecast for a step depends on that step alone); a
+    :class:`~crowdnav.predictors.NoisyOracle` drawing, episode by episode,
+    from a table of its oracle; the predictor itself when it is already a
+    table, draws anew in every episode, or says it is not ``precomputable``.
+    """
+    if predictor is None or isinstance(predictor, Precomputed):
+        return predictor
+    if isinstance(predictor, NoisyOracle):
+        oracle = tabled(predictor.oracle, scene, steps)
+        if oracle is predictor.oracle:
+            return predictor
+        out = copy.copy(predictor)  # same p, name and draws; only the oracle is a table
+        out.oracle = oracle
+        return out
+    if not (isinstance(predictor, Predictor) and predictor.precomputable
+            and type(predictor).reset is Predictor.reset):
+        return predictor
+    return precompute(predictor, scene, steps)
 
 
 @contextlib.contextmanager
@@ -153,30 +229,3 @@ def _one_torch_thread():
         yield
     finally:
         torch.set_num_threads(before)
-
-
-_BLOCK = 64
-"""Steps per call of a row-wise predictor in :func:`precompute`."""
-
-
-def _batched(predictor, scene, block):
-    """The default occupancy of each step of ``block``, from one ``predict`` call.
-
-    For a predictor whose forecast of a pedestrian depends on that
-    pedestrian's history alone (``rowwise = True``, e.g. the random forest),
-    predicting many steps' pedestrians at once gives each the very numbers of
-    predicting its step alone, and pays the model's fixed cost per call once
-    per block instead of once per step.
-    """
-    from crowdnav.features import _check_past
-    from crowdnav.predictors.base import occupancy_from_paths
-
-    histories = [scene.history(t) for t in block]
-    counts = [len(past) for _, past in histories]
-    ids = np.concatenate([h[0] for h in histories])
-    past = _check_past(np.concatenate([h[1] for h in histories]).reshape(-1, 5, 2))
-    when = np.repeat(np.asarray(block), counts)
-    future = predictor.predict(past, ped_id=ids, step=when)
-    bounds = np.cumsum([0, *counts])
-    return [occupancy_from_paths(past[lo:hi, -1], future[lo:hi])
-            for lo, hi in zip(bounds[:-1], bounds[1:])]
