@@ -150,40 +150,72 @@ class DStarLite:
 
     # ------------------------------------------------------------------ API
     def compute(self) -> None:
-        """ComputeShortestPath: repair the search until the start is consistent."""
-        g, rhs, nbrs = self._g, self._rhs, self._neighbours
-        start = self._start
+        """ComputeShortestPath: repair the search until the start is consistent.
+
+        The queue handling, the key and the vertex update are written out
+        in the loop (local names, no method calls): this loop is most of an
+        evaluation's time, and the inlined form does the very same steps in
+        the same order as the methods it replaces (same expansions, same
+        paths; the tests compare them).
+        """
+        g, rhs, nbrs, passable = self._g, self._rhs, self._neighbours, self._open
+        queue, keys, rc = self._queue, self._key, self._rc
+        push, pop = heapq.heappush, heapq.heappop
+        start, goal, km = self._start, self._goal, self._km
+        r0, c0 = rc[start]
+        expansions = 0
         while True:
-            top = self._top()
-            if top is None:
-                return
-            k_old, u = top
-            start_key = self._calculate_key(start)
-            if not (k_old < start_key or rhs[start] > g[start]):
-                return
-            k_new = self._calculate_key(u)
-            if k_old < k_new:
-                self._push(u, k_new)
-                continue
-            heapq.heappop(self._queue)
-            del self._key[u]
-            self.expansions += 1
-            if g[u] > rhs[u]:
-                g[u] = rhs[u]
-                if not self._open[u]:
-                    continue
-                for s in nbrs[u]:
-                    if s != self._goal and self._open[s] and g[u] + 1.0 < rhs[s]:
-                        rhs[s] = g[u] + 1.0
-                        self._update_vertex(s)
+            # The best live entry; stale ones (superseded keys) are dropped.
+            while queue:
+                k1, k2, u = queue[0]
+                if keys.get(u) == (k1, k2):
+                    break
+                pop(queue)
             else:
-                g_old = g[u]
-                g[u] = INF
+                break
+            m = g[start] if g[start] < rhs[start] else rhs[start]
+            start_key = (m + 0.0 + km, m)  # the start's own heuristic is 0
+            if not ((k1, k2) < start_key or rhs[start] > g[start]):
+                break
+            gu, ru = g[u], rhs[u]
+            m = gu if gu < ru else ru
+            r, c = rc[u]
+            dr, dc = abs(r0 - r), abs(c0 - c)
+            k_new = (m + float(dr if dr > dc else dc) + km, m)
+            if (k1, k2) < k_new:
+                keys[u] = k_new
+                push(queue, (k_new[0], k_new[1], u))
+                continue
+            pop(queue)
+            del keys[u]
+            expansions += 1
+            if gu > ru:
+                g[u] = gu = ru
+                if not passable[u]:
+                    continue
+                through = gu + 1.0
                 for s in nbrs[u]:
-                    if s != self._goal and rhs[s] == self._cost(s, u) + g_old:
+                    if s != goal and passable[s] and through < rhs[s]:
+                        rhs[s] = through
+                        gs = g[s]
+                        if gs != through:  # inconsistent: (re)queue with its key
+                            m = gs if gs < through else through
+                            r, c = rc[s]
+                            dr, dc = abs(r0 - r), abs(c0 - c)
+                            key = (m + float(dr if dr > dc else dc) + km, m)
+                            keys[s] = key
+                            push(queue, (key[0], key[1], s))
+                        elif s in keys:
+                            del keys[s]
+            else:
+                g[u] = INF
+                via = gu + 1.0 if passable[u] else INF
+                for s in nbrs[u]:
+                    if s != goal and rhs[s] == (via if passable[s] else INF):
                         rhs[s] = self._best_rhs(s)
                     self._update_vertex(s)
                 self._update_vertex(u)
+        self.expansions += expansions
 
     def set_blocked(self, cells, blocked: bool) -> None:
         """Mark cells blocked (or free again); edges into and out of them change."""
@@ -249,27 +281,31 @@ class DStarLite:
 
     def path(self) -> list[tuple[int, int]]:
         """Cells from the start to the goal (empty when unreachable); after :meth:`compute`."""
+        return [self._cell(s) for s in self._descent()]
+
+    def _descent(self) -> list[int]:
+        """:meth:`path` as flat cell numbers."""
         if self.cost() == INF:
             return []
-        s, out = self._start, [self._cell(self._start)]
-        g = self._g
+        s, out = self._start, [self._start]
+        g, passable, nbrs, goal = self._g, self._open, self._neighbours, self._goal
         for _ in range(len(self._walkable)):
-            if s == self._goal:
+            if s == goal:
                 return out
             best, nxt = INF, -1
-            for t in self._neighbours[s]:
-                if self._open[t] and g[t] + 1.0 < best:
+            for t in nbrs[s]:
+                if passable[t] and g[t] + 1.0 < best:
                     best, nxt = g[t] + 1.0, t
             if nxt < 0:
                 return []
             s = nxt
-            out.append(self._cell(s))
+            out.append(s)
         raise RuntimeError("D* Lite path did not reach the goal; the search is inconsistent")
 
     def next_cell(self):
         """The first move of :meth:`path`, or None when there is no path."""
-        p = self.path()
-        return p[1] if len(p) > 1 else (p[0] if p else None)
+        p = self._descent()
+        return self._cell(p[1] if len(p) > 1 else p[0]) if p else None
 
 
 @functools.lru_cache(maxsize=8)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -65,7 +66,8 @@ class DStarLitePolicy(Policy):
         if hasattr(self.predictor, "reset"):  # a stochastic predictor draws from this episode
             self.predictor.reset(self.rng)
         self.planner = DStarLite(self.walkable, episode.start, episode.goal)
-        self._blocked = np.zeros(grid.SHAPE, dtype=bool)
+        self._walkable_flat = self.walkable.reshape(-1)
+        self._blocked_flat: list[int] = []  # sorted flat cell numbers
         self._at = tuple(int(v) for v in episode.start)
         self.expansions_per_step: list[int] = []
         self.plan_seconds_per_step: list[float] = []
@@ -74,49 +76,74 @@ class DStarLitePolicy(Policy):
     @property
     def blocked(self) -> np.ndarray:
         """The obstacles D* Lite is planning around now, ``(36, 64)``."""
-        return self._blocked
+        out = np.zeros(_CELLS, dtype=bool)
+        out[self._blocked_flat] = True
+        return out.reshape(grid.SHAPE)
 
     def blocked_cells(self, state) -> np.ndarray:
         """The cells this policy treats as obstacles at ``state``, ``(36, 64)``."""
+        out = np.zeros(_CELLS, dtype=bool)
+        out[self._blocked_now(state)] = True
+        return out.reshape(grid.SHAPE)
+
+    def _blocked_now(self, state) -> np.ndarray:
+        """:meth:`blocked_cells` as sorted flat cell numbers.
+
+        Only the cells within ``horizon`` king moves of the robot can be
+        blocked, at most 120 of the 2,304, so only they are read.
+        """
         if self.predictor is None:
-            return np.zeros(grid.SHAPE, dtype=bool)
+            return _NONE
         if getattr(self.predictor, "uses_history", True):
             ids, past = self.scene.history(state.t)
         else:  # a table of forecasts by step: building the histories would be wasted
             ids = past = None
         occupied = self.predictor.occupancy(past, ped_id=ids, step=state.t)
-        r, c = state.robot
-        window = (slice(grid.N_ROWS - 1 - r, 2 * grid.N_ROWS - 1 - r),
-                  slice(grid.N_COLS - 1 - c, 2 * grid.N_COLS - 1 - c))
-        ring = _RING[window]
-        # Each cell reads the forecast k = ring steps ahead; 1 <= k <= horizon.
-        blocked = occupied.reshape(-1)[_LAYER[window] + _FLAT]
-        blocked &= (ring >= 1) & (ring <= self.horizon)
-        return blocked & self.walkable
+        cells, read = _reach(tuple(state.robot), self.horizon)
+        # Each cell reads the forecast k = (its king moves from the robot) steps ahead.
+        return cells[occupied.reshape(-1)[read] & self._walkable_flat[cells]]
 
     def act(self, state) -> int:
         if tuple(state.robot) != self._at:
             self.planner.move_start(state.robot)
             self._at = tuple(state.robot)
-        blocked = self.blocked_cells(state)
-        changed = blocked != self._blocked
-        self._blocked = blocked
+        now = self._blocked_now(state).tolist()
+        before = self._blocked_flat
+        self._blocked_flat = now
         if self.record:
-            self.blocked_history.append(blocked)
-        before, started = self.planner.expansions, time.perf_counter()
-        if changed.any():
-            # Freed cells first, then the newly blocked (the order D* Lite was fed in).
-            flat = np.flatnonzero(changed)
-            now = blocked.reshape(-1)[flat]
-            self.planner.set_blocked_flat(flat[~now].tolist(), False)
-            self.planner.set_blocked_flat(flat[now].tolist(), True)
+            self.blocked_history.append(self.blocked)
+        expanded, started = self.planner.expansions, time.perf_counter()
+        if now != before:
+            # Freed cells first, then the newly blocked, each in cell order
+            # (the order D* Lite was fed in when whole grids were compared).
+            kept = set(now).intersection(before)
+            self.planner.set_blocked_flat([v for v in before if v not in kept], False)
+            self.planner.set_blocked_flat([v for v in now if v not in kept], True)
         self.planner.compute()
         self.plan_seconds_per_step.append(time.perf_counter() - started)
-        self.expansions_per_step.append(self.planner.expansions - before)
+        self.expansions_per_step.append(self.planner.expansions - expanded)
         nxt = self.planner.next_cell()
         if nxt is None or nxt == tuple(state.robot):
             return 0
         return action_towards(state.robot, nxt)
+
+
+_NONE = np.empty(0, dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=5 * _CELLS)
+def _reach(robot: tuple[int, int], horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cells ``1 .. horizon`` king moves from ``robot`` (sorted flat numbers),
+    and where each reads its layer in a flattened ``(5, 36, 64)`` forecast."""
+    r, c = robot
+    window = (slice(grid.N_ROWS - 1 - r, 2 * grid.N_ROWS - 1 - r),
+              slice(grid.N_COLS - 1 - c, 2 * grid.N_COLS - 1 - c))
+    ring = _RING[window].reshape(-1)
+    cells = np.flatnonzero((ring >= 1) & (ring <= horizon))
+    read = _LAYER[window].reshape(-1)[cells] + cells
+    for table in (cells, read):
+        table.setflags(write=False)
+    return cells, read
 
 
 def replanning_trace(policy: DStarLitePolicy, scene, episodes, walkable=None):
