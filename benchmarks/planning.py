@@ -2,20 +2,23 @@
 plain-loop references, and D* Lite against A* from scratch.
 
     CROWDNAV_DATA=/path/to/data python benchmarks/planning.py \
-        [--authors 975] [--episodes 1000] [--trace 100]
+        [--authors 300] [--episodes 1000] [--trace 100]
 
 Everything on one core (no joblib workers), in one run.  Three Markdown tables:
 
-1. On the first ``--authors`` of the authors' 975 episodes (default all) (horizon 1, open
-   grid): crowdnav's ``evaluate`` with D* Lite + Perfect (forecasts
-   precomputed, and asked every step), against two plain Python loops --
-   the authors' own robot and planner (``crowdnav.authors.replay_robot``,
-   their "cuddly" robot: perfect next-step obstacles in its 8-neighbourhood),
-   and ``plain_loop.py``, crowdnav's protocol written with dicts and sets and
-   the same planner, whose records must equal the evaluator's.  Set-up (data
-   tables, forecasts) is timed with each.
+1. On the first ``--authors`` of the authors' 975 episodes (default 300) (horizon 1,
+   open grid): crowdnav's ``evaluate`` with D* Lite + Perfect as a user calls it
+   (a fitted predictor; the evaluator builds the forecast table itself), with
+   the table built by hand, on a table built before, and with the predictor
+   asked at every step; against two plain Python loops -- the authors' own
+   robot and planner (``crowdnav.authors.replay_robot``, their "cuddly"
+   robot: perfect next-step obstacles in its 8-neighbourhood), and
+   ``plain_loop.py``, crowdnav's protocol written with dicts and sets and the
+   same planner, whose records must equal the evaluator's.  Set-up (data
+   tables, forecasts) is counted with each; the ratio to the authors' loop
+   is printed.
 2. Episodes per second of D* Lite with Perfect and Baseline on held-out
-   episodes, horizons 5 and 1, forecasts precomputed (their time included).
+   episodes, horizons 5 and 1, ``evaluate`` as called (its table included).
 3. Expansions and planning time per step of D* Lite against an A* search from
    scratch on the same obstacles.
 
@@ -62,70 +65,80 @@ def best_of(repeat, runs):
     return out, best
 
 
-def against_plain_loops(scene, perfect, n, repeat):
+def against_plain_loops(scene, n, repeat):
     from crowdnav import authors
 
     episodes = experiment.episodes_by_name("authors", scene, n, 0)
     walkable = episodes.walkable_for(scene)
+    perfect = Perfect().fit(scene.trajectories)
     steps = steps_for(episodes, scene, DEFAULT_STEP_CAP)
-    # Set-ups once each: the authors' crowd is cached after its first load.
+    # Set-ups measured once each: the authors' crowd is cached after its first load.
     setup = {}
-    forecasts, setup["precompute"] = timed(lambda: precompute(perfect, scene, steps))
+    forecasts, setup["table"] = timed(lambda: precompute(perfect, scene, steps))
     _, setup["authors"] = timed(authors.load_crowd)
     (people, ahead), setup["plain"] = timed(lambda: plain_loop.tables(scene, forecasts))
     runs = {
-        "ours": lambda: evaluate(DStarLitePolicy(forecasts, 1), scene, episodes),
-        "asked": lambda: evaluate(DStarLitePolicy(perfect, 1), scene, episodes),
+        # The obvious call: a fitted predictor, nothing precomputed by hand.
+        "call": lambda: evaluate(DStarLitePolicy(Perfect().fit(scene.trajectories), horizon=1),
+                                 scene, episodes, n_jobs=1),
+        "explicit": lambda: evaluate(DStarLitePolicy(precompute(perfect, scene, steps), 1),
+                                     scene, episodes),
+        "lookup": lambda: evaluate(DStarLitePolicy(forecasts, 1), scene, episodes),
+        "asked": lambda: evaluate(DStarLitePolicy(perfect, 1), scene, episodes,
+                                  precompute=False),
         "plain": lambda: plain_loop.run(scene, episodes, walkable, people, ahead, 1),
         "authors": lambda: authors.replay_robot("cuddly", 1.0, 0, episodes=range(n),
                                                 split=False),
     }
     out, loop = best_of(repeat, runs)
-    ours = out["ours"]
-    same = (pd.DataFrame(out["plain"], columns=ours.columns).equals(ours)
-            and out["asked"].equals(ours))
-    rows = [
-        ("crowdnav `evaluate`, D* Lite + Perfect, forecasts precomputed", "ours",
-         setup["precompute"]),
-        ("crowdnav `evaluate`, D* Lite + Perfect asked every step", "asked", 0.0),
+    call = out["call"]
+    same = (pd.DataFrame(out["plain"], columns=call.columns).equals(call)
+            and all(out[k].equals(call) for k in ("explicit", "lookup", "asked")))
+    rows = [  # label, run, set-up timed apart from the run
+        ("crowdnav `evaluate(DStarLitePolicy(Perfect().fit(...), horizon=1), ...)` as called",
+         "call", 0.0),
+        ("crowdnav `precompute` + `evaluate` (the table built by hand, inside the run)",
+         "explicit", 0.0),
+        ("crowdnav `evaluate` alone on a table built before", "lookup", setup["table"]),
+        ("crowdnav `evaluate(..., precompute=False)`: Perfect asked at every step", "asked",
+         0.0),
         ("plain loop of crowdnav's protocol (`plain_loop.py`, same planner)", "plain",
-         setup["precompute"] + setup["plain"]),
+         setup["table"] + setup["plain"]),
         ("the authors' robot and D* Lite (`crowdnav.authors`, cuddly)", "authors",
          setup["authors"]),
     ]
-    print(f"The first {n} of the authors' episodes, horizon 1, open grid, best of {repeat} "
-          "interleaved runs; records of crowdnav and of the plain loop of its protocol "
-          f"identical: {same}")
+    # Conservative: the authors' loop without the loading of its crowd.
+    authors_run = loop["authors"]
+    print(f"The first {n} of the authors' episodes, horizon 1, open grid, one core, best of "
+          f"{repeat} interleaved runs; the records of every crowdnav row and of the plain "
+          f"loop of its protocol identical: {same}")
     print()
-    print("| run | set-up (s) | episodes (s) | episodes/s (episodes only) | "
-          "crowdnav's speed-up, episodes only | with set-up |")
-    print("|---|---:|---:|---:|---:|---:|")
-    base, base_total = loop["ours"], loop["ours"] + setup["precompute"]
+    print("| run | set-up apart (s) | run (s) | episodes/s, set-up included | "
+          "x the authors' loop (its run alone) |")
+    print("|---|---:|---:|---:|---:|")
     for label, key, setup_seconds in rows:
-        print(f"| {label} | {setup_seconds:.2f} | {loop[key]:.2f} | {n / loop[key]:.1f} | "
-              f"{loop[key] / base:.1f}x | {(loop[key] + setup_seconds) / base_total:.1f}x |")
+        total = loop[key] + setup_seconds
+        print(f"| {label} | {setup_seconds:.2f} | {loop[key]:.2f} | {n / total:.0f} | "
+              f"{authors_run / total:.1f}x |")
     print()
-    print("The speed-up is the row's time over crowdnav's (first row); the set-up is "
-          "precomputing the forecasts (crowdnav; the plain loop also turns them into sets) "
-          "or loading the authors' crowd.")
+    print(f"The call as a user writes it runs {authors_run / loop['call']:.1f}x as many "
+          "episodes per second as the authors' loop: the call with its set-up (the forecast "
+          "table is built inside it), the authors' loop without the loading of its crowd.")
+    return perfect
 
 
 def held_out_rates(scene, perfect, n, seed):
     episodes = experiment.held_out_episodes(scene, n, seed=seed)
-    steps = steps_for(episodes, scene, DEFAULT_STEP_CAP)
     print()
-    print(f"{len(episodes)} held-out episodes, forecasts precomputed as the notebooks do "
-          "(their time included):")
+    print(f"{len(episodes)} held-out episodes, `evaluate` as called (its forecast table "
+          "included):")
     print()
     print("| policy | horizon | episodes/s | steps/s | delay (%) | MRP |")
     print("|---|---:|---:|---:|---:|---:|")
-    tables = {}
     for name, predictor in [("Perfect", perfect), ("Baseline", Baseline())]:
-        tables[name], setup = timed(lambda p=predictor: precompute(p, scene, steps))
         for horizon in (5, 1):
-            policy = DStarLitePolicy(tables[name], horizon)
+            policy = DStarLitePolicy(predictor, horizon)
             records, seconds = timed(lambda p=policy: evaluate(p, scene, episodes, n_jobs=1))
-            seconds += setup
             s = summarise(records)
             print(f"| D* Lite + {name} | {horizon} | {len(episodes) / seconds:.1f} | "
                   f"{records['steps'].sum() / seconds:.0f} | {s['delay (%)']:.2f} | "
@@ -153,7 +166,7 @@ def dstar_against_astar(scene, perfect, episodes):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--authors", type=int, default=975, help="authors' episodes, table 1")
+    parser.add_argument("--authors", type=int, default=300, help="authors' episodes, table 1")
     parser.add_argument("--episodes", type=int, default=1000, help="held-out episodes, table 2")
     parser.add_argument("--trace", type=int, default=100, help="episodes for the D*/A* table")
     parser.add_argument("--seed", type=int, default=0)
@@ -161,12 +174,12 @@ def main():
     args = parser.parse_args()
 
     scene = experiment.load_scene()
-    perfect = Perfect().fit(scene.trajectories)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}; one core")
     print()
+    perfect = Perfect().fit(scene.trajectories)
     if args.authors:
-        against_plain_loops(scene, perfect, args.authors, args.repeat)
+        against_plain_loops(scene, args.authors, args.repeat)
     episodes = held_out_rates(scene, perfect, args.episodes, args.seed) if args.episodes else None
     if args.trace:
         episodes = episodes or experiment.held_out_episodes(scene, args.trace, seed=args.seed)

@@ -142,6 +142,20 @@ class Scene:
             table.setflags(write=False)
         return tables
 
+    @cached_property
+    def _taken(self) -> np.ndarray:
+        """``(n_steps, 36 * 64)`` booleans: which cells hold someone at each step.
+
+        The simulator asks one cell of it per step (is anyone where the robot
+        lands, or was anyone there before?), a lookup instead of a
+        comparison with everyone present.
+        """
+        bounds, _, _, flat = self._by_step
+        taken = np.zeros((self.n_steps, grid.N_ROWS * grid.N_COLS), dtype=bool)
+        taken[np.repeat(np.arange(self.n_steps), np.diff(bounds[:self.n_steps + 1])), flat] = True
+        taken.setflags(write=False)
+        return taken
+
     def pedestrians(self, t: int) -> tuple[np.ndarray, np.ndarray]:
         """Ids (sorted) and cells of the pedestrians present at step ``t``
         (read-only views)."""
@@ -246,8 +260,7 @@ class Simulator:
         self.reached = self.done
         self.timeout = False
         self.refused_moves = 0
-        self._peds = self.scene.pedestrians(self.t)
-        self._flat = self.scene.flat_cells(self.t)
+        self._taken = self.scene._taken
         return self.state()
 
     def state(self) -> State:
@@ -284,19 +297,18 @@ class Simulator:
         raise AssertionError("unreachable")  # pragma: no cover
 
     def _advance(self, after) -> Collisions:
-        before_ids, before_cells = self._peds
-        before_flat = self._flat
-        self.t += 1
+        before = self.t
+        self.t = now = before + 1
         self.steps += 1
-        ids, cells = self._peds = self.scene.pedestrians(self.t)
-        self._flat = flat = self.scene.flat_cells(self.t)
         # Most steps collide with nobody: nobody ends in the robot's new cell
         # and (for a swap) nobody stood in it before.  Only the rest are
         # classified in full.
         target = after[0] * grid.N_COLS + after[1]
         moved = after != self.robot
-        if (target == flat).any() or (moved and (target == before_flat).any()):
-            hits = classify_collisions(self.robot, after, before_ids, before_cells, ids, cells)
+        taken = self._taken
+        if (now < len(taken) and taken[now, target]) or (moved and taken[before, target]):
+            hits = classify_collisions(self.robot, after, *self.scene.pedestrians(before),
+                                       *self.scene.pedestrians(now))
             self.collisions = self.collisions + hits
         else:
             hits = _NO_COLLISION

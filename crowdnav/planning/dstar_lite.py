@@ -80,6 +80,10 @@ class DStarLite:
         self._queue: list = []
         self._key: dict[int, tuple[float, float]] = {}  # cells in the queue, with their key
         self._km = 0.0
+        # The last descent (see _descent) and the search it was read from: any
+        # change of g, rhs or the open cells starts a new search generation.
+        self._generation = 0
+        self._last_descent: tuple[int, list[int]] = (-1, [])
         self.expansions = 0
         self._rhs[self._goal] = 0.0
         self._push(self._goal, (self._h(self._start, self._goal), 0.0))
@@ -216,6 +220,8 @@ class DStarLite:
                     self._update_vertex(s)
                 self._update_vertex(u)
         self.expansions += expansions
+        if expansions:
+            self._generation += 1
 
     def set_blocked(self, cells, blocked: bool) -> None:
         """Mark cells blocked (or free again); edges into and out of them change."""
@@ -243,6 +249,7 @@ class DStarLite:
             self._edges_changed(v, freed=not blocked)
 
     def _edges_changed(self, v: int, freed: bool) -> None:
+        self._generation += 1
         g, rhs = self._g, self._rhs
         affected = (*self._neighbours[v], v)
         if freed:
@@ -281,16 +288,33 @@ class DStarLite:
 
     def path(self) -> list[tuple[int, int]]:
         """Cells from the start to the goal (empty when unreachable); after :meth:`compute`."""
-        return [self._cell(s) for s in self._descent()]
+        return [self._cell(s) for s in list(self._descent())]
 
     def _descent(self) -> list[int]:
-        """:meth:`path` as flat cell numbers."""
+        """:meth:`path` as flat cell numbers.
+
+        The descent from a cell depends on nothing but that cell, ``g`` and
+        the open cells, so while the search is unchanged the path from a
+        cell of the last one is the rest of it: a robot that walks its path
+        through a step where nothing changed reads it again instead of
+        walking down the grid anew.
+        """
         if self.cost() == INF:
             return []
-        s, out = self._start, [self._start]
+        start = self._start
+        generation, last = self._last_descent
+        if generation == self._generation and last:
+            if last[0] == start:
+                return last
+            if len(last) > 1 and last[1] == start:
+                out = last[1:]
+                self._last_descent = (generation, out)
+                return out
+        s, out = start, [start]
         g, passable, nbrs, goal = self._g, self._open, self._neighbours, self._goal
         for _ in range(len(self._walkable)):
             if s == goal:
+                self._last_descent = (self._generation, out)
                 return out
             best, nxt = INF, -1
             for t in nbrs[s]:
