@@ -145,12 +145,12 @@ def histories_of_steps(trajectories, steps) -> tuple[np.ndarray, np.ndarray, np.
     return index, trajectories.ped_id[trajectory], trajectories.xy[row[:, None] - back]
 
 
-def _declares_rowwise(predictor) -> bool:
-    """Whether the class that defines ``predict`` also says it is row-wise (a
+def _declares(predictor, flag: str) -> bool:
+    """Whether the class that defines ``predict`` also sets ``flag`` (a
     subclass that redefines ``predict`` does not inherit the promise)."""
     for cls in type(predictor).__mro__:
         if "predict" in vars(cls):
-            return bool(vars(cls).get("rowwise", False))
+            return bool(vars(cls).get(flag, False))
     return False
 
 
@@ -177,6 +177,10 @@ class Predictor:
     rowwise = False
     """Each pedestrian's forecast depends on its own history alone (not on
     the others present), so many steps can be predicted in one call."""
+    by_step = False
+    """``predict`` groups the pedestrians it is given by their ``step`` and
+    forecasts each group as if asked alone, so it too can be asked about
+    many steps in one call."""
     precomputable = True
     """Whether its forecast for a step depends on that step alone (through
     the pedestrians' histories, ids and the step), so that one table by step
@@ -230,15 +234,17 @@ class Predictor:
         Notes
         -----
         The default serves a predictor that is ``rowwise`` (each
-        pedestrian's forecast depends on its own history alone, declared by
-        the class that defines ``predict``) and keeps the default
+        pedestrian's forecast depends on its own history alone) or
+        ``by_step`` (declared by the class that defines ``predict``) and
+        keeps the default
         :meth:`occupancy`: it predicts :data:`TABLE_BLOCK` steps' pedestrians
         per call and rasterises them with
         :func:`occupancy_from_paths_of_steps`.  Others return None unless
         they override this method (:class:`~crowdnav.predictors.Perfect`,
         :class:`~crowdnav.predictors.Baseline`).
         """
-        if not (_declares_rowwise(self) and type(self).occupancy is Predictor.occupancy):
+        many_steps = _declares(self, "rowwise") or _declares(self, "by_step")
+        if not (many_steps and type(self).occupancy is Predictor.occupancy):
             return None
         self._check_fitted()
         steps = np.asarray(steps, dtype=np.int64)
@@ -246,8 +252,8 @@ class Predictor:
         for lo in range(0, len(steps), TABLE_BLOCK):
             block = steps[lo:lo + TABLE_BLOCK]
             index, ids, past = histories_of_steps(scene.trajectories, block)
-            # Row-wise: predicting many steps' pedestrians together gives each
-            # the numbers of predicting its step alone.
+            # Row-wise or by step: predicting many steps' pedestrians together
+            # gives each the numbers of predicting its step alone.
             future = self.predict(_check_past(past), ped_id=ids, step=block[index])
             out[lo:lo + len(block)] = pack(
                 occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))

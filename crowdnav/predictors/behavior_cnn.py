@@ -169,6 +169,9 @@ class BehaviorCNN(Predictor):
 
     name = "BehaviorCNN"
     needs_fit = True
+    by_step = True
+    """``predict`` forecasts each step's scene apart (see above), so the
+    evaluator's table of many steps is built with few calls."""
 
     def __init__(self, filters: int = 64, epochs: int = 6, batch_size: int = 16,
                  lr: float = 1e-3, patience: int = 2, seed: int = 0):

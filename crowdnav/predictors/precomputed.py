@@ -127,10 +127,12 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
 
     A predictor with a vectorised :meth:`~crowdnav.predictors.Predictor.occupancy_table`
     (:class:`~crowdnav.predictors.Perfect`, :class:`~crowdnav.predictors.Baseline`,
-    and the row-wise :class:`~crowdnav.predictors.ConstantVelocity` and
-    :class:`~crowdnav.predictors.RandomForest`) builds the whole table in
-    one pass; any other is asked step by step, as the policies call it,
-    ``occupancy(past, ped_id=ids, step=t)`` with ``scene.history(t)``.
+    the row-wise :class:`~crowdnav.predictors.ConstantVelocity` and
+    :class:`~crowdnav.predictors.RandomForest`, and
+    :class:`~crowdnav.predictors.BehaviorCNN`, asked about 512 steps per
+    call) builds the whole table in few passes; any other is asked step by
+    step, as the policies call it, ``occupancy(past, ped_id=ids, step=t)``
+    with ``scene.history(t)``.
     Either way the forecasts are the predictor's own, bit for bit.
 
     Parameters
@@ -162,19 +164,20 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
     first = int(wanted[0]) if len(wanted) else (steps.start if isinstance(steps, range) else 0)
     span = int(wanted[-1]) - first + 1 if len(wanted) else 0
     packed = np.zeros((span, PACKED_BYTES), dtype=np.uint8)
-    table = (predictor.occupancy_table(scene, wanted)
-             if hasattr(predictor, "occupancy_table") else None)
-    if table is None:
-        asked = wanted
-        if progress:
-            from tqdm.auto import tqdm
+    with _one_torch_thread():
+        table = (predictor.occupancy_table(scene, wanted)
+                 if hasattr(predictor, "occupancy_table") else None)
+        if table is None:
+            asked = wanted
+            if progress:
+                from tqdm.auto import tqdm
 
-            asked = tqdm(asked, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
-        table = np.zeros((len(wanted), PACKED_BYTES), dtype=np.uint8)
-        with _one_torch_thread():
+                asked = tqdm(asked, desc=f"forecasts of {getattr(predictor, 'name', 'predictor')}")
+            table = np.zeros((len(wanted), PACKED_BYTES), dtype=np.uint8)
             for i, t in enumerate(asked):
                 ids, past = scene.history(int(t))
-                table[i] = np.packbits(predictor.occupancy(past, ped_id=ids, step=int(t)).ravel())
+                occupied = predictor.occupancy(past, ped_id=ids, step=int(t))
+                table[i] = np.packbits(occupied.ravel())
     packed[wanted - first] = table
     known = None
     if len(wanted) != span:
