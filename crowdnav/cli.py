@@ -73,8 +73,6 @@ def _evaluate(args) -> int:
     from crowdnav import experiment, parallel
     from crowdnav.evaluate import evaluate, summarise
     from crowdnav.policies import DStarLitePolicy, Policy
-    from crowdnav.predictors.precomputed import precompute, steps_for
-    from crowdnav.sim import DEFAULT_STEP_CAP
 
     if args.policy not in ("dstar", "sacadrl", "grid-sacadrl") and ":" not in args.policy:
         raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, grid-sacadrl, "
@@ -119,9 +117,6 @@ def _evaluate(args) -> int:
         predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
                                               Path(args.model) if args.model else None,
                                               args.radius)
-        if predictor is not None:  # same forecasts, asked once per step (see precomputed.py)
-            predictor = precompute(predictor, scene, steps_for(episodes, scene, DEFAULT_STEP_CAP),
-                                   progress=not args.quiet)
         policy = DStarLitePolicy(predictor, horizon=args.horizon)
     with config:
         records = evaluate(policy, scene, episodes, n_jobs=args.n_jobs, seed=args.seed,
