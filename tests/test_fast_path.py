@@ -176,3 +176,30 @@ def test_a_predictor_that_is_not_precomputable_is_asked_at_every_step(setting):
     counting = Counting()
     records = evaluate(DStarLitePolicy(counting, 1), scene, episodes)
     assert counting.calls == records["steps"].sum()
+
+
+def test_behavior_cnn_predicts_on_one_thread_what_two_threads_compute(setting):
+    import torch
+
+    from crowdnav.features import make_windows
+    from crowdnav.predictors import BehaviorCNN
+    from crowdnav.predictors.behavior_cnn import _scenes, decode, encode
+
+    scene = setting[0]
+    windows = make_windows(scene.trajectories)
+    cnn = BehaviorCNN(filters=8, epochs=1, seed=0).fit_windows(windows.sample(40, 0))
+    test = windows.sample(40, 1)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        want = np.empty((len(test), N_FUTURE, 2))
+        with torch.no_grad():  # the forward passes on the caller's two threads
+            for group in _scenes(test.step):
+                volume, _, _ = encode(test.past[group])
+                output = cnn.network(torch.tensor(volume[None]))[0].numpy()
+                want[group] = decode(output, test.past[group])
+        got = cnn.predict(test.past, ped_id=test.ped_id, step=test.step)
+        assert torch.get_num_threads() == 2  # the caller's setting is back
+    finally:
+        torch.set_num_threads(before)
+    np.testing.assert_array_equal(got, want)

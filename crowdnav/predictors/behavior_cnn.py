@@ -280,11 +280,20 @@ class BehaviorCNN(Predictor):
         steps = np.zeros(len(past), int) if step is None else np.broadcast_to(
             np.asarray(step), (len(past),))
         self.network.eval()
-        with torch.no_grad():
-            for scene in _scenes(steps):
-                volume, _, _ = encode(past[scene])
-                output = self.network(torch.tensor(volume[None]))[0].numpy()
-                out[scene] = decode(output, past[scene])
+        # One scene is one small forward pass: on one thread, as it trains.  A
+        # second thread beside other work on the machine stalls every layer
+        # (300 test windows: 2.2 s on one thread, 55-80 s on two with two
+        # trainings running), and the outputs are the same (a test checks it).
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.no_grad():
+                for scene in _scenes(steps):
+                    volume, _, _ = encode(past[scene])
+                    output = self.network(torch.tensor(volume[None]))[0].numpy()
+                    out[scene] = decode(output, past[scene])
+        finally:
+            torch.set_num_threads(threads)
         return out
 
     def save(self, path):
