@@ -9,7 +9,6 @@ in one file and implement ``predict`` (and ``fit`` if it learns).
 
 from crowdnav.predictors.base import NotFittedError, Predictor, occupancy_from_paths
 from crowdnav.predictors.baseline import Baseline
-from crowdnav.predictors.behavior_cnn import BehaviorCNN
 from crowdnav.predictors.constant_velocity import ConstantVelocity
 from crowdnav.predictors.noisy_oracle import NoisyOracle
 from crowdnav.predictors.perfect import Perfect
@@ -29,3 +28,14 @@ __all__ = [
     "occupancy_from_paths",
     "precompute",
 ]
+
+
+def __getattr__(name):
+    # Behavior-CNN needs torch, whose import takes seconds; it is imported
+    # when first asked for, so that the rest of the package (and the
+    # evaluator, which imports it) starts without it.
+    if name == "BehaviorCNN":
+        from crowdnav.predictors.behavior_cnn import BehaviorCNN
+
+        return BehaviorCNN
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
