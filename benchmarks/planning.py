@@ -70,6 +70,13 @@ def against_plain_loops(scene, n, repeat):
 
     episodes = experiment.episodes_by_name("authors", scene, n, 0)
     walkable = episodes.walkable_for(scene)
+    def call():  # the obvious call: a fitted predictor, nothing precomputed by hand
+        return evaluate(DStarLitePolicy(Perfect().fit(scene.trajectories), horizon=1), scene,
+                        episodes, n_jobs=1)
+
+    # First, as a fresh process meets it: the scene's step index, the planner's
+    # neighbour table and the recording's cells are built inside this call.
+    _, cold = timed(call)
     perfect = Perfect().fit(scene.trajectories)
     steps = steps_for(episodes, scene, DEFAULT_STEP_CAP)
     # Set-ups measured once each: the authors' crowd is cached after its first load.
@@ -78,9 +85,7 @@ def against_plain_loops(scene, n, repeat):
     _, setup["authors"] = timed(authors.load_crowd)
     (people, ahead), setup["plain"] = timed(lambda: plain_loop.tables(scene, forecasts))
     runs = {
-        # The obvious call: a fitted predictor, nothing precomputed by hand.
-        "call": lambda: evaluate(DStarLitePolicy(Perfect().fit(scene.trajectories), horizon=1),
-                                 scene, episodes, n_jobs=1),
+        "call": call,
         "explicit": lambda: evaluate(DStarLitePolicy(precompute(perfect, scene, steps), 1),
                                      scene, episodes),
         "lookup": lambda: evaluate(DStarLitePolicy(forecasts, 1), scene, episodes),
@@ -123,7 +128,9 @@ def against_plain_loops(scene, n, repeat):
     print()
     print(f"The call as a user writes it runs {authors_run / loop['call']:.1f}x as many "
           "episodes per second as the authors' loop: the call with its set-up (the forecast "
-          "table is built inside it), the authors' loop without the loading of its crowd.")
+          "table is built inside it), the authors' loop without the loading of its crowd. "
+          f"Its first call in the process took {cold:.2f} s ({n / cold:.0f} episodes/s, "
+          f"{authors_run / cold:.1f}x).")
     return perfect
 
 
