@@ -14,22 +14,24 @@ import pytest
 
 from crowdnav import experiment
 from crowdnav.pinned import pinned_behavior_cnn
-from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
 from crowdnav.training import behavior_cnn as cnn_training
 from crowdnav.training import manifest, ppo
 
 ENTRIES = manifest.read_manifest()
 CNNS = sorted(n for n, e in ENTRIES.items() if e["kind"] == "behavior-cnn")
 GRIDS = sorted(n for n, e in ENTRIES.items() if e["kind"] == "grid-sacadrl")
+ROBOTS = sorted(n for n, e in ENTRIES.items() if e["kind"] in ppo.ROBOTS)
 LOSS_RTOL = 1e-4
 
 
 def test_every_learned_model_is_pinned():
     assert CNNS == ["behavior_cnn_random_split", "behavior_cnn_time_split"]
-    seeds = sorted({ENTRIES[n]["seed"] for n in GRIDS})
-    assert len(seeds) >= 3, "Grid-SA-CADRL is pinned for three seeds"
-    for seed in seeds:
-        assert {f"grid_sacadrl_seed{seed}", f"grid_sacadrl_seed{seed}_1000"} <= set(GRIDS)
+    for kind in ppo.ROBOTS:
+        prefix = kind.replace("-", "_")
+        seeds = sorted({e["seed"] for e in ENTRIES.values() if e["kind"] == kind})
+        assert len(seeds) >= 3, f"{kind} is pinned for three seeds"
+        for seed in seeds:
+            assert {f"{prefix}_seed{seed}", f"{prefix}_seed{seed}_1000"} <= set(ENTRIES)
     for name, item in ENTRIES.items():
         manifest.verify_file(name)  # sha256 as recorded
         assert {"command", "seed", "data_digest", "crowdnav_commit", "wall_seconds",
@@ -48,16 +50,20 @@ def test_pinned_behavior_cnn_gives_its_recorded_loss(name, real_data_home):
     assert check["loss"] == pytest.approx(item["check"]["loss"], rel=LOSS_RTOL)
 
 
-@pytest.mark.parametrize("name", GRIDS)
-def test_pinned_grid_sacadrl_drives_as_recorded(name, real_data_home):
+@pytest.fixture(scope="module")
+def scene(real_data_home):
+    return experiment.load_scene(real_data_home)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_pinned_rl_robot_drives_as_recorded(name, scene, real_data_home):
     item = ENTRIES[name]
-    scene = experiment.load_scene(real_data_home)
     config = ppo.PPOTraining(
-        seed=item["seed"], n_validation=item["settings"]["n_validation"],
+        seed=item["seed"], robot=item["kind"], n_validation=item["settings"]["n_validation"],
         validation_seed=item["settings"]["validation_seed"])
     sample = ppo.validation_episodes(scene, config, real_data_home,
                                                n=item["check"]["episodes"])
-    policy = GridSACADRLPolicy.load(manifest.verify_file(name))
+    policy = ppo.ROBOTS[item["kind"]].code.POLICY.load(manifest.verify_file(name))
     check = ppo.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
     np.testing.assert_allclose(check["first_logits"], item["check"]["first_logits"],
                                atol=item["check"]["logits_atol"])
