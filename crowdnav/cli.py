@@ -43,6 +43,9 @@ def _fetch(args) -> int:
 
 def _train(args) -> int:
     from crowdnav.training import behavior_cnn as cnn_training
+    from crowdnav.training import manifest
+
+    manifest.current_commit()  # the code this command loaded, before the checkout moves on
 
     if args.name == "behavior-cnn":
         given = [f"--{k.replace('_', '-')}" for k in ("seeds", "backend", "scheduler")
@@ -85,8 +88,8 @@ def _trained_line(name: str, item: dict) -> str:
     stopped = item["stopped"]
     where = f"epoch {stopped['epoch']}" if "epoch" in stopped else \
         f"{stopped['episodes']} episodes"
-    state = "converged" if stopped["converged"] else "NOT converged"
-    return (f"{name}: {state} ({stopped['reason']}) at {where}, "
+    state = "converged" if stopped["converged"] else f"NOT converged ({stopped['reason']})"
+    return (f"{name}: {state} at {where}, "
             f"{item['processor_seconds'] / 60:.1f} processor-min; wrote {item['file']}")
 
 

@@ -94,9 +94,20 @@ def _locked(handle):
         fcntl.flock(handle, fcntl.LOCK_UN)
 
 
+_LOADED_COMMIT: list = []
+
+
 def current_commit() -> str:
-    """The crowdnav commit of this checkout (``+dirty`` for uncommitted changes
-    under ``crowdnav/``); a training reads it when it starts."""
+    """The crowdnav commit of the code this process runs: the checkout's commit
+    (``+dirty`` for uncommitted changes under ``crowdnav/``) when it was first
+    asked, so every seed a process trains names the code it loaded, even if the
+    checkout moves on meanwhile."""
+    if not _LOADED_COMMIT:
+        _LOADED_COMMIT.append(_checkout_commit())
+    return _LOADED_COMMIT[0]
+
+
+def _checkout_commit() -> str:
     root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
