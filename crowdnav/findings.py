@@ -232,3 +232,192 @@ def learning_curve(log: pd.DataFrame, snapshot: int, stats=("SP", "MRP", "delay 
                      f"{_span(values)}{unit}: it {settled})")
     return (f"From {_n(at['episodes'], 4)} training episodes to {_n(end['episodes'], 4)}, "
             + "; ".join(parts) + ".")
+
+
+# --------------------------------------------------------------------------
+# The frame of every notebook: its scale at the top, its findings at the end.
+
+PAPER_EPISODES = 1000
+"""Table I's episode count (paper, section V-B), against which a run's scale
+is judged."""
+
+
+def is_paper_scale(n_episodes: int) -> bool:
+    """Whether a run of ``n_episodes`` is at the paper's scale, so that its
+    counts can stand beside Table I's."""
+    return int(n_episodes) >= PAPER_EPISODES
+
+
+def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
+    """The line an executed notebook opens with: which scale it ran at.
+
+    Parameters
+    ----------
+    smoke : bool
+        The notebook's ``smoke`` parameter.
+    sizes : dict, optional
+        ``{what: how many}`` this run used (episodes, windows, resamples, ...),
+        shown as they are.
+    """
+    used = "; ".join(f"{k}: {_n(v, 6) if isinstance(v, (int, float)) else v}"
+                     for k, v in (sizes or {}).items())
+    used = f" This run: {used}." if used else ""
+    if smoke:
+        return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`): small "
+                "training sets and a handful of episodes, to check that the code runs end to "
+                "end. Its numbers are not the paper's scale; they are not comparable with the "
+                f"paper's and are not compared with them here.{used}")
+    return f"> **Full run** at the scale of the paper.{used}"
+
+
+def budget_label(name: str, n_episodes: int, paper_budget: int = PAPER_EPISODES) -> str:
+    """A trained model's row label from its configuration: ``name, N episodes``,
+    with "(the paper's budget)" only when ``N`` is the paper's."""
+    label = f"{name}, {int(n_episodes)} episodes"
+    return label + " (the paper's budget)" if int(n_episodes) == paper_budget else label
+
+
+def bullets(lines) -> str:
+    """Markdown bullets, one per finding."""
+    return "\n".join(f"* {line}" for line in lines)
+
+
+def data(counts: pd.DataFrame, sweep: pd.DataFrame, splits: pd.DataFrame,
+         min_visitors: int = 5) -> str:
+    """Notebook 01, "What we found": the counts beside the paper, the walkable
+    mask and the splits.
+
+    ``counts``: :func:`crowdnav.stats.dataset_counts`; ``sweep``:
+    :func:`crowdnav.stats.walkable_sweep`; ``splits``: the split sizes table
+    (rows ``train, val, test``; a ``time split (steps)`` column of ``a-b``).
+    """
+    c = counts.set_index("quantity")
+    kept = c.loc["kept with >= 10 points"]
+    step_x, step_y = (c.loc[f"mean step {a} (px)"] for a in ("dx", "dy"))
+    sweep = sweep.set_index("min_visitors")
+    cells = sweep["walkable cells"].astype(float)
+    chosen = sweep.loc[min_visitors]
+    first, last = (int(v) for v in str(splits.loc["test", "time split (steps)"]).split("-"))
+    lines = [
+        f"{_n(c.loc['trajectories', 'crowdnav'], 6)} trajectories, "
+        f"{_n(kept['crowdnav'], 6)} with at least 10 points (the paper: "
+        f"{_n(kept['paper'], 6)}).",
+        f"A pedestrian moves {_n(step_x['crowdnav'])} px by {_n(step_y['crowdnav'])} px per "
+        f"step on average (the paper: {_n(step_x['paper'])} by {_n(step_y['paper'])}): less "
+        "than one 30 px cell, and much less far from the camera.",
+        f"With `min_visitors` = {min_visitors}, {_n(chosen['walkable cells'], 6)} cells "
+        f"({_n(chosen['walkable (%)'], 3)}% of the grid) are walkable; over the sweep the count "
+        f"ranges {_n(cells.min(), 6)}-{_n(cells.max(), 6)} cells.",
+        f"The time split's test part, where every navigation episode starts, covers steps "
+        f"{first}-{last} ({(last - first) * 0.8 / 60:.1f} minutes) with "
+        f"{_n(splits.loc['test', 'time split (trajectories)'], 6)} trajectories.",
+    ]
+    return bullets(lines)
+
+
+def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
+                   summary: pd.DataFrame) -> str:
+    """Notebook 02, "What we found", from its window counts and its feature
+    summary (``DataFrame.describe().T`` of the 31 features, indexed by name)."""
+    speed = summary.loc["s_mean"]
+    lines = [
+        f"{_n(n_windows, 7)} windows from {_n(n_trajectories, 6)} trajectories, a median of "
+        f"{_n(windows_per_ped, 4)} per pedestrian.",
+        f"The mean step length is {_n(speed['mean'])} cells per step (median "
+        f"{_n(speed['50%'])}): most people cross less than a cell each step, so the grid "
+        "blurs slow walkers into standing ones.",
+        f"31 features per window ({len(summary)} in the summary): positions, step lengths, "
+        "speeds and angles, all from the five past positions.",
+    ]
+    return bullets(lines)
+
+
+def predictions_found(errors: pd.DataFrame) -> str:
+    """Notebook 03, "What we found": the best predictor of each protocol by
+    the paper's formula, the forest beside constant velocity, and the
+    paper's "0.27" as a skill score.
+
+    ``errors``: as in :func:`prediction_errors`.
+    """
+    nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
+    skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
+    lines = []
+    for p in dict.fromkeys(errors["protocol"]):
+        ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
+        lines.append(f"On the {p}, the smallest NMSE is {ranked.index[0]}'s "
+                     f"({_n(ranked.iloc[0])}), the largest {ranked.index[-1]}'s "
+                     f"({_n(ranked.iloc[-1])}).")
+    if {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
+        p = nmse.columns[0]
+        rf, cv = nmse.loc["RandomForest", p], nmse.loc["ConstantVelocity", p]
+        verb = "beats" if rf < cv else "does not beat"
+        lines.append(f"The random forest {verb} constant velocity, which learns nothing "
+                     f"({_n(rf)} against {_n(cv)} on the {p}).")
+        lines.append(f"The forest's skill score is {_n(skill.loc['RandomForest', p])}; the "
+                     "paper's \"0.27\" is a skill score too (the authors' code), not the "
+                     "formula it names.")
+    return bullets(lines)
+
+
+def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
+    """Notebook 04, "What we found": the D* Lite rows on the held-out episodes
+    and the cost of replanning.
+
+    ``held_out``: :func:`crowdnav.evaluate.summarise` rows by predictor;
+    ``replanning``: mean expansions per step, rows ``D* Lite (incremental)``
+    and ``A* (from scratch)``.
+    """
+    rows = held_out.drop(index=[n for n in held_out.index if n.startswith("none")])
+    rows = rows.astype(float)
+    caused = (rows["SP"] + rows["MRP"]).sort_values()
+    delay = rows["delay (%)"].sort_values()
+    mean = replanning["mean expansions per step"].astype(float)
+    ratio = mean.loc["A* (from scratch)"] / max(mean.loc["D* Lite (incremental)"], 1e-9)
+    n = int(rows["episodes"].iloc[0])
+    lines = [
+        f"Over {plural(n)}, the fewest collisions the robot causes (SP + MRP) come with "
+        f"{caused.index[0]} ({_n(caused.iloc[0])}), the most with {caused.index[-1]} "
+        f"({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
+        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"Even perfect prediction leaves {_n(rows.loc['Perfect', 'swaps'])} swaps and "
+        f"{_n(rows.loc['Perfect', 'SR'])} SR: blocking predicted cells does not stop people "
+        "walking into a waiting robot, or trading places with it.",
+        f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
+        "the same path costs.",
+    ]
+    return bullets(lines)
+
+
+def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
+    """Notebook 05, "What we found": Table I's held-out block and the ladder.
+
+    ``table_one``: :func:`crowdnav.results.table` rows indexed by ``(episode
+    set, method)``; ``ladder``: :func:`crowdnav.ladder.summarise`.
+    """
+    held = table_one.loc["held-out"].astype(float, errors="ignore")
+    caused = (held["SP"].astype(float) + held["MRP"].astype(float)).sort_values()
+    delay = held["delay (%)"].astype(float).sort_values()
+    lines = [
+        f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
+        f"{caused.index[0]} ({_n(caused.iloc[0])}) and the most with {caused.index[-1]} "
+        f"({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
+        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+    ]
+    rungs = sorted(set(ladder["rung"]))
+    moved = []
+    for before, after in zip(rungs, rungs[1:]):
+        a = ladder[ladder.rung == before].set_index("robot")
+        b = ladder[ladder.rung == after].set_index("robot")
+        for robot in a.index.intersection(b.index):
+            if not a.loc[robot, "collisions low"] <= b.loc[robot, "collisions"] \
+                    <= a.loc[robot, "collisions high"]:
+                moved.append(after)
+                break
+    if rungs:
+        named = ", ".join(f"{r} ({ladder[ladder.rung == r]['name'].iloc[0]})" for r in moved)
+        lines.append(f"On the ladder, {len(moved)} of {len(rungs) - 1} changes move some "
+                     f"robot's collisions beyond the previous rung's bootstrap interval"
+                     + (f": rungs {named}." if moved else "."))
+    return bullets(lines)

@@ -237,6 +237,22 @@ class DStarLite:
         self._last = new
         self._start = new
 
+    def state(self) -> dict:
+        """A read-only copy of the search, for teaching and tests.
+
+        Returns
+        -------
+        dict
+            ``g`` and ``rhs``: float arrays of the grid's shape (``inf`` where
+            unknown); ``queue``: ``{(row, col): key}`` for the cells in the
+            priority queue (the inconsistent ones, ``g != rhs``), with their
+            keys ``(k1, k2)`` as last pushed; ``km``: the key modifier.
+        """
+        return {"g": np.array(self._g, dtype=float).reshape(self.shape),
+                "rhs": np.array(self._rhs, dtype=float).reshape(self.shape),
+                "queue": {self._cell(s): key for s, key in sorted(self._key.items())},
+                "km": self._km}
+
     def cost(self) -> float:
         """Steps of the shortest path from the start (``math.inf`` when unreachable);
         valid after :meth:`compute`.
