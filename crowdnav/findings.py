@@ -131,7 +131,7 @@ def _oracle_p(name: str) -> float | None:
 
 
 def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
-                          left_out=("D* Lite + Baseline",)) -> str:
+                          left_out=("D* Lite + Baseline",), paper_scale: bool = True) -> str:
     """Notebook 05: the noisy oracle's collisions and delay against its hit
     rate, and where the real predictors fall on the same axis.
 
@@ -139,7 +139,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     ``D* Lite + ...``, with ``hit rate``, ``false alarms``, ``delay (%)`` and
     ``MRP`` columns.  ``n_episodes``: how many episodes the counts are over;
     the paper's counts are over 1000 (Table I), so the oracle's are scaled to
-    1000 episodes before they are compared.
+    1000 episodes before they are compared.  ``paper_scale``: False at smoke
+    scale, where a few episodes are not comparable with the paper's and the
+    comparison is left out.
     """
     p = pd.Series({name: _oracle_p(name) for name in quality.index}).dropna()
     oracle = quality.loc[p.index].assign(p=p).sort_values("p")
@@ -166,6 +168,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
             f"times its delay there, and {_span(shown['false alarms'].astype(float), _pct)} of "
             "the cells they mark are empty (false alarms, which the oracle never raises).")
     needs = []
+    if not paper_scale:
+        lines.append("The paper's rows are not compared at this scale: a few episodes are not "
+                     "comparable with its 1000.")
     per_1000 = oracle["MRP"].astype(float) * 1000 / n_episodes
     for row in ("RFR", "Behavior-CNN"):
         paper_mrp = paper.TABLE_I[row]["MRP"]
@@ -174,8 +179,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
                       "of the sweep") + f" for the paper's {row} row (MRP {paper_mrp})")
     scaled = "" if n_episodes == 1000 else (f"; the oracle's counts over {plural(n_episodes)} "
                                             "scaled to 1000")
-    lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
-                 f"{scaled}), the oracle needs {' and '.join(needs)}.")
+    if paper_scale:
+        lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
+                     f"{scaled}), the oracle needs {' and '.join(needs)}.")
     for name in left_out:
         if name in real.index:
             r = real.loc[name]
@@ -326,8 +332,9 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
         f"The mean step length is {_n(speed['mean'])} cells per step (median "
         f"{_n(speed['50%'])}): most people cross less than a cell each step, so the grid "
         "blurs slow walkers into standing ones.",
-        f"31 features per window ({len(summary)} in the summary): positions, step lengths, "
-        "speeds and angles, all from the five past positions.",
+        f"A quarter of the windows move less than {_n(speed['25%'])} cells per step and a "
+        f"quarter more than {_n(speed['75%'])}: the {len(summary)} features see walkers and "
+        "people standing alike, from the same five past positions.",
     ]
     return bullets(lines)
 

@@ -32,7 +32,8 @@ import pandas as pd
 
 from crowdnav import authors
 
-__all__ = ["ROBOTS", "RUNGS", "Rung", "authors_block", "describe_selection", "interval",
+__all__ = ["ROBOTS", "RUNGS", "RUNG_MARKS", "Rung", "authors_block", "describe_selection",
+           "interval", "method_name",
            "robot_rungs", "loop_records", "paper_values", "run_loop", "selection_table",
            "simulator_policies", "simulator_records", "summarise", "table",
            "unfiltered_records"]
@@ -81,6 +82,11 @@ RUNGS = (
     Rung(10, "real predictors", "the random forest and Behavior-CNN in place of the oracles "
          "of p = 0.732 and 0.98"),
 )
+RUNG_MARKS = {7: "the collision rule changes here", 9: "the episode set changes here"}
+"""Where the ladder changes what it counts (rung 7: crowdnav's simulator and its
+collision types) and what it counts over (rung 9: the held-out episodes), so
+that a jump there is not read as the effect of a planner or predictor."""
+
 LOOP_RUNGS = range(7)
 """The rungs run in the authors' episode loop (:func:`run_loop`)."""
 
@@ -462,8 +468,18 @@ def summarise(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataF
     for (rung, robot), recs in records.items():
         rows.append({"rung": rung, "name": names[rung], "robot": robot,
                      **interval(recs, n_resamples, seed=seed)})
-    return pd.DataFrame(rows).sort_values(["rung", "robot"], key=_robot_order,
-                                          kind="stable").reset_index(drop=True)
+    out = pd.DataFrame(rows).sort_values(["rung", "robot"], key=_robot_order,
+                                         kind="stable").reset_index(drop=True)
+    out.insert(3, "method", [method_name(r, robot) for r, robot in zip(out["rung"], out["robot"])])
+    return out
+
+
+def method_name(rung: int, robot: str) -> str:
+    """What a ladder row ran: the robot, except on the last rung, where the
+    real predictor takes the oracle's place and names the row."""
+    if rung == RUNGS[-1].number and robot in REAL_PREDICTOR:
+        return f"{REAL_PREDICTOR[robot]} (for {robot})"
+    return robot
 
 
 def _robot_order(column):
@@ -472,14 +488,19 @@ def _robot_order(column):
 
 
 def table() -> pd.DataFrame:
-    """:data:`RUNGS` as a table (number, name, what changes)."""
-    return pd.DataFrame([vars(r) for r in RUNGS]).rename(columns={"number": "rung"})
+    """:data:`RUNGS` as a table (number, name, what changes, and the
+    :data:`RUNG_MARKS`)."""
+    out = pd.DataFrame([vars(r) for r in RUNGS]).rename(columns={"number": "rung"})
+    out["marks"] = out["rung"].map(RUNG_MARKS).fillna("")
+    return out
 
 
 def describe(ladder: pd.DataFrame) -> str:
     """The ladder in sentences (Markdown), built from its table: rung 0 beside
-    the paper, then what each change does to each robot.  A change is marked
-    **moved** when the new value lies outside the previous rung's interval."""
+    the paper, then, rung by rung, only the changes that lie outside the
+    previous rung's bootstrap interval (in bold); the rungs where nothing
+    moved are named together in one line.  Rows of the last rung are named
+    after the predictor that ran (:func:`method_name`)."""
     paper = paper_values()
     rungs = sorted(set(ladder["rung"]))
     names = {r.number: r.name for r in RUNGS}
@@ -496,6 +517,7 @@ def describe(ladder: pd.DataFrame) -> str:
                          f"{paper[robot]['collisions']:.0f})")
     lines.append(f"* **Rung {first}, {names[first]}** (delay / collisions): " + "; ".join(parts)
                  + ".")
+    quiet = []
     for before, after in zip(rungs, rungs[1:]):
         parts = []
         for robot in ROBOTS:
@@ -506,11 +528,19 @@ def describe(ladder: pd.DataFrame) -> str:
             a, b = a.iloc[0], b.iloc[0]
             bits = []
             for stat, unit, digits in (("delay (%)", "%", 2), ("collisions", "", 0)):
-                moved = not a[f"{stat} low"] <= b[stat] <= a[f"{stat} high"]
-                text = f"{stat.split()[0]} {a[stat]:.{digits}f}{unit} → {b[stat]:.{digits}f}{unit}"
-                bits.append(f"**{text}**" if moved else text)
-            parts.append(f"{robot}: " + ", ".join(bits))
-        lines.append(f"* **Rung {after}, {names[after]}**: " + "; ".join(parts) + ".")
+                if not a[f"{stat} low"] <= b[stat] <= a[f"{stat} high"]:
+                    bits.append(f"**{stat.split()[0]} {a[stat]:.{digits}f}{unit} → "
+                                f"{b[stat]:.{digits}f}{unit}**")
+            if bits:
+                parts.append(f"{method_name(after, robot)}: " + ", ".join(bits))
+        mark = f" ({RUNG_MARKS[after]})" if after in RUNG_MARKS else ""
+        if parts:
+            lines.append(f"* **Rung {after}, {names[after]}**{mark}: " + "; ".join(parts) + ".")
+        else:
+            quiet.append(f"{after} ({names[after]}{mark and ';' + mark[1:-1]})")
+    if quiet:
+        lines.append("* No value moves beyond the previous rung's interval at rung"
+                     f"{'s' if len(quiet) > 1 else ''} " + ", ".join(quiet) + ".")
     return "\n".join(lines)
 
 

@@ -584,17 +584,20 @@ def results_bars(axes, results, title: str = ""):
     """Delay and collisions per method, from :func:`crowdnav.results.table`.
 
     ``axes``: two axes.  Left, the delay with its 95% interval and the paper's
-    delay as a black tick; right, SR, SP and MRP side by side with their
+    delay as a white diamond; right, SR, SP and MRP side by side with their
     intervals, on a log scale (they span four orders of magnitude), with the
-    paper's counts as ticks.
+    paper's counts as white diamonds (a marker, not a whisker, so that it is
+    not read as an error bar).  Rows without paper values get no diamond.
     """
+    paper_marker = {"marker": "D", "color": "black", "mfc": "white", "mew": 1.2,
+                    "linestyle": "none", "zorder": 3}
     names = list(results.index)
     y = np.arange(len(names))
     ax = axes[0]
     values, err = _error_bars(results, "delay (%)")
     ax.barh(y, values, xerr=err, color="#4C72B0", alpha=0.85, capsize=2)
-    ax.plot(results["delay (%) (paper)"].to_numpy(float), y, "|", color="black", ms=14, mew=2,
-            label="paper", linestyle="none")
+    ax.plot(results["delay (%) (paper)"].to_numpy(float), y, ms=6, label="paper",
+            **paper_marker)
     ax.set_yticks(y, names)
     ax.invert_yaxis()
     ax.set(xlabel="delay (%)", title=title)
@@ -607,12 +610,12 @@ def results_bars(axes, results, title: str = ""):
         values, err = _error_bars(results, kind)
         ax.barh(y + offset, values + 1, xerr=err, height=width, color=color, label=kind,
                 capsize=1.5)
-        ax.plot(results[f"{kind} (paper)"].to_numpy(float) + 1, y + offset, "|", color="black",
-                ms=6, mew=1.5)
+        ax.plot(results[f"{kind} (paper)"].to_numpy(float) + 1, y + offset, ms=4,
+                label="paper" if i == 0 else None, **paper_marker)
     ax.set_xscale("log")
     ax.set_yticks(y, [""] * len(names))
     ax.invert_yaxis()
-    ax.set(xlabel="collisions + 1 (black ticks: paper)")
+    ax.set(xlabel="collisions + 1 (white diamonds: the paper)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return axes
 
@@ -691,7 +694,8 @@ def learning_curve(axes, log, reference: dict | None = None, marks=()):
     axes[0].legend(fontsize=8)
 
 
-def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "collisions")):
+def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "collisions"),
+                 marks: dict | None = None):
     """The ladder from the authors' protocol to crowdnav's: each statistic
     per rung, one line per robot, with its bootstrap interval.
 
@@ -705,18 +709,30 @@ def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "c
     paper : dict, optional
         Robot -> {statistic: the paper's value}, drawn as a dotted line in
         the robot's colour.
+    marks : dict, optional
+        ``{rung: text}``: a dashed line just before each such rung, with its
+        text (:data:`crowdnav.ladder.RUNG_MARKS`).
     """
     names = ladder.drop_duplicates("rung").set_index("rung")["name"]
     for ax, stat in zip(axes, stats):
         for i, (robot, rows) in enumerate(ladder.groupby("robot", sort=False)):
             rows = rows.sort_values("rung")
+            # A robot whose last rung runs a real predictor says so in the legend.
+            others = [m for m in dict.fromkeys(rows.get("method", rows["robot"])) if m != robot]
+            label = robot + (f" (rung {int(rows['rung'].max())}: {others[-1].split(' (')[0]})"
+                             if others else "")
             x = rows["rung"].astype(int) + (i - 1.5) * 0.08  # side by side, not on top
             line = ax.errorbar(x, rows[stat].astype(float),
                                yerr=[rows[stat] - rows[f"{stat} low"],
                                      rows[f"{stat} high"] - rows[stat]],
-                               fmt="-o", ms=4, capsize=2, label=robot)
+                               fmt="-o", ms=4, capsize=2, label=label)
             if paper and stat in paper.get(robot, {}):
                 ax.axhline(paper[robot][stat], ls=":", lw=1, color=line[0].get_color())
+        for rung, text in (marks or {}).items():
+            if rung in names.index:
+                ax.axvline(rung - 0.5, color="0.4", ls="--", lw=0.9)
+                ax.text(rung - 0.45, 1.0, text, transform=ax.get_xaxis_transform(), fontsize=7,
+                        va="top", ha="left", rotation=90, color="0.3")
         ax.set_xticks(names.index, [f"{r} {n}" for r, n in names.items()], rotation=40,
                       ha="right", fontsize=8)
         ax.set_ylabel(stat)

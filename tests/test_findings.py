@@ -104,3 +104,64 @@ def test_learning_curve_says_whether_each_statistic_settled():
     assert "validation MRP stays at 76" in text and "57-76: it has not settled" in text
     assert "validation delay falls from 15.3% to 13.2%" in text
     assert "13.2-16.6%: it has not settled" in text
+
+
+# "What we found": three to five bullets from each notebook's own tables.  The
+# committed tables of figures/ are a real full run; the checks below also
+# permute them, so a sentence cannot be right by accident of one ordering.
+FIGURES = __import__("pathlib").Path(__file__).resolve().parents[1] / "figures"
+
+
+def _bullets(text):
+    lines = text.splitlines()
+    assert 3 <= len(lines) <= 5 and all(line.startswith("* ") for line in lines), text
+    return lines
+
+
+def test_data_findings_quote_the_counts_and_the_mask():
+    counts = pd.read_csv(FIGURES / "01_dataset_counts.csv")
+    sweep = pd.read_csv(FIGURES / "01_walkable_sweep.csv")
+    splits = pd.read_csv(FIGURES / "01_splits.csv", index_col=0)
+    lines = _bullets(findings.data(counts, sweep, splits))
+    kept = counts.set_index("quantity").loc["kept with >= 10 points", "crowdnav"]
+    chosen = sweep.set_index("min_visitors").loc[5, "walkable cells"]
+    assert f"{kept:.0f} with at least 10 points" in lines[0]
+    assert f"{chosen:.0f} cells" in lines[2]
+    assert splits.loc["test", "time split (steps)"] in lines[3]
+
+
+def test_planning_findings_name_the_extremes_whatever_the_order():
+    held = pd.read_csv(FIGURES / "04_held_out_summary.csv", index_col=0)
+    replanning = pd.read_csv(FIGURES / "04_replanning_expansions.csv", index_col=0)
+    lines = _bullets(findings.planning_found(held, replanning))
+    assert "come with Perfect" in lines[0] and "most with Baseline" in lines[0]
+    swapped = held.copy()
+    swapped.loc["Perfect", "MRP"] = 10_000
+    assert "most with Perfect" in findings.planning_found(swapped, replanning)
+    assert "times fewer cells" in lines[3]
+
+
+def test_results_findings_count_the_rungs_that_move():
+    table = pd.read_csv(FIGURES / "05_table_one_numbers.csv", index_col=[0, 1])
+    ladder = pd.read_csv(FIGURES / "05_ladder.csv")
+    lines = _bullets(findings.results_found(table, ladder))
+    assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
+    flat = ladder.assign(**{"collisions low": -1e9, "collisions high": 1e9})
+    assert "0 of 10 changes" in findings.results_found(table, flat)
+
+
+def test_prediction_and_feature_findings_are_bullets_from_the_tables():
+    errors_table = pd.read_csv(FIGURES / "03_prediction_errors.csv")
+    lines = _bullets(findings.predictions_found(errors_table))
+    assert "smallest NMSE is RandomForest's" in lines[0]
+    summary = pd.read_csv(FIGURES / "02_feature_summary.csv", index_col=0)
+    lines = _bullets(findings.features_found(12273, 20, 309112, summary))
+    assert "309112 windows" in lines[0]
+
+
+def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
+    assert "Smoke run" in findings.scale_banner(True, {"episodes": 12})
+    assert "not comparable" in findings.scale_banner(True)
+    assert "Full run" in findings.scale_banner(False)
+    assert findings.budget_label("Grid-SA-CADRL", 4) == "Grid-SA-CADRL, 4 episodes"
+    assert findings.budget_label("Grid-SA-CADRL", 1000).endswith("(the paper's budget)")

@@ -12,7 +12,7 @@ def test_rungs_are_numbered_in_order_and_named():
     numbers = [r.number for r in ladder.RUNGS]
     assert numbers == list(range(len(ladder.RUNGS)))
     assert len({r.name for r in ladder.RUNGS}) == len(ladder.RUNGS)
-    assert list(ladder.table().columns) == ["rung", "name", "change"]
+    assert list(ladder.table().columns) == ["rung", "name", "change", "marks"]
 
 
 def _records(steps, optimal, collisions):
