@@ -428,3 +428,55 @@ def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
                      f"robot's collisions beyond the previous rung's bootstrap interval"
                      + (f": rungs {named}." if moved else "."))
     return bullets(lines)
+
+
+def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:
+    """Table I in three readings, one line per method: the paper's delay and
+    MRP beside crowdnav's on the held-out episodes, on the authors' 975
+    episodes, and by the authors' own protocol (point values; the intervals
+    are in the full table).
+
+    Parameters
+    ----------
+    table_one : pandas.DataFrame
+        :func:`crowdnav.results.table` rows indexed by ``(episode set,
+        method)``, with the blocks ``held-out``, ``authors' 975`` and
+        ``authors' protocol`` (whose method names end in ``(paper row)``).
+    paper_rows : dict
+        Method name -> its row of :data:`crowdnav.paper.TABLE_I` (or None).
+    their_counts : pandas.Series, optional
+        The authors' own collision count per method of the ``authors'
+        protocol`` block (:func:`crowdnav.ladder.authors_block`'s
+        ``collisions``): the number the paper printed as MRP.  Without it
+        that block shows crowdnav's MRP split of their count.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per method; empty cells where a reading has no such method.
+    """
+    collisions = "authors' protocol: their count" if their_counts is not None else \
+        "authors' protocol: MRP"
+    sets = list(dict.fromkeys(table_one.index.get_level_values(0)))
+    simulated = [s for s in sets if s != "authors' protocol"]
+    protocol = table_one.loc["authors' protocol"] if "authors' protocol" in sets else None
+    rows = []
+    for method in table_one.loc[simulated[0]].index:
+        row_name = paper_rows.get(method)
+        reference = paper.TABLE_I.get(row_name, {})
+        row = {"method": method, "paper delay (%)": reference.get("delay (%)", np.nan),
+               "paper MRP": reference.get("MRP", np.nan)}
+        for s in simulated:
+            block = table_one.loc[s]
+            if method in block.index:
+                row[f"{s}: delay (%)"] = float(block.loc[method, "delay (%)"])
+                row[f"{s}: MRP"] = float(block.loc[method, "MRP"])
+        if protocol is not None and row_name:
+            match = [m for m in protocol.index if m.endswith(f"({row_name})")]
+            if match:
+                row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
+                row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
+                                        else their_counts[match[0]])
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    return out.astype(object).where(out.notna(), "")

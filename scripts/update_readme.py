@@ -1,4 +1,4 @@
-"""Copy generated tables into README.md.
+"""Copy generated tables into README.md and docs/results.md.
 
 Every block between ``<!-- begin figures/NAME.md -->`` and ``<!-- end -->``
 is replaced by the current contents of ``figures/NAME.md`` (written by the
@@ -26,15 +26,23 @@ def render(text: str) -> str:
     return BLOCK.sub(fill, text)
 
 
+DOCUMENTS = ("README.md", "docs/results.md")
+"""The documents whose tables are copied from figures/."""
+
+
 def main() -> int:
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    new = render(text)
-    if new != text:
-        readme.write_text(new)
-        print("README.md updated")
-    else:
-        print("README.md already up to date")
+    for name in DOCUMENTS:
+        path = ROOT / name
+        text = path.read_text()
+        new = render(text)
+        if new != text:
+            # Atomic: a temporary file beside the document, then a rename.
+            tmp = path.with_name(f".{path.name}.tmp")
+            tmp.write_text(new)
+            tmp.replace(path)
+            print(f"{name} updated")
+        else:
+            print(f"{name} already up to date")
     return 0
 
 
