@@ -1,4 +1,4 @@
-"""The ``crowdnav`` command: ``fetch``, ``reproduce``, ``evaluate``."""
+"""The ``crowdnav`` command: ``fetch``, ``reproduce``, ``evaluate``, ``book``."""
 
 from __future__ import annotations
 
@@ -213,7 +213,27 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true")
     _add_backend(e)
     e.set_defaults(func=_evaluate)
+    _add_book(sub)
     return parser
+
+
+def _book(args) -> int:
+    from crowdnav import book
+
+    site = book.build(args.notebooks, args.output, quiet=not args.verbose)
+    print(f"the book: {site / 'index.html'} (opens offline: python -m webbrowser "
+          f"{site / 'index.html'})")
+    return 0
+
+
+def _add_book(sub) -> None:
+    b = sub.add_parser("book", help="build the executed notebooks, glossary and exercises "
+                       "into one offline site (Jupyter Book)")
+    b.add_argument("--notebooks", help="folder of executed notebooks (default docs/notebooks, "
+                   "the full run; e.g. build/smoke/notebooks after a smoke run)")
+    b.add_argument("--output", help="folder for the site (default build/book)")
+    b.add_argument("--verbose", action="store_true", help="print Sphinx's log")
+    b.set_defaults(func=_book)
 
 
 def main(argv=None) -> int:

@@ -269,10 +269,11 @@ def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
                      for k, v in (sizes or {}).items())
     used = f" This run: {used}." if used else ""
     if smoke:
-        return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`): small "
-                "training sets and a handful of episodes, to check that the code runs end to "
-                "end. Its numbers are not the paper's scale; they are not comparable with the "
-                f"paper's and are not compared with them here.{used}")
+        return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`), the "
+                "fast configuration that checks the code end to end: where a notebook trains "
+                "models or runs episodes, it uses few of them. Its numbers are not at the "
+                "paper's scale: they are not comparable with the paper's and are not compared "
+                f"with them here.{used}")
     return f"> **Full run** at the scale of the paper.{used}"
 
 
@@ -329,9 +330,9 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     lines = [
         f"{_n(n_windows, 7)} windows from {_n(n_trajectories, 6)} trajectories, a median of "
         f"{_n(windows_per_ped, 4)} per pedestrian.",
-        f"The mean step length is {_n(speed['mean'])} cells per step (median "
-        f"{_n(speed['50%'])}): most people cross less than a cell each step, so the grid "
-        "blurs slow walkers into standing ones.",
+        f"The mean step length is {_n(speed['mean'])} cells per step; half the windows move "
+        f"less than {_n(speed['50%'])} cells per step, so a step on the grid is often no move "
+        "at all.",
         f"A quarter of the windows move less than {_n(speed['25%'])} cells per step and a "
         f"quarter more than {_n(speed['75%'])}: the {len(summary)} features see walkers and "
         "people standing alike, from the same five past positions.",
@@ -387,13 +388,23 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
         f"({_n(caused.iloc[-1])}).",
         f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
         f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
-        f"Even perfect prediction leaves {_n(rows.loc['Perfect', 'swaps'])} swaps and "
-        f"{_n(rows.loc['Perfect', 'SR'])} SR: blocking predicted cells does not stop people "
-        "walking into a waiting robot, or trading places with it.",
+        _perfect_leaves(rows),
         f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
         "the same path costs.",
     ]
     return bullets(lines)
+
+
+def _perfect_leaves(rows: pd.DataFrame) -> str:
+    perfect = rows.loc["Perfect"] if "Perfect" in rows.index else None
+    if perfect is None:
+        return "No Perfect row: the ceiling of prediction is not measured here."
+    left = {k: perfect[k] for k in ("SR", "swaps") if perfect[k] > 0}
+    if not left:
+        return "With perfect prediction the robot has no SR and no swaps in these episodes."
+    parts = " and ".join(f"{_n(v)} {k}" for k, v in left.items())
+    return (f"Even perfect prediction leaves {parts}: blocking the cells people will occupy "
+            "does not stop them walking into a waiting robot, or trading places with it.")
 
 
 def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
