@@ -285,14 +285,19 @@ def draw_paths(ax, past, true, predicted: dict, colors: dict | None = None):
     """
     colors = colors or {}
     cycle = iter(STYLE["axes.prop_cycle"].by_key()["color"])
+    # Forecasts often lie on top of one another: each predictor gets its own
+    # line style and marker, so that one hidden under another still shows.
+    styles = iter([("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v")] * 4)
     for i in range(len(past)):
         ax.plot(*past[i].T, "-", color="0.45", lw=2, alpha=0.7, label="past" if i == 0 else None)
         ax.plot(*np.vstack([past[i, -1:], true[i]]).T, "-o", color="black", ms=2, lw=1.2,
                 label="recorded" if i == 0 else None)
     for name, pred in predicted.items():
         color = colors.get(name) or next(cycle)
+        line, marker = next(styles)
         for i in range(len(past)):
-            ax.plot(*np.vstack([past[i, -1:], pred[i]]).T, "--", color=color, lw=1.2,
+            ax.plot(*np.vstack([past[i, -1:], pred[i]]).T, linestyle=line, marker=marker,
+                    markevery=[len(pred[i])], ms=4, color=color, lw=1.4,
                     label=name if i == 0 else None)
     return ax
 
