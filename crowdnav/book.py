@@ -157,7 +157,7 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
             if page == "docs/exercises.md":
                 text = exercises_myst(text)
             (src / page).write_text(text)
-        (src / "index.md").write_text(_index(found))
+        (src / "index").with_suffix(".md").write_text(_index(found))  # the root page
         (src / "_toc.yml").write_text(_toc(found))
         (src / "_config.yml").write_text(_CONFIG)
         log = Path(scratch) / "build.log"

@@ -17,7 +17,7 @@ def _executed(tmp_path, smoke=False, timing="fit 12.3 s"):
     figures.mkdir()
     (figures / "fig1.png").write_bytes(b"png bytes")
     for suffix in (".csv", ".md"):
-        (figures / f"01_counts{suffix}").write_text("a,b\n1,2\n")
+        (figures / f"X{suffix}").write_text("a,b\n1,2\n")
     run = {"start_time": "2026-12-16T06:10:30", "end_time": "2026-12-16T06:10:40",
            "duration": 9.5, "parameters": {"smoke": smoke}}
     cells = [
@@ -25,7 +25,7 @@ def _executed(tmp_path, smoke=False, timing="fit 12.3 s"):
          "metadata": {"tags": ["parameters"], "papermill": {"duration": 0.1},
                       "execution": {"iopub.status.busy": "2026-12-16T06:10:31"}}},
         {"cell_type": "code", "metadata": {},
-         "source": 'plotting.save_table(counts.reset_index(names="q"), "01_counts")\n'
+         "source": 'plotting.save_table(counts.reset_index(names="q"), "X")\n'
                    'plotting.savefig(fig, "fig1")',
          "outputs": [{"output_type": "display_data", "data": {"image/png": "AAAA"}}]},
         {"cell_type": "code", "metadata": {}, "source": "# NBVAL_IGNORE_OUTPUT\nprint(t)",
@@ -53,7 +53,7 @@ def test_publish_strips_what_changes_between_runs_and_keeps_the_outputs(tmp_path
                for c in nb["cells"])
     assert nb["cells"][1]["outputs"][0]["data"]["image/png"] == "AAAA"  # the figure stays
     assert nb["cells"][2]["outputs"] == []  # the wall-clock print goes
-    assert sorted(nb["metadata"]["crowdnav"]["figures"]) == ["01_counts.csv", "01_counts.md",
+    assert sorted(nb["metadata"]["crowdnav"]["figures"]) == ["X.csv", "X.md",
                                                               "fig1.png"]
     # Two runs that differ only in their timings publish the same bytes.
     again = tmp_path / "again"
@@ -68,9 +68,9 @@ def test_check_catches_figures_rerun_without_publishing_and_stale_code(tmp_path)
     executed, figures, sources = _executed(tmp_path)
     out = tmp_path / "docs"
     publish.publish(executed, out, figures)
-    (figures / "01_counts.csv").write_text("a,b\n1,3\n")
+    (figures / "X.csv").write_text("a,b\n1,3\n")
     assert publish.check(out, figures, sources) == [
-        "01_data.ipynb: figures/01_counts.csv differs from the run published"]
+        "01_data.ipynb: figures/X.csv differs from the run published"]
     nb = json.loads((sources / "01_data.ipynb").read_text())
     nb["cells"][1]["source"] += "\nmore = 1"
     (sources / "01_data.ipynb").write_text(json.dumps(nb))
