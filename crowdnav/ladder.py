@@ -495,13 +495,15 @@ def table() -> pd.DataFrame:
     return out
 
 
-def describe(ladder: pd.DataFrame) -> str:
+def describe(ladder: pd.DataFrame, paper: bool = True) -> str:
     """The ladder in sentences (Markdown), built from its table: rung 0 beside
     the paper, then, rung by rung, only the changes that lie outside the
     previous rung's bootstrap interval (in bold); the rungs where nothing
     moved are named together in one line.  Rows of the last rung are named
-    after the predictor that ran (:func:`method_name`)."""
-    paper = paper_values()
+    after the predictor that ran (:func:`method_name`).  ``paper``: quote the
+    paper's values beside rung 0 (False at smoke scale, where a few episodes
+    are not comparable with them)."""
+    reference = paper_values() if paper else {}
     rungs = sorted(set(ladder["rung"]))
     names = {r.number: r.name for r in RUNGS}
 
@@ -512,9 +514,9 @@ def describe(ladder: pd.DataFrame) -> str:
         row = ladder[(ladder.rung == first) & (ladder.robot == robot)]
         if len(row):
             row = row.iloc[0]
-            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row['collisions']:.0f} "
-                         f"(paper {paper[robot]['delay (%)']:.2f}% / "
-                         f"{paper[robot]['collisions']:.0f})")
+            beside = (f" (paper {reference[robot]['delay (%)']:.2f}% / "
+                      f"{reference[robot]['collisions']:.0f})" if robot in reference else "")
+            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row['collisions']:.0f}{beside}")
     lines.append(f"* **Rung {first}, {names[first]}** (delay / collisions): " + "; ".join(parts)
                  + ".")
     quiet = []
@@ -537,7 +539,8 @@ def describe(ladder: pd.DataFrame) -> str:
         if parts:
             lines.append(f"* **Rung {after}, {names[after]}**{mark}: " + "; ".join(parts) + ".")
         else:
-            quiet.append(f"{after} ({names[after]}{mark and ';' + mark[1:-1]})")
+            quiet.append(f"{after} ({names[after]}"
+                         + (f"; {RUNG_MARKS[after]})" if after in RUNG_MARKS else ")"))
     if quiet:
         lines.append("* No value moves beyond the previous rung's interval at rung"
                      f"{'s' if len(quiet) > 1 else ''} " + ", ".join(quiet) + ".")
