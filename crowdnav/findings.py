@@ -131,7 +131,7 @@ def _oracle_p(name: str) -> float | None:
 
 
 def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
-                          left_out=("D* Lite + Baseline",)) -> str:
+                          left_out=("D* Lite + Baseline",), paper_scale: bool = True) -> str:
     """Notebook 05: the noisy oracle's collisions and delay against its hit
     rate, and where the real predictors fall on the same axis.
 
@@ -139,7 +139,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     ``D* Lite + ...``, with ``hit rate``, ``false alarms``, ``delay (%)`` and
     ``MRP`` columns.  ``n_episodes``: how many episodes the counts are over;
     the paper's counts are over 1000 (Table I), so the oracle's are scaled to
-    1000 episodes before they are compared.
+    1000 episodes before they are compared.  ``paper_scale``: False at smoke
+    scale, where a few episodes are not comparable with the paper's and the
+    comparison is left out.
     """
     p = pd.Series({name: _oracle_p(name) for name in quality.index}).dropna()
     oracle = quality.loc[p.index].assign(p=p).sort_values("p")
@@ -166,6 +168,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
             f"times its delay there, and {_span(shown['false alarms'].astype(float), _pct)} of "
             "the cells they mark are empty (false alarms, which the oracle never raises).")
     needs = []
+    if not paper_scale:
+        lines.append("The paper's rows are not compared at this scale: a few episodes are not "
+                     "comparable with its 1000.")
     per_1000 = oracle["MRP"].astype(float) * 1000 / n_episodes
     for row in ("RFR", "Behavior-CNN"):
         paper_mrp = paper.TABLE_I[row]["MRP"]
@@ -174,8 +179,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
                       "of the sweep") + f" for the paper's {row} row (MRP {paper_mrp})")
     scaled = "" if n_episodes == 1000 else (f"; the oracle's counts over {plural(n_episodes)} "
                                             "scaled to 1000")
-    lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
-                 f"{scaled}), the oracle needs {' and '.join(needs)}.")
+    if paper_scale:
+        lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
+                     f"{scaled}), the oracle needs {' and '.join(needs)}.")
     for name in left_out:
         if name in real.index:
             r = real.loc[name]
@@ -300,3 +306,256 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
             f"{_span(table.loc[labels, 'delay (%)'].astype(float))}% delay, against D* Lite + "
             f"RandomForest's MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
             f"goal (fewer MRP collisions at no more delay) is {verdict}.")
+
+
+# --------------------------------------------------------------------------
+# The frame of every notebook: its scale at the top, its findings at the end.
+
+PAPER_EPISODES = 1000
+"""Table I's episode count (paper, section V-B), against which a run's scale
+is judged."""
+
+
+def is_paper_scale(n_episodes: int) -> bool:
+    """Whether a run of ``n_episodes`` is at the paper's scale, so that its
+    counts can stand beside Table I's."""
+    return int(n_episodes) >= PAPER_EPISODES
+
+
+def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
+    """The line an executed notebook opens with: which scale it ran at.
+
+    Parameters
+    ----------
+    smoke : bool
+        The notebook's ``smoke`` parameter.
+    sizes : dict, optional
+        ``{what: how many}`` this run used (episodes, windows, resamples, ...),
+        shown as they are.
+    """
+    used = "; ".join(f"{k}: {_n(v, 6) if isinstance(v, (int, float)) else v}"
+                     for k, v in (sizes or {}).items())
+    used = f" This run: {used}." if used else ""
+    if smoke:
+        return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`), the "
+                "fast configuration that checks the code end to end: where a notebook trains "
+                "models or runs episodes, it uses few of them. Its numbers are not at the "
+                "paper's scale: they are not comparable with the paper's and are not compared "
+                f"with them here.{used}")
+    return f"> **Full run** at the scale of the paper.{used}"
+
+
+def budget_label(name: str, n_episodes: int, paper_budget: int = PAPER_EPISODES) -> str:
+    """A trained model's row label from its configuration: ``name, N episodes``,
+    with "(the paper's budget)" only when ``N`` is the paper's."""
+    label = f"{name}, {int(n_episodes)} episodes"
+    return label + " (the paper's budget)" if int(n_episodes) == paper_budget else label
+
+
+def bullets(lines) -> str:
+    """Markdown bullets, one per finding."""
+    return "\n".join(f"* {line}" for line in lines)
+
+
+def data(counts: pd.DataFrame, sweep: pd.DataFrame, splits: pd.DataFrame,
+         min_visitors: int = 5) -> str:
+    """Notebook 01, "What we found": the counts beside the paper, the walkable
+    mask and the splits.
+
+    ``counts``: :func:`crowdnav.stats.dataset_counts`; ``sweep``:
+    :func:`crowdnav.stats.walkable_sweep`; ``splits``: the split sizes table
+    (rows ``train, val, test``; a ``time split (steps)`` column of ``a-b``).
+    """
+    c = counts.set_index("quantity")
+    kept = c.loc["kept with >= 10 points"]
+    step_x, step_y = (c.loc[f"mean step {a} (px)"] for a in ("dx", "dy"))
+    sweep = sweep.set_index("min_visitors")
+    cells = sweep["walkable cells"].astype(float)
+    chosen = sweep.loc[min_visitors]
+    first, last = (int(v) for v in str(splits.loc["test", "time split (steps)"]).split("-"))
+    lines = [
+        f"{_n(c.loc['trajectories', 'crowdnav'], 6)} trajectories, "
+        f"{_n(kept['crowdnav'], 6)} with at least 10 points (the paper: "
+        f"{_n(kept['paper'], 6)}).",
+        f"A pedestrian moves {_n(step_x['crowdnav'])} px by {_n(step_y['crowdnav'])} px per "
+        f"step on average (the paper: {_n(step_x['paper'])} by {_n(step_y['paper'])}): less "
+        "than one 30 px cell, and much less far from the camera.",
+        f"With `min_visitors` = {min_visitors}, {_n(chosen['walkable cells'], 6)} cells "
+        f"({_n(chosen['walkable (%)'], 3)}% of the grid) are walkable; over the sweep the count "
+        f"ranges {_n(cells.min(), 6)}-{_n(cells.max(), 6)} cells.",
+        f"The time split's test part, where every navigation episode starts, covers steps "
+        f"{first}-{last} ({(last - first) * 0.8 / 60:.1f} minutes) with "
+        f"{_n(splits.loc['test', 'time split (trajectories)'], 6)} trajectories.",
+    ]
+    return bullets(lines)
+
+
+def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
+                   summary: pd.DataFrame) -> str:
+    """Notebook 02, "What we found", from its window counts and its feature
+    summary (``DataFrame.describe().T`` of the 31 features, indexed by name)."""
+    speed = summary.loc["s_mean"]
+    lines = [
+        f"{_n(n_windows, 7)} windows from {_n(n_trajectories, 6)} trajectories, a median of "
+        f"{_n(windows_per_ped, 4)} per pedestrian.",
+        f"The mean step length is {_n(speed['mean'])} cells per step; half the windows move "
+        f"less than {_n(speed['50%'])} cells per step, so a step on the grid is often no move "
+        "at all.",
+        f"A quarter of the windows move less than {_n(speed['25%'])} cells per step and a "
+        f"quarter more than {_n(speed['75%'])}: the {len(summary)} features see walkers and "
+        "people standing alike, from the same five past positions.",
+    ]
+    return bullets(lines)
+
+
+def predictions_found(errors: pd.DataFrame) -> str:
+    """Notebook 03, "What we found": the best predictor of each protocol by
+    the paper's formula, the forest beside constant velocity, and the
+    paper's "0.27" as a skill score.
+
+    ``errors``: as in :func:`prediction_errors`.
+    """
+    nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
+    skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
+    lines = []
+    for p in dict.fromkeys(errors["protocol"]):
+        ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
+        lines.append(f"On the {p}, the smallest NMSE is {ranked.index[0]}'s "
+                     f"({_n(ranked.iloc[0])}), the largest {ranked.index[-1]}'s "
+                     f"({_n(ranked.iloc[-1])}).")
+    if {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
+        p = nmse.columns[0]
+        rf, cv = nmse.loc["RandomForest", p], nmse.loc["ConstantVelocity", p]
+        verb = "beats" if rf < cv else "does not beat"
+        lines.append(f"The random forest {verb} constant velocity, which learns nothing "
+                     f"({_n(rf)} against {_n(cv)} on the {p}).")
+        lines.append(f"The forest's skill score is {_n(skill.loc['RandomForest', p])}; the "
+                     "paper's \"0.27\" is a skill score too (the authors' code), not the "
+                     "formula it names.")
+    return bullets(lines)
+
+
+def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
+    """Notebook 04, "What we found": the D* Lite rows on the held-out episodes
+    and the cost of replanning.
+
+    ``held_out``: :func:`crowdnav.evaluate.summarise` rows by predictor;
+    ``replanning``: mean expansions per step, rows ``D* Lite (incremental)``
+    and ``A* (from scratch)``.
+    """
+    rows = held_out.drop(index=[n for n in held_out.index if n.startswith("none")])
+    rows = rows.astype(float)
+    caused = (rows["SP"] + rows["MRP"]).sort_values()
+    delay = rows["delay (%)"].sort_values()
+    mean = replanning["mean expansions per step"].astype(float)
+    ratio = mean.loc["A* (from scratch)"] / max(mean.loc["D* Lite (incremental)"], 1e-9)
+    n = int(rows["episodes"].iloc[0])
+    lines = [
+        f"Over {plural(n)}, the fewest collisions the robot causes (SP + MRP) come with "
+        f"{caused.index[0]} ({_n(caused.iloc[0])}), the most with {caused.index[-1]} "
+        f"({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
+        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        _perfect_leaves(rows),
+        f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
+        "the same path costs.",
+    ]
+    return bullets(lines)
+
+
+def _perfect_leaves(rows: pd.DataFrame) -> str:
+    perfect = rows.loc["Perfect"] if "Perfect" in rows.index else None
+    if perfect is None:
+        return "No Perfect row: the ceiling of prediction is not measured here."
+    left = {k: perfect[k] for k in ("SR", "swaps") if perfect[k] > 0}
+    if not left:
+        return "With perfect prediction the robot has no SR and no swaps in these episodes."
+    parts = " and ".join(f"{_n(v)} {k}" for k, v in left.items())
+    return (f"Even perfect prediction leaves {parts}: blocking the cells people will occupy "
+            "does not stop them walking into a waiting robot, or trading places with it.")
+
+
+def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
+    """Notebook 05, "What we found": Table I's held-out block and the ladder.
+
+    ``table_one``: :func:`crowdnav.results.table` rows indexed by ``(episode
+    set, method)``; ``ladder``: :func:`crowdnav.ladder.summarise`.
+    """
+    held = table_one.loc["held-out"].astype(float, errors="ignore")
+    caused = (held["SP"].astype(float) + held["MRP"].astype(float)).sort_values()
+    delay = held["delay (%)"].astype(float).sort_values()
+    lines = [
+        f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
+        f"{caused.index[0]} ({_n(caused.iloc[0])}) and the most with {caused.index[-1]} "
+        f"({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
+        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+    ]
+    rungs = sorted(set(ladder["rung"]))
+    moved = []
+    for before, after in zip(rungs, rungs[1:]):
+        a = ladder[ladder.rung == before].set_index("robot")
+        b = ladder[ladder.rung == after].set_index("robot")
+        for robot in a.index.intersection(b.index):
+            if not a.loc[robot, "collisions low"] <= b.loc[robot, "collisions"] \
+                    <= a.loc[robot, "collisions high"]:
+                moved.append(after)
+                break
+    if rungs:
+        named = ", ".join(f"{r} ({ladder[ladder.rung == r]['name'].iloc[0]})" for r in moved)
+        lines.append(f"On the ladder, {len(moved)} of {len(rungs) - 1} changes move some "
+                     f"robot's collisions beyond the previous rung's bootstrap interval"
+                     + (f": rungs {named}." if moved else "."))
+    return bullets(lines)
+
+
+def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:
+    """Table I in three readings, one line per method: the paper's delay and
+    MRP beside crowdnav's on the held-out episodes, on the authors' 975
+    episodes, and by the authors' own protocol (point values; the intervals
+    are in the full table).
+
+    Parameters
+    ----------
+    table_one : pandas.DataFrame
+        :func:`crowdnav.results.table` rows indexed by ``(episode set,
+        method)``, with the blocks ``held-out``, ``authors' 975`` and
+        ``authors' protocol`` (whose method names end in ``(paper row)``).
+    paper_rows : dict
+        Method name -> its row of :data:`crowdnav.paper.TABLE_I` (or None).
+    their_counts : pandas.Series, optional
+        The authors' own collision count per method of the ``authors'
+        protocol`` block (:func:`crowdnav.ladder.authors_block`'s
+        ``collisions``): the number the paper printed as MRP.  Without it
+        that block shows crowdnav's MRP split of their count.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per method; empty cells where a reading has no such method.
+    """
+    collisions = "authors' protocol: their count" if their_counts is not None else \
+        "authors' protocol: MRP"
+    sets = list(dict.fromkeys(table_one.index.get_level_values(0)))
+    simulated = [s for s in sets if s != "authors' protocol"]
+    protocol = table_one.loc["authors' protocol"] if "authors' protocol" in sets else None
+    rows = []
+    for method in table_one.loc[simulated[0]].index:
+        row_name = paper_rows.get(method)
+        reference = paper.TABLE_I.get(row_name, {})
+        row = {"method": method, "paper delay (%)": reference.get("delay (%)", np.nan),
+               "paper MRP": reference.get("MRP", np.nan)}
+        for s in simulated:
+            block = table_one.loc[s]
+            if method in block.index:
+                row[f"{s}: delay (%)"] = float(block.loc[method, "delay (%)"])
+                row[f"{s}: MRP"] = float(block.loc[method, "MRP"])
+        if protocol is not None and row_name:
+            match = [m for m in protocol.index if m.endswith(f"({row_name})")]
+            if match:
+                row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
+                row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
+                                        else their_counts[match[0]])
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    return out.astype(object).where(out.notna(), "")
