@@ -224,16 +224,28 @@ def _paper_file(name: str, data_home=None) -> np.ndarray:
 
     path = locate(data_home) / "paper-episodes" / name
     try:
-        return np.load(path, allow_pickle=False)
+        array = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise DataError(f"{path} is missing; run `crowdnav fetch paper-episodes` or set "
                         "CROWDNAV_DATA to a data home that has it.", path) from None
+    except (ValueError, OSError, EOFError) as err:
+        raise DataError(f"{path}: not a NumPy array file ({str(err)[:120]}); run `crowdnav "
+                        "fetch --force paper-episodes` for the pinned file", path) from None
+    if not isinstance(array, np.ndarray) or array.dtype != np.int64:
+        # NaN in a float array would become INT64_MIN; a narrower type may have wrapped.
+        raise DataError(f"{path}: expected int64, got {getattr(array, 'dtype', type(array))}; "
+                        "run `crowdnav fetch --force paper-episodes` for the pinned file", path)
+    return array
 
 
 def episodes(data_home=None) -> pd.DataFrame:
     """The authors' 975 episodes (``gen_paths.npy``), one row each:
     ``start_step, start_row, start_col, goal_row, goal_col, optimal_steps``."""
-    rows = _paper_file("gen_paths.npy", data_home).astype(np.int64)
+    from crowdnav.data import DataError
+
+    rows = _paper_file("gen_paths.npy", data_home)
+    if rows.ndim != 2 or rows.shape[1] != 6 or not len(rows):
+        raise DataError(f"gen_paths.npy: expected rows of 6 integers, got shape {rows.shape}")
     return pd.DataFrame(rows, columns=["start_step", "start_row", "start_col", "goal_row",
                                        "goal_col", "optimal_steps"])
 
@@ -306,6 +318,9 @@ def published(data_home=None) -> pd.DataFrame:
     if results.shape != (2 * len(ROWS), 975):
         raise DataError(f"results.npy: expected shape {(2 * len(ROWS), 975)}, "
                         f"got {results.shape}")
+    if (results < 0).any():
+        raise DataError("results.npy: negative steps or collisions; run `crowdnav fetch "
+                        "--force paper-episodes` for the pinned file")
     columns = pd.MultiIndex.from_product([ROWS, ["steps", "collisions"]])
     out = pd.DataFrame(results.T.astype(np.int64), columns=columns)
     out.index.name = "episode"
@@ -832,14 +847,21 @@ def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_h
         split, and ``reached`` / ``timeout`` / ``end_of_recording`` so that
         :func:`crowdnav.evaluate.summarise` and ``bootstrap`` accept it.
     """
+    if not (isinstance(p, (int, float, np.integer, np.floating)) and 0 <= p <= 1):
+        raise ValueError(f"p is a keep probability, 0..1; got {p!r}")
+    if int(max_expansions) != max_expansions or max_expansions < 1:
+        raise ValueError(f"max_expansions must be a whole number, 1 or more; got "
+                         f"{max_expansions!r}")
+    if int(skip) != skip or skip < 0:
+        raise ValueError(f"skip must be a whole number, 0 or more; got {skip!r}")
     obstacles = _obstacles_for(kind, p)
+    table = globals()["episodes"](data_home)
+    index = range(len(table)) if episodes is None else _episode_indices(episodes, len(table))
     if rs is None:
         rs = np.random.RandomState(seed)
         if skip:
             rs.random_sample(int(skip))
     crowd = load_crowd(data_home)
-    table = globals()["episodes"](data_home)
-    index = range(len(table)) if episodes is None else [int(i) for i in episodes]
     static = _static_cells()
     rows = {}
     items = index
@@ -859,6 +881,23 @@ def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_h
     out = pd.DataFrame.from_dict(rows, orient="index")
     out.index.name = "episode"
     out["reached"], out["timeout"], out["end_of_recording"] = True, False, False
+    return out
+
+
+def _episode_indices(episodes, n: int) -> list[int]:
+    """``episodes`` as indices into the ``n`` episodes, checked: whole numbers
+    ``0..n-1`` (a negative or fractional index would run another episode
+    than the one it labels)."""
+    if isinstance(episodes, (str, bytes)) or not hasattr(episodes, "__iter__"):
+        raise ValueError(f"episodes must be a sequence of episode indices, got {episodes!r}")
+    out = []
+    for i in episodes:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise ValueError(f"episodes: {i!r} is not a whole number (episode indices are "
+                             f"0..{n - 1})")
+        if not 0 <= i < n:
+            raise ValueError(f"episodes: {int(i)} is outside 0..{n - 1}")
+        out.append(int(i))
     return out
 
 

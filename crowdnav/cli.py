@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
+from crowdnav.cache import atomic_write, check_writable_file
 from crowdnav.data import DataError
 
 
@@ -24,9 +26,34 @@ def _count(text: str) -> int:
     return n
 
 
+def _jobs(text: str) -> int:
+    """argparse type of ``--n-jobs``: 1 or more, or -1 for every core."""
+    n = _whole(text)
+    if n == 0 or n < -1:
+        raise argparse.ArgumentTypeError(f"must be 1 or more, or -1 for all cores, got {n}")
+    return n
+
+
+def _whole(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _note(command: str, message: str) -> None:
+    """One line on stderr about an option that has no effect."""
+    print(f"crowdnav {command}: note: {message}", file=sys.stderr)
+
+
 def _fetch(args) -> int:
     from crowdnav import fetch
+    from crowdnav.data import data_home
 
+    home = data_home(args.data_home)
+    if home.exists() and not home.is_dir():
+        raise UsageError(f"--data-home {home} is a file, not a folder")
+    fetch._resolve(args.names)  # an unknown (misspelt) name is an error, not nothing
     if args.check:
         bad = 0
         for name, problems in fetch.status(args.data_home).items():
@@ -96,9 +123,26 @@ def _evaluate(args) -> int:
     if args.n == 0 and args.episodes == "held-out":
         raise UsageError("--n must be at least 1 for held-out episodes (0 means all only for "
                          "--episodes authors)")
+    if args.model and not (args.policy == "grid-sacadrl" or (
+            args.policy == "dstar" and args.predictor in ("random-forest", "behavior-cnn"))):
+        what = f"--predictor {args.predictor}" if args.policy == "dstar" else \
+            f"--policy {args.policy}"
+        _note("evaluate", f"--model is ignored: {what} loads no model (only --predictor "
+              "random-forest, behavior-cnn and --policy grid-sacadrl do)")
+    if args.episodes not in ("held-out", "authors") and args.n != 1000:
+        _note("evaluate", "--n is ignored: an episode file is run whole")
+    if args.out:  # now, not after the whole evaluation
+        check_writable_file(args.out, "--out")
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
-    episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home)
+    if not args.no_verify:  # the pinned data, checked where it is used
+        from crowdnav import fetch
+
+        used = (["paper-episodes"] if args.episodes == "authors" else []) + (
+            ["cadrl_ros"] if args.policy in ("sacadrl", "grid-sacadrl") else [])
+        fetch.verify_used(used, args.data_home, annotations=scene.trajectories.digest)
+    episodes = experiment.episodes_by_name(args.episodes, scene, args.n, args.seed, args.data_home,
+                                           progress=not args.quiet)
     if ":" in args.policy:
         policy = experiment.load_extension(args.policy)
         if not isinstance(policy, Policy):
@@ -108,13 +152,17 @@ def _evaluate(args) -> int:
 
         policy = SACADRLPolicy(data_home=args.data_home)
     elif args.policy == "grid-sacadrl":
-        from crowdnav.policies.grid_cadrl import GridSACADRLPolicy
+        from crowdnav.policies.grid_cadrl import MODEL_FORMAT, GridSACADRLPolicy
 
         path = Path(args.model) if args.model else experiment.grid_policy_path()
-        if not path.exists():
+        if not path.exists() and not args.model:
             raise FileNotFoundError(f"no trained Grid-SA-CADRL at {path}; run "
                                     "`crowdnav reproduce --only 04` or pass --model")
-        policy = GridSACADRLPolicy.load(path)
+        # Weights of an older format load into today's network but are not the
+        # policy this name reports: refused, not run.
+        policy = experiment.load_model(
+            lambda p: GridSACADRLPolicy.load(p, expect={"format": MODEL_FORMAT}), path,
+            "Grid-SA-CADRL", "04", given=bool(args.model))
     else:
         predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
                                               Path(args.model) if args.model else None,
@@ -130,8 +178,8 @@ def _evaluate(args) -> int:
     print(f"{policy.name}{horizon} on {episodes}")
     print(experiment.summary_line(summarise(records)))
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        records.to_csv(args.out, index=False)
+        with atomic_write(args.out) as tmp:
+            records.to_csv(tmp, index=False)
         print(f"records: {args.out}")
     return 0
 
@@ -173,8 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="run the notebooks end to end with papermill")
     r.add_argument("--smoke", action="store_true", help="the fast configuration (minutes)")
     r.add_argument("--only", nargs="+", metavar="NN", help="notebook prefixes, e.g. 01 03")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--n-jobs", type=int, default=os.cpu_count() or 1,
+    r.add_argument("--seed", type=_count, default=0)
+    r.add_argument("--n-jobs", type=_jobs, default=os.cpu_count() or 1,
                    help="parallel workers where a notebook uses them (default: all cores)")
     r.add_argument("--output", help="folder for executed notebooks (default build/notebooks)")
     r.add_argument("--figures", help="folder for figures and tables (default figures/, "
@@ -207,22 +255,50 @@ def build_parser() -> argparse.ArgumentParser:
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
     e.add_argument("--n", type=_count, default=1000, help="episodes (held-out: generated; "
                    "authors: the first n, 0 for all)")
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--n-jobs", type=int, default=1)
+    e.add_argument("--seed", type=_count, default=0)
+    e.add_argument("--n-jobs", type=_jobs, default=1)
     e.add_argument("--out", help="write the per-episode records as CSV")
+    e.add_argument("--no-verify", action="store_true",
+                   help="run on the data home as it is: do not check the pinned digests")
     e.add_argument("--quiet", action="store_true")
     _add_backend(e)
     e.set_defaults(func=_evaluate)
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, a CI runner) turned into an exception, so that
+    ``finally`` blocks run and a run's background jobs end with it.  A
+    KeyboardInterrupt, so that everything that cleans up after Ctrl-C (joblib,
+    papermill's kernels) cleans up after it too."""
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    previous = None
+    if hasattr(signal, "SIGTERM"):
+        try:
+            previous = signal.signal(signal.SIGTERM, _terminate)
+        except ValueError:  # not the main thread: leave signals to the caller
+            previous = None
     try:
         return args.func(args)
     except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    except KeyboardInterrupt:
+        print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-import tempfile
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crowdnav import grid
+from crowdnav.cache import load_or_rebuild, save_npz
 
 __all__ = [
     "DataError",
@@ -277,22 +278,31 @@ class _Raw:
     xy: np.ndarray  # (N, 2) float64
 
     def save(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # Write beside the target and rename, so a crash never leaves a
-        # truncated cache that a later load would trust.
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        # Beside the target and renamed, so a crash never leaves a truncated
+        # cache that a later load would trust.
+        save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy)
 
     @classmethod
     def load(cls, path: Path) -> _Raw:
-        with np.load(path) as f:
-            return cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
+        """Read a cache entry written by :meth:`save`, checked for consistency.
+
+        Raises
+        ------
+        ValueError
+            When the arrays are not what :meth:`save` writes (a file edited
+            or damaged since; the zip's checksums catch most damage first).
+        """
+        with np.load(path, allow_pickle=False) as f:
+            raw = cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
+        n, total = len(raw.ped_id), len(raw.step)
+        if not (raw.ped_id.dtype == raw.offsets.dtype == raw.step.dtype == np.int64
+                and raw.xy.dtype == np.float64 and raw.ped_id.ndim == raw.step.ndim == 1
+                and raw.xy.shape == (total, 2) and raw.offsets.shape == (n + 1,)
+                and n and raw.offsets[0] == 0 and raw.offsets[-1] == total
+                and (np.diff(raw.offsets) > 0).all() and (raw.step >= 0).all()
+                and np.isfinite(raw.xy).all()):
+            raise ValueError("the cached arrays are inconsistent")
+        return raw
 
 
 def _parse_all(contents: list[tuple[Path, bytes]], progress: bool) -> _Raw:
@@ -571,20 +581,22 @@ def load_grand_central(
 
 def _load_raw(contents, digest: str, cache: bool, progress: bool) -> _Raw:
     path = cache_dir() / f"grand-central-{digest[:20]}-v{CACHE_FORMAT}.npz"
-    if cache and path.is_file():
-        try:
-            return _Raw.load(path)
-        except (OSError, ValueError, KeyError):
-            pass  # an unreadable cache is rebuilt below
-    raw = _parse_all(contents, progress)
-    if cache:
-        try:
-            raw.save(path)
-        except OSError as err:
-            import warnings
 
-            warnings.warn(f"could not cache the parsed annotations in {path}: {err}", stacklevel=3)
-    return raw
+    def parse():
+        raw = _parse_all(contents, progress)
+        if cache:
+            try:
+                raw.save(path)
+            except OSError as err:
+                warnings.warn(f"could not cache the parsed annotations in {path}: {err}",
+                              stacklevel=4)
+        return raw
+
+    if not cache:
+        return parse()
+    # An unreadable entry (zero bytes, cut short, edited) is parsed again and
+    # replaced, with one warning naming it: it never fails every later run.
+    return load_or_rebuild(path, _Raw.load, parse)
 
 
 def load_homography(data_home_: os.PathLike | str | None = None) -> np.ndarray:

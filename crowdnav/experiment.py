@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from crowdnav import data, splits
+from crowdnav.cache import atomic_write, load_or_rebuild
 from crowdnav.sim import EpisodeSet, Scene
 
 __all__ = ["AUTHORS_LOOP_SIZES", "GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining",
@@ -84,7 +86,7 @@ class CNNTraining:
     def result(self) -> dict:
         for name, future in self._futures.items():
             model = future.result()
-            model.save(cnn_path(name, self._smoke))
+            _save(model, cnn_path(name, self._smoke))
             self._models[name] = model
         self._futures = {}
         if self._executor is not None:
@@ -106,10 +108,14 @@ def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool 
         path = cnn_path(name, smoke)
         wanted = {"n_windows": len(parts["train"]), "annotation_digest": digest,
                   "params": BehaviorCNN(seed=seed, **params)._params}
-        try:
-            loaded[name] = BehaviorCNN.load(path, expect=wanted)
-        except (FileNotFoundError, ValueError):
+        # Stale metadata (ValueError) retrains quietly; an unreadable file retrains
+        # with one warning naming it.
+        model = load_or_rebuild(path, lambda p, w=wanted: BehaviorCNN.load(p, expect=w),
+                                lambda: None, expected=(FileNotFoundError, ValueError))
+        if model is None:
             todo.append(name)
+        else:
+            loaded[name] = model
     args = {name: (params, seed, windows[name]["train"], windows[name]["val"], digest)
             for name in todo}
     jobs = min(int(n_jobs), len(todo))
@@ -180,13 +186,22 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
     wanted = {"seed": seed, "episodes_seed": seed + 1, "validation_seed": seed + 2,
               "format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)"}
     with _exclusive(weights.with_suffix(".lock")):
-        try:
-            policies = {n: GridSACADRLPolicy.load(snapshot_path(weights, n),
-                                                  expect={**wanted, "n_episodes": n})
+        def saved(_):
+            policies = {n: load_or_rebuild(snapshot_path(weights, n),
+                                           lambda p, n=n: GridSACADRLPolicy.load(
+                                               p, expect={**wanted, "n_episodes": n}),
+                                           lambda: None, (FileNotFoundError, ValueError))
                         for n in budgets}
-            return policies, pd.read_csv(weights.with_suffix(".csv")), validation
-        except (FileNotFoundError, ValueError):
-            pass
+            if None in policies.values():
+                return None
+            return policies, pd.read_csv(weights.with_suffix(".csv"))
+
+        # A corrupt snapshot or log (a save cut short by an older version) is
+        # retrained with one warning naming it, never fatal on every later run.
+        found = load_or_rebuild(weights.with_suffix(".csv"), saved, lambda: None,
+                                expected=(FileNotFoundError, ValueError))
+        if found is not None:
+            return (*found, validation)
         prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
         policies, log = train_grid_sacadrl(
             scene, training, prefix, n_episodes=budgets[1], validation=validation,
@@ -194,9 +209,11 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
             n_steps=32 if smoke else 256,  # smoke: PPO updates within its few episodes
             progress=progress)
         for n, policy in policies.items():
-            policy.save(snapshot_path(weights, n))
-        policies[budgets[1]].save(weights)  # the one notebook 05 loads
-        log.to_csv(weights.with_suffix(".csv"), index=False)
+            _save(policy, snapshot_path(weights, n))
+        _save(policies[budgets[1]], weights)  # the one notebook 05 loads
+        # The log last: its presence says the weights beside it are complete.
+        with atomic_write(weights.with_suffix(".csv")) as tmp:
+            log.to_csv(tmp, index=False)
     return policies, log, validation
 
 
@@ -228,7 +245,6 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
     unfiltered : dict
         ``{robot: records}``.
     """
-    import os
     import pickle
 
     from crowdnav import ladder
@@ -238,24 +254,26 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
     key = {"format": AUTHORS_LOOPS_FORMAT, "seed": int(seed), "n_authors": n_authors,
            "n_candidates": n_candidates, "code": _source_digest(),
            "data": _authors_data_digest(data_home)}
-    with _exclusive(path.with_suffix(".lock")):
-        try:
-            with open(path, "rb") as file:
-                saved = pickle.load(file)
-            if saved["key"] == key:
-                return saved["loop"], saved["unfiltered"]
-        except (OSError, EOFError, pickle.UnpicklingError, KeyError, TypeError):
-            pass  # none yet, or unreadable: run them
+    def load(p):
+        with open(p, "rb") as file:
+            saved = pickle.load(file)
+        if not isinstance(saved, dict) or saved.get("key") != key:
+            raise ValueError("saved for other sizes, seed, data or code")
+        return saved["loop"], saved["unfiltered"]
+
+    def run():
         loop = ladder.loop_records(data_home=data_home,
                                    episodes=range(n_authors) if n_authors else None,
                                    n_jobs=n_jobs)
         unfiltered = ladder.unfiltered_records(data_home=data_home, n=n_candidates or None,
                                                n_jobs=n_jobs, seed=seed)
-        partial = path.with_suffix(".pkl.partial")
-        with open(partial, "wb") as file:
+        with atomic_write(path) as tmp, open(tmp, "wb") as file:  # whole or not at all
             pickle.dump({"key": key, "loop": loop, "unfiltered": unfiltered}, file)
-        os.replace(partial, path)  # whole or not at all
-    return loop, unfiltered
+        return loop, unfiltered
+
+    with _exclusive(path.with_suffix(".lock")):
+        # None yet or stale: run them; unreadable: run them, with one warning.
+        return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
 
 
 def _source_digest() -> str:
@@ -301,6 +319,51 @@ def _exclusive(path):
         yield
 
 
+def _save(model, path) -> None:
+    """``model.save`` into a temporary file beside ``path``, then renamed: an
+    interrupted save never leaves a file a later run would load as trained."""
+    with atomic_write(path, suffix=Path(path).suffix) as tmp:
+        model.save(tmp)
+
+
+def load_model(load, path, kind: str, notebook: str, given: bool = False):
+    """``load(path)``, or one clear error naming the file and how to fix it.
+
+    Parameters
+    ----------
+    load : callable
+        The model class's loader.
+    path : path-like
+    kind : str
+        Named in the message (``"random-forest"``).
+    notebook : str
+        The notebook that trains it.
+    given : bool
+        ``path`` came from the user (``--model``) rather than the model cache.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        One line each, naming ``path``.
+    """
+    path = Path(path)
+    fix = ("pass the file a model's save() wrote" if given else
+           f"delete it and run `crowdnav reproduce --only {notebook}` to train it again")
+    if path.is_dir():
+        raise ValueError(f"--model {path} is a folder; pass the model file itself")
+    if not path.exists():
+        if given:
+            raise FileNotFoundError(f"--model {path} does not exist")
+        _trained(path, notebook)
+    try:
+        return load(path)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as err:  # noqa: BLE001 -- whatever the loader's library raises
+        reason = f"{type(err).__name__}: {err}".splitlines()[0][:160]
+        raise ValueError(f"{path} is not a usable {kind} model ({reason}); {fix}") from None
+
+
 def _trained(path, notebook: str):
     if not path.exists():
         raise FileNotFoundError(
@@ -320,9 +383,11 @@ def time_split(data_home=None) -> splits.TimeSplit:
     return splits.TimeSplit.from_recording(annotated)
 
 
-def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None) -> EpisodeSet:
+def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None,
+                      progress: bool = False) -> EpisodeSet:
     """``n`` episodes starting in the time split's test window (docs/design.md, "Splits")."""
-    return EpisodeSet.generate(scene, n, seed=seed, window=time_split(data_home).window("test"))
+    return EpisodeSet.generate(scene, n, seed=seed, window=time_split(data_home).window("test"),
+                               progress=progress)
 
 
 def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, radius: int = 1):
@@ -348,9 +413,11 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
     if name == "constant-velocity":
         return ConstantVelocity()
     if name == "random-forest":
-        return RandomForest.load(model_path or _trained(forest_path("time split"), "03"))
+        return load_model(RandomForest.load, model_path or forest_path("time split"),
+                          name, "03", given=model_path is not None)
     if name == "behavior-cnn":
-        return BehaviorCNN.load(model_path or _trained(cnn_path("time split"), "03"))
+        return load_model(BehaviorCNN.load, model_path or cnn_path("time split"),
+                          name, "03", given=model_path is not None)
     if name == "none":
         return None
     if ":" in name:
@@ -376,7 +443,12 @@ def load_extension(spec: str):
     """
     cls = extension_class(spec)
     _pickle_by_value(sys.modules[cls.__module__])
-    return cls()
+    try:
+        return cls()
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception as err:  # noqa: BLE001 -- the extension's own failure, named
+        raise ValueError(f"{spec}() failed: {_one_line(err)}") from err
 
 
 def extension_class(spec: str) -> type:
@@ -403,12 +475,24 @@ def extension_class(spec: str) -> type:
         module = importlib.import_module(module_name)
     except ImportError as err:
         raise ValueError(f"cannot import {module_name!r} for {spec!r}: {err}") from err
+    except SyntaxError as err:
+        raise ValueError(f"cannot import {module_name!r} for {spec!r}: a syntax error in "
+                         f"{err.filename}, line {err.lineno}: {err.msg}") from err
+    except Exception as err:  # noqa: BLE001 -- the module's own code raised while importing
+        raise ValueError(f"cannot import {module_name!r} for {spec!r}: importing it raised "
+                         f"{_one_line(err)}") from err
     cls = getattr(module, class_name, None)
     if cls is None:
         raise ValueError(f"{module_name!r} has no {class_name!r}")
     if not (isinstance(cls, type) and issubclass(cls, (Predictor, Policy))):
         raise ValueError(f"{spec} is neither a crowdnav Predictor nor a Policy subclass")
     return cls
+
+
+def _one_line(err: BaseException) -> str:
+    """``Type: message``, first line only: a one-line error for the command line."""
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0][:200]}" if text else type(err).__name__
 
 
 def _pickle_by_value(module) -> None:
@@ -420,12 +504,11 @@ def _pickle_by_value(module) -> None:
     cloudpickle.register_pickle_by_value(module)
 
 
-def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None) -> EpisodeSet:
+def episodes_by_name(name: str, scene: Scene, n: int, seed: int, data_home=None,
+                     progress: bool = False) -> EpisodeSet:
     """``"held-out"`` (generated), ``"authors"`` (gen_paths.npy) or a CSV path."""
-    from pathlib import Path
-
     if name == "held-out":
-        return held_out_episodes(scene, n, seed, data_home)
+        return held_out_episodes(scene, n, seed, data_home, progress)
     if name == "authors":
         episodes = EpisodeSet.from_authors(data_home, scene)
         return episodes.head(n) if n else episodes

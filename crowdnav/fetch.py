@@ -162,6 +162,48 @@ def verify(name: str, data_home_=None) -> list[str]:
     return _problems(dataset, data_home(data_home_) / dataset.name)
 
 
+def verify_used(names, data_home_=None, annotations: str | None = None) -> None:
+    """Check the data sets a command reads, where it reads them.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Data sets whose pinned files (sha256) are checked.
+    data_home_ : path-like, optional
+    annotations : str, optional
+        The annotation digest of the trajectories already loaded
+        (:attr:`crowdnav.data.Trajectories.digest`): checked against the
+        pinned one at no cost, since loading computed it.
+
+    Raises
+    ------
+    DataError
+        Naming the first file that is not the pinned one and how to fix it.
+    """
+    home = data_home(data_home_)
+    problems = []
+    if annotations is not None:
+        expected = DATASETS["grand-central"].annotation_digest
+        if annotations != expected:
+            problems.append(f"the annotations in {home / 'grand-central' / 'Annotation'} have "
+                            f"digest {annotations[:16]}..., not the pinned {expected[:16]}... "
+                            "(a file missing, changed or added)")
+    for dataset in _resolve(names):
+        folder = home / dataset.name
+        for name, expected in dataset.sha256.items():
+            path = folder / name
+            if not path.is_file():
+                problems.append(f"{path} is missing")
+            elif _sha256(path) != expected:
+                problems.append(f"{path} is not the pinned file (sha256 differs)")
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise DataError(f"{problems[0]}{more}. Run `crowdnav fetch --check` to see what "
+                        "differs and `crowdnav fetch --force NAME` to restore it, or pass "
+                        "--no-verify to run on the data as it is, at the risk of numbers that "
+                        "are not the pinned data's.", home)
+
+
 def status(data_home_=None) -> dict[str, list[str]]:
     """:func:`verify` for every data set of the registry."""
     return {name: verify(name, data_home_) for name in DATASETS}
@@ -197,9 +239,13 @@ def fetch(names=None, data_home_=None, sources=None, force: bool = False, progre
         alternative, when a download fails or does not verify.
     """
     home = data_home(data_home_)
+    datasets = _resolve(names)
+    if home.exists() and not home.is_dir():
+        raise DataError(f"the data home {home} is a file, not a folder; pass --data-home a "
+                        "folder (or set CROWDNAV_DATA to one)", home)
     sources = dict(sources or {})
     folders = []
-    for dataset in _resolve(names):
+    for dataset in datasets:
         target = home / dataset.name
         if target.exists():
             problems = _problems(dataset, target)

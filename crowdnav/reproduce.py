@@ -16,13 +16,16 @@ the full-scale results.
 from __future__ import annotations
 
 import os
+import re
 import signal
+import subprocess
 import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from crowdnav.cache import check_writable_dir, write_text
 from crowdnav.data import _checkout_root
 from crowdnav.data import data_home as locate_data_home
 
@@ -60,8 +63,13 @@ def discover(folder: Path | None = None, only=None) -> list[Path]:
     found = sorted(p for p in folder.glob("[0-9][0-9]_*.ipynb"))
     if not found:
         raise FileNotFoundError(f"no notebooks NN_*.ipynb in {folder}")
-    if only:
-        only = [str(o) for o in only]
+    if only is not None:
+        only = [str(o).strip() for o in only]
+        # "0" or "" would select every notebook: a prefix names one notebook.
+        vague = [o for o in only if not re.fullmatch(r"\d\d(_\w*)?", o)]
+        if vague or not only:
+            raise ValueError(f"--only takes notebook numbers (two digits, e.g. 01 03) or "
+                             f"names (01_data), got {vague or only}")
         unknown = [o for o in only if not any(p.name.startswith(o) for p in found)]
         if unknown:
             names = ", ".join(p.stem for p in found)
@@ -156,20 +164,32 @@ def run(
     """
     root = _checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
+    # The HTML goes beside the executed notebooks when they go elsewhere, so a
+    # run told where to write (a test's temporary folder) writes nothing here.
+    if html_dir:
+        html_dir = Path(html_dir)
+    else:
+        html_dir = Path(output_dir) / "html" if output_dir else build / "html"
     output_dir = Path(output_dir) if output_dir else build / "notebooks"
-    html_dir = Path(html_dir) if html_dir else build / "html"
     if figures_dir:
         figures = Path(figures_dir)
     else:
         figures = build / "figures" if smoke else root / "figures"
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
+    # Before any work: an unwritable folder would otherwise fail after a notebook ran.
+    for folder, option in ((output_dir, "--output"), (figures, "--figures"),
+                           (html_dir, "--html")):
+        check_writable_dir(folder, option)
     if extra:
         from crowdnav.experiment import extension_class
 
         # Now, not when notebook 05 reaches them after the others have run.
         for spec in extra:
             extension_class(spec)
+        if not any("extra" in _declared_parameters(p) for p in todo):
+            log(f"note: --extra is ignored: none of {', '.join(p.stem for p in todo)} "
+                "takes extensions (notebook 05 does)")
 
     if fetch_missing:
         from crowdnav import fetch
@@ -285,8 +305,6 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     the niceness of that session's group as well as its own (its worker
     processes inherit both).
     """
-    import subprocess
-
     log_file.parent.mkdir(parents=True, exist_ok=True)
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
@@ -297,17 +315,44 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     return process, out, log_file, fallback
 
 
-def _finish_background(job, log) -> None:
+def _finish_background(job, log, grace: float = 10.0) -> None:
+    """End a background job and every process it started.
+
+    The job leads a session of its own (see :func:`_start_background`), so
+    its worker processes (loky's, the authors' loop's) share its process
+    group: the whole group is sent SIGTERM, and SIGKILL after ``grace``
+    seconds.  Its saves are atomic, so what it had not finished leaves no
+    file a later run would take for finished.
+    """
     process, out, log_file, fallback = job
     if process.poll() is None:
         # The notebook that needed it has loaded its results, so it finished; or
         # the run stopped early.
-        process.terminate()
-        process.wait()
+        _signal_group(process, signal.SIGTERM)
+        try:
+            process.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            _signal_group(process, getattr(signal, "SIGKILL", signal.SIGTERM))
+            process.wait()
+    # Workers outlive a leader that ended first: end them too.
+    _signal_group(process, getattr(signal, "SIGKILL", signal.SIGTERM))
     out.close()
     if process.returncode not in (0, -signal.SIGTERM):
         log(f"a background job failed (exit {process.returncode}; see {log_file}); "
             f"{fallback}")
+
+
+def _signal_group(process, signum) -> None:
+    """Send ``signum`` to ``process``'s process group (where there are groups),
+    else to the process."""
+    if hasattr(os, "killpg"):
+        try:
+            os.killpg(process.pid, signum)
+        except (ProcessLookupError, PermissionError):
+            pass  # the group is gone
+        return
+    if process.poll() is None:  # pragma: no cover - not POSIX
+        process.terminate()
 
 
 def _local_kernels(folder: str):
@@ -369,8 +414,7 @@ def write_html(notebook: os.PathLike | str, target: os.PathLike | str) -> Path:
     target = Path(target)
     nb = nbformat.read(notebook, as_version=4)
     body, _ = nbconvert.HTMLExporter(log=quiet).from_notebook_node(nb)
-    target.write_text(body, encoding="utf-8")
-    return target
+    return write_text(target, body)
 
 
 def plural(n: int, one: str, many: str) -> str:

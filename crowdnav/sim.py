@@ -31,23 +31,28 @@ from typing import NamedTuple
 import numpy as np
 
 from crowdnav import grid
+from crowdnav.cache import atomic_write
 from crowdnav.features import scene_history
 from crowdnav.planning.reference import distances_to
 
 __all__ = [
     "COLLISION_TYPES",
+    "ActionError",
     "Collisions",
     "Episode",
     "EpisodeSet",
     "Scene",
     "Simulator",
     "State",
+    "check_action",
     "classify_collisions",
     "run_episode",
 ]
 
 COLLISION_TYPES = ("SR", "SP", "MRP", "held")
 _MOVES = tuple(tuple(int(v) for v in move) for move in grid.MOVES)  # ints, not numpy scalars
+_QUIET_BELOW = 2000
+"""Episodes :meth:`EpisodeSet.generate` draws without a progress bar (a few seconds)."""
 DEFAULT_STEP_CAP = 200
 """Steps before an episode times out: 160 s, over three times the longest
 optimal path on the grid (63 steps)."""
@@ -313,6 +318,36 @@ class Simulator:
 _NO_COLLISION = Collisions()
 
 
+class ActionError(ValueError):
+    """A policy returned something that is not a grid action; names the policy."""
+
+
+def check_action(policy, action, step=None) -> int:
+    """``act``'s answer, checked where it enters the simulator: a whole number
+    ``0..8`` (an ``int``, a NumPy integer, or a 0-d integer array).
+
+    Floats are refused, not rounded or truncated (2.7 would silently become
+    move 2), and so are booleans, None and arrays of several values.
+
+    Raises
+    ------
+    ActionError
+        Naming the policy, the step and the value.
+    """
+    at = f"policy {getattr(policy, 'name', None) or type(policy).__name__!r}"
+    at += f" at step {step}" if step is not None else ""
+    if isinstance(action, np.ndarray) and action.ndim == 0:
+        action = action[()]
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+        shown = repr(action) if np.ndim(action) == 0 else f"an array of shape {np.shape(action)}"
+        raise ActionError(f"{at}: act() returned {shown[:60]}; an action is a whole number "
+                          f"0..{len(grid.MOVES) - 1} (an index into crowdnav.grid.MOVES)")
+    if not 0 <= action < len(grid.MOVES):
+        raise ActionError(f"{at}: act() returned {int(action)}; an action is "
+                          f"0..{len(grid.MOVES) - 1}")
+    return int(action)
+
+
 def run_episode(policy, scene: Scene, episode: Episode, walkable=None,
                 step_cap: int = DEFAULT_STEP_CAP, rng=None, trace: bool = False) -> dict:
     """Run one episode with a policy and return its record.
@@ -331,7 +366,7 @@ def run_episode(policy, scene: Scene, episode: Episode, walkable=None,
     policy.reset(scene, episode, sim.walkable, rng)
     path = [sim.robot]
     while not sim.done:
-        sim.step(policy.act(sim.state()))
+        sim.step(check_action(policy, policy.act(sim.state()), sim.t))
         path.append(sim.robot)
     record = {
         "start_step": episode.start_step,
@@ -405,12 +440,13 @@ class EpisodeSet:
 
     @classmethod
     def generate(cls, scene: Scene, n: int, seed: int, window: tuple[int, int],
-                 min_distance: int = 10) -> EpisodeSet:
+                 min_distance: int = 10, progress: bool = False) -> EpisodeSet:
         """Draw ``n`` episodes from a seed (docs/design.md, "Episodes").
 
         Start steps are uniform in ``window``; start and goal are uniform
         over walkable cells with nobody in them at the start step, at least
-        ``min_distance`` king moves apart.
+        ``min_distance`` king moves apart.  ``progress`` shows a bar when
+        there are more than :data:`_QUIET_BELOW` to draw (some 3 ms each).
         """
         first, stop = (int(v) for v in window)
         if not 0 <= first < stop <= scene.n_steps - 1:
@@ -420,6 +456,11 @@ class EpisodeSet:
         rng = np.random.default_rng(np.random.SeedSequence(seed))
         walk = np.argwhere(scene.walkable)
         out = []
+        bar = None
+        if progress and n > _QUIET_BELOW:
+            from tqdm.auto import tqdm  # only when asked for
+
+            bar = tqdm(total=n, desc="drawing episodes")
         while len(out) < n:
             t = int(rng.integers(first, stop))
             free = walk[~scene.occupied(t)[walk[:, 0], walk[:, 1]]]
@@ -429,6 +470,10 @@ class EpisodeSet:
             optimal = scene.optimal_steps(a, b)
             if np.isfinite(optimal):
                 out.append((t, *a, *b, int(optimal)))
+                if bar is not None:
+                    bar.update()
+        if bar is not None:
+            bar.close()
         rows = np.array(out, dtype=np.int64).reshape(-1, 6)
         return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], int(seed),
                    (first, stop), False, "generated", {"min_distance": min_distance})
@@ -454,17 +499,20 @@ class EpisodeSet:
         except FileNotFoundError:
             raise DataError(f"{path} is missing; run `crowdnav fetch paper-episodes` or set "
                             "CROWDNAV_DATA.", path) from None
-        except ValueError as err:
-            raise DataError(f"{path}: not a NumPy array file ({err})", path) from None
-        if rows.ndim != 2 or rows.shape[1] != 6:
+        except (ValueError, OSError, EOFError) as err:
+            raise DataError(f"{path}: not a NumPy array file ({err}); run `crowdnav fetch "
+                            "--force paper-episodes` for the pinned file", path) from None
+        if rows.ndim != 2 or rows.shape[1] != 6 or len(rows) == 0:
             raise DataError(f"{path}: expected rows of 6 integers, got shape {rows.shape}", path)
-        if not np.issubdtype(rows.dtype, np.integer):
-            # Floats would run, and a NaN optimal step would report "delay nan".
+        if rows.dtype != np.int64:
+            # Floats would run, and a NaN optimal step would report "delay nan";
+            # narrower integers wrap (uint8 holds no -1, int8 no start step 200).
             raise DataError(f"{path}: expected integer rows (int64), got {rows.dtype}; "
                             "run `crowdnav fetch --force paper-episodes` for the pinned file",
                             path)
-        rows = rows.astype(np.int64)
         _check_rows(rows, path, where, scene)
+        if scene is not None:
+            _check_paths(rows, path, where, scene, open_grid=True)
         notes = {}
         if scene is not None:
             w = scene.walkable
@@ -480,15 +528,13 @@ class EpisodeSet:
     def save(self, path: os.PathLike | str) -> Path:
         """CSV with a header line that records seed, window and source."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="") as f:
+        with atomic_write(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
             window = "" if self.window is None else f"{self.window[0]}:{self.window[1]}"
             seed = "" if self.seed is None else self.seed
             f.write(f"# crowdnav episodes; seed={seed}; window={window}; "
                     f"open_grid={int(self.open_grid)}; source={self.source}\n")
             w = csv.writer(f)
-            w.writerow(["start_step", "start_row", "start_col", "goal_row", "goal_col",
-                        "optimal_steps"])
+            w.writerow(_EPISODE_COLUMNS)
             w.writerows(np.column_stack([self.start_step, self.start, self.goal,
                                          self.optimal_steps]).tolist())
         return path
@@ -497,48 +543,137 @@ class EpisodeSet:
     def load(cls, path: os.PathLike | str, scene: Scene | None = None) -> EpisodeSet:
         """Read an episode file written by :meth:`save`.
 
-        Every row is checked (six whole numbers, cells on the 36x64 grid,
-        optimal steps no fewer than the king moves from start to goal, and
-        with a ``scene`` a start step inside its recording); a bad row raises
+        The two header lines are required (a file without its column line
+        would otherwise lose its first episode), and so is at least one
+        episode.  Every row is checked (six whole numbers, cells on the 36x64
+        grid, optimal steps no fewer than the king moves from start to goal);
+        with a ``scene`` also a start step inside its recording, start and
+        goal walkable on the grid the episode is replayed on, and optimal
+        steps no more than the shortest path there, so that a delay can never
+        come out negative.  Anything else raises
         :class:`crowdnav.data.DataError` naming the file and the line.
         """
         from crowdnav.data import DataError
 
         path = Path(path)
-        with open(path) as f:
-            header = f.readline()
-            if not header.startswith("# crowdnav episodes"):
-                raise DataError(f"{path}: not a crowdnav episode file (no header line)", path)
-            meta = dict(part.strip().split("=", 1) for part in header[1:].split(";")[1:])
-            reader = csv.reader(f)
-            next(reader)
-            values = []
-            for line, row in enumerate(reader, start=3):
-                try:
-                    values.append([int(v) for v in row])
-                except ValueError:
-                    raise DataError(f"{path}, line {line}: expected whole numbers, got "
-                                    f"{','.join(row)!r}", path) from None
-                if len(row) != 6:
-                    raise DataError(f"{path}, line {line}: expected 6 values (start_step, "
-                                    f"start_row, start_col, goal_row, goal_col, optimal_steps), "
-                                    f"got {len(row)}", path)
-        rows = np.array(values, dtype=np.int64).reshape(-1, 6)
-        _check_rows(rows, path, "line {line}", scene, first_line=3)
-        window = tuple(int(v) for v in meta["window"].split(":")) if meta.get("window") else None
-        seed = int(meta["seed"]) if meta.get("seed") else None
-        return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], seed, window,
-                   meta.get("open_grid") == "1", meta.get("source", "generated"),
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as err:
+            raise DataError(f"{path}: not a crowdnav episode file (not UTF-8 text: {err.reason} "
+                            f"at byte {err.start})", path) from None
+        except IsADirectoryError:
+            raise DataError(f"{path} is a folder, not an episode file", path) from None
+        lines = text.splitlines()
+        if not lines or not lines[0].startswith("# crowdnav episodes"):
+            raise DataError(f"{path}, line 1: not a crowdnav episode file (expected the header "
+                            "line '# crowdnav episodes; seed=...', which EpisodeSet.save writes)",
+                            path)
+        meta = _episode_meta(path, lines[0])
+        if len(lines) < 2 or lines[1].strip() != ",".join(_EPISODE_COLUMNS):
+            got = lines[1] if len(lines) > 1 else "nothing"
+            raise DataError(f"{path}, line 2: expected the column line "
+                            f"'{','.join(_EPISODE_COLUMNS)}', got {got[:80]!r}", path)
+        values = []
+        for line, row in enumerate(csv.reader(lines[2:]), start=3):
+            if not row:
+                continue  # a blank line (a trailing newline too many)
+            try:
+                values.append([int(v) for v in row])
+            except ValueError:
+                raise DataError(f"{path}, line {line}: expected whole numbers, got "
+                                f"{','.join(row)[:80]!r}", path) from None
+            if len(row) != 6:
+                raise DataError(f"{path}, line {line}: expected 6 values (start_step, "
+                                f"start_row, start_col, goal_row, goal_col, optimal_steps), "
+                                f"got {len(row)}", path)
+        if not values:
+            raise DataError(f"{path}: no episodes (the file has its header lines only)", path)
+        try:
+            rows = np.array(values, dtype=np.int64).reshape(-1, 6)
+        except OverflowError:
+            raise DataError(f"{path}: a value does not fit a 64-bit integer", path) from None
+        lines_of = [i + 3 for i, row in enumerate(csv.reader(lines[2:])) if row]
+        _check_rows(rows, path, "line {line}", scene, lines=lines_of)
+        open_grid = meta.get("open_grid") == "1"
+        if scene is not None:
+            _check_paths(rows, path, "line {line}", scene, open_grid, lines=lines_of)
+        return cls(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], meta.get("seed"),
+                   meta.get("window"), open_grid, meta.get("source", "generated"),
                    {"file": str(path)})
 
 
-def _check_rows(rows, path, where: str, scene: Scene | None = None, first_line: int = 0):
-    """Refuse episode rows the simulator cannot run, naming the file and row
-    (``where`` is formatted with ``i``, the row index, and ``line``)."""
+_EPISODE_COLUMNS = ("start_step", "start_row", "start_col", "goal_row", "goal_col",
+                    "optimal_steps")
+
+
+def _episode_meta(path, header: str) -> dict:
+    """The ``key=value`` fields of an episode file's first line, checked."""
+    from crowdnav.data import DataError
+
+    meta = {}
+    for part in header[1:].split(";")[1:]:
+        key, eq, value = part.strip().partition("=")
+        if not eq:
+            raise DataError(f"{path}, line 1: expected key=value fields after "
+                            f"'# crowdnav episodes;', got {part.strip()[:40]!r}", path)
+        meta[key] = value
+    try:
+        meta["seed"] = int(meta["seed"]) if meta.get("seed") else None
+        if meta.get("window"):
+            first, stop = (int(v) for v in meta["window"].split(":"))
+            meta["window"] = (first, stop)
+        else:
+            meta["window"] = None
+    except ValueError:
+        raise DataError(f"{path}, line 1: seed must be a whole number and window "
+                        "'first:stop' (whole numbers)", path) from None
+    return meta
+
+
+def _check_paths(rows, path, where: str, scene, open_grid: bool, lines=None, first_line=0):
+    """Refuse episodes whose start or goal is not walkable on the grid they are
+    replayed on, or whose optimal steps exceed the shortest path there (the
+    delay would come out negative)."""
     from crowdnav.data import DataError
 
     def refuse(i, what):
-        at = where.format(i=i, line=first_line + i)
+        at = where.format(i=i, line=lines[i] if lines is not None else first_line + i)
+        raise DataError(f"{path}, {at}: {what} (row {rows[i].tolist()})", path)
+
+    walkable = np.ones(grid.SHAPE, bool) if open_grid else np.asarray(scene.walkable, bool)
+    grid_name = "the open grid" if open_grid else "the scene's walkable grid"
+    for i, (start, goal) in enumerate(zip(rows[:, 1:3], rows[:, 3:5])):
+        for name, cell in (("start", start), ("goal", goal)):
+            if not walkable[tuple(cell)]:
+                refuse(i, f"the {name} cell {tuple(int(v) for v in cell)} is not walkable")
+    if open_grid:
+        shortest = grid.chebyshev(rows[:, 1:3], rows[:, 3:5]).astype(float)
+    else:
+        shortest = np.empty(len(rows))
+        goals, which = np.unique(rows[:, 3:5], axis=0, return_inverse=True)
+        for g, goal in enumerate(goals):
+            mine = np.flatnonzero(which.reshape(-1) == g)
+            dist = distances_to(walkable, goal)
+            shortest[mine] = dist[rows[mine, 1], rows[mine, 2]]
+    unreachable = np.flatnonzero(~np.isfinite(shortest))
+    if len(unreachable):
+        refuse(unreachable[0], f"the goal cannot be reached from the start on {grid_name}")
+    longer = np.flatnonzero(rows[:, 5] > shortest)
+    if len(longer):
+        i = longer[0]
+        refuse(i, f"optimal steps {rows[i, 5]}, more than the shortest path "
+               f"({int(shortest[i])} steps) on {grid_name}; the delay would come out too low")
+
+
+def _check_rows(rows, path, where: str, scene: Scene | None = None, first_line: int = 0,
+                lines=None):
+    """Refuse episode rows the simulator cannot run, naming the file and row
+    (``where`` is formatted with ``i``, the row index, and ``line``: the
+    ``lines[i]`` given, else ``first_line + i``)."""
+    from crowdnav.data import DataError
+
+    def refuse(i, what):
+        at = where.format(i=i, line=lines[i] if lines is not None else first_line + i)
         raise DataError(f"{path}, {at}: {what} (row {rows[i].tolist()})", path)
 
     cells = np.concatenate([rows[:, 1:3], rows[:, 3:5]], axis=1)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from crowdnav import grid
+from crowdnav.sim import ActionError, check_action  # checked where actions enter the replay
 
-__all__ = ["Policy", "action_towards"]
+__all__ = ["ActionError", "Policy", "action_towards", "check_action"]
 
 _MOVE_INDEX = {tuple(int(v) for v in m): i for i, m in enumerate(grid.MOVES)}
 

@@ -9,6 +9,7 @@ import numpy as np
 from crowdnav import grid
 from crowdnav.planning import DStarLite
 from crowdnav.policies.base import Policy, action_towards
+from crowdnav.predictors.base import check_occupancy
 
 __all__ = ["DStarLitePolicy", "replanning_trace"]
 
@@ -79,7 +80,8 @@ class DStarLitePolicy(Policy):
             ids, past = self.scene.history(state.t)
         else:  # a table of forecasts by step: building the histories would be wasted
             ids = past = None
-        occupied = self.predictor.occupancy(past, ped_id=ids, step=state.t)
+        occupied = check_occupancy(self.predictor, state.t,
+                                   self.predictor.occupancy(past, ped_id=ids, step=state.t))
         r, c = state.robot
         window = (slice(grid.N_ROWS - 1 - r, 2 * grid.N_ROWS - 1 - r),
                   slice(grid.N_COLS - 1 - c, 2 * grid.N_COLS - 1 - c))

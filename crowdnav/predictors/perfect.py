@@ -23,6 +23,7 @@ class Perfect(Predictor):
     """
 
     name = "Perfect"
+    may_vanish = True  # NaN after a pedestrian leaves: it is no longer anywhere
     needs_fit = True
 
     def fit(self, trajectories) -> Perfect:

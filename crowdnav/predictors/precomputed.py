@@ -19,7 +19,7 @@ import numpy as np
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.base import Predictor, check_forecast, check_occupancy
 
 __all__ = ["Precomputed", "precompute", "steps_for"]
 
@@ -127,7 +127,7 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
             for occupied in (_batched(predictor, scene, block) if batched else
                              [predictor.occupancy(past, ped_id=ids, step=t)
                               for t in block for ids, past in [scene.history(t)]]):
-                packed[i] = np.packbits(occupied.ravel())
+                packed[i] = np.packbits(check_occupancy(predictor, steps[i], occupied).ravel())
                 i += 1
     return Precomputed(packed, steps.start, getattr(predictor, "name", type(predictor).__name__))
 
@@ -176,7 +176,8 @@ def _batched(predictor, scene, block):
     ids = np.concatenate([h[0] for h in histories])
     past = _check_past(np.concatenate([h[1] for h in histories]).reshape(-1, 5, 2))
     when = np.repeat(np.asarray(block), counts)
-    future = predictor.predict(past, ped_id=ids, step=when)
+    future = check_forecast(predictor, when, predictor.predict(past, ped_id=ids, step=when),
+                            len(past))
     bounds = np.cumsum([0, *counts])
     return [occupancy_from_paths(past[lo:hi, -1], future[lo:hi])
             for lo, hi in zip(bounds[:-1], bounds[1:])]

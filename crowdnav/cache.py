@@ -1,0 +1,187 @@
+"""Atomic writes and self-healing loads for every file crowdnav saves.
+
+A save that is interrupted (Ctrl-C, SIGTERM, a full disk) must never leave
+a half-written file where a later run would take it for finished: every
+writer here writes a temporary file in the target's own folder (so the
+rename stays on one file system) and renames it over the target only once
+the bytes are complete.  A reader that meets a corrupt entry anyway (a file
+copied in by hand, a disk error) rebuilds it with one warning line naming
+the file, instead of failing on every later run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+__all__ = ["CacheWarning", "atomic_write", "check_writable_dir", "check_writable_file",
+           "load_or_rebuild", "save_npz", "save_torch", "write_bytes", "write_text"]
+
+
+class CacheWarning(UserWarning):
+    """A cache entry could not be read and is being rebuilt."""
+
+
+@contextlib.contextmanager
+def atomic_write(path: os.PathLike | str, suffix: str = ""):
+    """A temporary path beside ``path``, renamed over it when the block ends cleanly.
+
+    Parameters
+    ----------
+    path : path-like
+        The final file.  Its folder is created.
+    suffix : str
+        Given to the temporary name, for writers that insist on an extension
+        (``np.savez`` appends ``.npz`` to any name that lacks it).
+
+    Yields
+    ------
+    pathlib.Path
+        Write the whole file there.  On an exception (KeyboardInterrupt
+        included) it is deleted and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp" + suffix)
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        # mkstemp makes the file private (0600); the target gets the mode any
+        # ordinary write would have given it.
+        with contextlib.suppress(OSError):
+            os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_bytes(path: os.PathLike | str, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_write(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_text(path: os.PathLike | str, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically."""
+    return write_bytes(path, text.encode(encoding))
+
+
+def save_npz(path: os.PathLike | str, **arrays) -> Path:
+    """``np.savez`` of ``arrays`` into ``path``, atomically."""
+    import numpy as np
+
+    with atomic_write(path, suffix=".npz") as tmp:
+        np.savez(tmp, **arrays)
+    return Path(path)
+
+
+def save_torch(obj, path: os.PathLike | str) -> Path:
+    """``torch.save`` of ``obj`` into ``path``, atomically."""
+    import torch  # heavy and optional: only the learned models need it
+
+    with atomic_write(path) as tmp:
+        torch.save(obj, tmp)
+    return Path(path)
+
+
+def load_or_rebuild(path: os.PathLike | str, load, rebuild, expected=(FileNotFoundError,)):
+    """``load(path)``, or ``rebuild()`` when there is no readable entry.
+
+    Parameters
+    ----------
+    path : path-like
+        The cache entry, named in the warning.
+    load : callable
+        ``load(path)`` returns the cached object.
+    rebuild : callable
+        ``rebuild()`` makes (and normally saves) the object afresh.
+    expected : tuple of exception types
+        Failures that simply mean "not cached yet, or cached for other
+        inputs" (a missing file, stale metadata): rebuilt without a word.
+        Any other exception raised by ``load`` (a truncated zip, a
+        zero-byte pickle, a torch archive cut short) is a corrupt entry:
+        one :class:`CacheWarning` naming the file, the entry is removed and
+        rebuilt.  KeyboardInterrupt and SystemExit are never swallowed.
+
+    Returns
+    -------
+    object
+        What ``load`` or ``rebuild`` returned.
+    """
+    path = Path(path)
+    try:
+        return load(path)
+    except tuple(expected):
+        pass
+    except Exception as err:  # noqa: BLE001 -- any unreadable entry is rebuilt, never fatal
+        reason = f"{type(err).__name__}: {err}".splitlines()[0][:200]
+        warnings.warn(f"{path} is unreadable ({reason}); rebuilding it", CacheWarning,
+                      stacklevel=2)
+        with contextlib.suppress(OSError):
+            path.unlink()
+    return rebuild()
+
+
+def check_writable_dir(folder: os.PathLike | str, what: str) -> Path:
+    """Make sure files can be written into ``folder``, before any work whose
+    results would go there.  Nothing is created: a folder that does not exist
+    yet is checked through its nearest existing parent.
+
+    Parameters
+    ----------
+    folder : path-like
+    what : str
+        Named in the error, e.g. ``"--html"``.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``what`` and ``folder``.
+    """
+    folder = Path(folder).absolute()
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        where = "is a file" if existing == folder else f"lies under the file {existing}"
+        raise ValueError(f"{what} {folder} {where}, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".crowdnav-write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ValueError(f"{what} {folder}: cannot write in {existing} "
+                         f"({err.strerror})") from None
+    return folder
+
+
+def check_writable_file(path: os.PathLike | str, what: str) -> Path:
+    """Make sure ``path`` can be written (its folder writable, itself not a
+    folder), before any work whose result would go there.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``what`` and ``path``.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a folder; give a file name")
+    if path.name in ("", ".", ".."):
+        raise ValueError(f"{what} {path!s}: give a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{what} {path}: the file is read-only")
+    check_writable_dir(path.parent, what)
+    return path
