@@ -134,7 +134,7 @@ def load_or_rebuild(path: os.PathLike | str, load, rebuild, expected=(FileNotFou
     return rebuild()
 
 
-def check_writable_dir(folder: os.PathLike | str, what: str) -> Path:
+def check_writable_dir(folder: os.PathLike | str, what: str, named=None) -> Path:
     """Make sure files can be written into ``folder``, before any work whose
     results would go there.  Nothing is created: a folder that does not exist
     yet is checked through its nearest existing parent.
@@ -144,6 +144,8 @@ def check_writable_dir(folder: os.PathLike | str, what: str) -> Path:
     folder : path-like
     what : str
         Named in the error, e.g. ``"--html"``.
+    named : path-like, optional
+        The path the user gave, named in the error (default ``folder``).
 
     Raises
     ------
@@ -151,18 +153,19 @@ def check_writable_dir(folder: os.PathLike | str, what: str) -> Path:
         One line naming ``what`` and ``folder``.
     """
     folder = Path(folder).absolute()
+    named = folder if named is None else Path(named)
     existing = folder
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
-        where = "is a file" if existing == folder else f"lies under the file {existing}"
-        raise ValueError(f"{what} {folder} {where}, not a folder")
+        where = "is a file" if existing == named.absolute() else f"lies under the file {existing}"
+        raise ValueError(f"{what} {named} {where}, not in a folder")
     try:
         fd, probe = tempfile.mkstemp(dir=existing, prefix=".crowdnav-write-test-")
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        raise ValueError(f"{what} {folder}: cannot write in {existing} "
+        raise ValueError(f"{what} {named}: cannot write in {existing} "
                          f"({err.strerror})") from None
     return folder
 
@@ -183,5 +186,5 @@ def check_writable_file(path: os.PathLike | str, what: str) -> Path:
         raise ValueError(f"{what} {path!s}: give a file name")
     if path.exists() and not os.access(path, os.W_OK):
         raise ValueError(f"{what} {path}: the file is read-only")
-    check_writable_dir(path.parent, what)
+    check_writable_dir(path.parent, what, named=path)
     return path

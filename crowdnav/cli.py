@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -290,10 +291,13 @@ def main(argv=None) -> int:
     except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
-    except Terminated:
-        print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
-        return 128 + signal.SIGTERM
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
+        # asyncio would log the notebook's cancelled cell at exit, a traceback
+        # after the line that says what happened.
+        logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+        if isinstance(err, Terminated):
+            print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
+            return 128 + signal.SIGTERM
         print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:

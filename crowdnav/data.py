@@ -292,7 +292,8 @@ class _Raw:
             When the arrays are not what :meth:`save` writes (a file edited
             or damaged since; the zip's checksums catch most damage first).
         """
-        with np.load(path, allow_pickle=False) as f:
+        # Our own handle: np.load leaks its file on a damaged zip.
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as f:
             raw = cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
         n, total = len(raw.ped_id), len(raw.step)
         if not (raw.ped_id.dtype == raw.offsets.dtype == raw.step.dtype == np.int64

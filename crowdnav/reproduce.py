@@ -170,6 +170,7 @@ def run(
         html_dir = Path(html_dir)
     else:
         html_dir = Path(output_dir) / "html" if output_dir else build / "html"
+    logs = Path(output_dir) if output_dir else build  # the background jobs' logs likewise
     output_dir = Path(output_dir) if output_dir else build / "notebooks"
     if figures_dir:
         figures = Path(figures_dir)
@@ -225,10 +226,10 @@ def run(
               "scheduler": scheduler, "extra": list(extra)}
     background = []
     if any(p.name.startswith("04") for p in todo):
-        background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
+        background.append(_start_training(seed, smoke, logs / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
         background.append(_start_authors_loops(seed, smoke, n_jobs,
-                                               build / "authors_loops.log", log))
+                                               logs / "authors_loops.log", log))
     try:
         with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
             results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)
