@@ -228,9 +228,10 @@ def _paper_file(name: str, data_home=None) -> np.ndarray:
     except FileNotFoundError:
         raise DataError(f"{path} is missing; run `crowdnav fetch paper-episodes` or set "
                         "CROWDNAV_DATA to a data home that has it.", path) from None
-    except (ValueError, OSError, EOFError) as err:
-        raise DataError(f"{path}: not a NumPy array file ({str(err)[:120]}); run `crowdnav "
-                        "fetch --force paper-episodes` for the pinned file", path) from None
+    except Exception as err:  # noqa: BLE001 -- NumPy's header parser raises SyntaxError too
+        raise DataError(f"{path}: not a NumPy array file ({type(err).__name__}); run "
+                        "`crowdnav fetch --force paper-episodes` for the pinned file",
+                        path) from None
     if not isinstance(array, np.ndarray) or array.dtype != np.int64:
         # NaN in a float array would become INT64_MIN; a narrower type may have wrapped.
         raise DataError(f"{path}: expected int64, got {getattr(array, 'dtype', type(array))}; "

@@ -12,17 +12,27 @@ the file, instead of failing on every later run.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
+import pickle
 import tempfile
 import warnings
 from pathlib import Path
 
-__all__ = ["CacheWarning", "atomic_write", "check_writable_dir", "check_writable_file",
-           "load_or_rebuild", "save_npz", "save_torch", "write_bytes", "write_text"]
+__all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "check_writable_dir",
+           "check_writable_file", "load_or_rebuild", "load_pickle", "save_npz", "save_pickle",
+           "save_torch", "write_bytes", "write_text"]
+
+_PICKLE_MAGIC = b"crowdnav pickle sha256 "
 
 
 class CacheWarning(UserWarning):
     """A cache entry could not be read and is being rebuilt."""
+
+
+class CorruptEntry(Exception):
+    """A cache entry's bytes do not match their digest.  Not a ValueError (which
+    :func:`load_or_rebuild` takes for "stale"), so it is rebuilt with a warning."""
 
 
 @contextlib.contextmanager
@@ -85,6 +95,36 @@ def save_npz(path: os.PathLike | str, **arrays) -> Path:
     with atomic_write(path, suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
     return Path(path)
+
+
+def save_pickle(obj, path: os.PathLike | str) -> Path:
+    """Pickle ``obj`` into ``path`` atomically, behind the SHA-256 of its bytes.
+
+    A pickle has no checksum of its own: a flipped byte can load as another
+    number without a word.  :func:`load_pickle` checks the digest first.
+    """
+    payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    digest = hashlib.sha256(payload).hexdigest().encode()
+    return write_bytes(path, _PICKLE_MAGIC + digest + b"\n" + payload)
+
+
+def load_pickle(path: os.PathLike | str):
+    """What :func:`save_pickle` wrote.
+
+    Raises
+    ------
+    ValueError
+        When the file is not one :func:`save_pickle` wrote (an older format).
+    CorruptEntry
+        When its bytes no longer match their digest (truncated, altered).
+    """
+    data = Path(path).read_bytes()
+    head, _, payload = data.partition(b"\n")
+    if not head.startswith(_PICKLE_MAGIC):
+        raise ValueError(f"{path}: not a crowdnav pickle (an older cache format?)")
+    if hashlib.sha256(payload).hexdigest().encode() != head[len(_PICKLE_MAGIC):]:
+        raise CorruptEntry("the bytes do not match their digest (truncated or altered)")
+    return pickle.loads(payload)
 
 
 def save_torch(obj, path: os.PathLike | str) -> Path:

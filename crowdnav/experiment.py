@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdnav import data, splits
-from crowdnav.cache import atomic_write, load_or_rebuild
+from crowdnav.cache import atomic_write, load_or_rebuild, load_pickle, save_pickle
 from crowdnav.sim import EpisodeSet, Scene
 
 __all__ = ["AUTHORS_LOOP_SIZES", "GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining",
@@ -245,8 +245,6 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
     unfiltered : dict
         ``{robot: records}``.
     """
-    import pickle
-
     from crowdnav import ladder
 
     n_authors, n_candidates = AUTHORS_LOOP_SIZES[bool(smoke)]
@@ -255,8 +253,7 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
            "n_candidates": n_candidates, "code": _source_digest(),
            "data": _authors_data_digest(data_home)}
     def load(p):
-        with open(p, "rb") as file:
-            saved = pickle.load(file)
+        saved = load_pickle(p)
         if not isinstance(saved, dict) or saved.get("key") != key:
             raise ValueError("saved for other sizes, seed, data or code")
         return saved["loop"], saved["unfiltered"]
@@ -267,12 +264,13 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
                                    n_jobs=n_jobs)
         unfiltered = ladder.unfiltered_records(data_home=data_home, n=n_candidates or None,
                                                n_jobs=n_jobs, seed=seed)
-        with atomic_write(path) as tmp, open(tmp, "wb") as file:  # whole or not at all
-            pickle.dump({"key": key, "loop": loop, "unfiltered": unfiltered}, file)
+        # Whole or not at all, behind a digest: a damaged file is never read as runs.
+        save_pickle({"key": key, "loop": loop, "unfiltered": unfiltered}, path)
         return loop, unfiltered
 
     with _exclusive(path.with_suffix(".lock")):
-        # None yet or stale: run them; unreadable: run them, with one warning.
+        # None yet, stale or damaged (the digest): run them; unreadable
+        # otherwise: run them, with one warning.
         return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
 
 

@@ -499,9 +499,10 @@ class EpisodeSet:
         except FileNotFoundError:
             raise DataError(f"{path} is missing; run `crowdnav fetch paper-episodes` or set "
                             "CROWDNAV_DATA.", path) from None
-        except (ValueError, OSError, EOFError) as err:
-            raise DataError(f"{path}: not a NumPy array file ({err}); run `crowdnav fetch "
-                            "--force paper-episodes` for the pinned file", path) from None
+        except Exception as err:  # noqa: BLE001 -- NumPy's header parser raises SyntaxError too
+            raise DataError(f"{path}: not a NumPy array file ({type(err).__name__}); run "
+                            "`crowdnav fetch --force paper-episodes` for the pinned file",
+                            path) from None
         if rows.ndim != 2 or rows.shape[1] != 6 or len(rows) == 0:
             raise DataError(f"{path}: expected rows of 6 integers, got shape {rows.shape}", path)
         if rows.dtype != np.int64:
