@@ -284,6 +284,13 @@ def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, lo
     return _start_background(code, log_file, "notebook 05 ran it itself", niceness=19)
 
 
+_EXIT_ON_SIGTERM = """\
+import signal, sys
+# SIGTERM as an exit, so that the job's finally blocks remove its unfinished
+# temporary files (the saves are atomic: no finished-looking file is left).
+signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+"""
+
 _LOWER_PRIORITY = """\
 import os
 try:  # Linux groups processes by session and shares the processor between the groups
@@ -310,6 +317,7 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
         code = _LOWER_PRIORITY.format(n=int(niceness)) + code
+    code = _EXIT_ON_SIGTERM + code
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                start_new_session=True)
@@ -338,7 +346,7 @@ def _finish_background(job, log, grace: float = 10.0) -> None:
     # Workers outlive a leader that ended first: end them too.
     _signal_group(process, getattr(signal, "SIGKILL", signal.SIGTERM))
     out.close()
-    if process.returncode not in (0, -signal.SIGTERM):
+    if process.returncode not in (0, -signal.SIGTERM, 128 + signal.SIGTERM):
         log(f"a background job failed (exit {process.returncode}; see {log_file}); "
             f"{fallback}")
 

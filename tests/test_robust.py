@@ -9,9 +9,11 @@ import sys
 import textwrap
 import time
 import types
+import warnings
 
 import nbformat
 import numpy as np
+import pandas as pd
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
@@ -260,8 +262,6 @@ def test_a_corrupt_annotation_cache_is_rebuilt_with_one_warning(damage, write_an
         again = load_grand_central(home, min_length=1)
     assert len([w for w in caught if w.category is cache.CacheWarning]) == 1
     assert np.array_equal(again.xy, first.xy) and np.array_equal(again.step, first.step)
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # rebuilt: the next load is silent
         load_grand_central(home, min_length=1)
@@ -304,6 +304,44 @@ def test_grid_sacadrl_weights_of_an_older_format_are_refused(real_data_home, tmp
                     "--model", str(tmp_path / "old.pt"), "--n", "1", "--quiet", "--no-verify"],
                    capsys)
     assert "old.pt" in line and f"format is {MODEL_FORMAT - 1}" in line
+
+
+def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
+        grand_central, real_data_home, tmp_path, monkeypatch):
+    """``experiment.grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
+    the model cache: one warning naming it, one training, then loads."""
+    from crowdnav.policies import grid_cadrl  # torch: imported only by the tests that need it
+    from crowdnav.policies.cadrl import GA3CNetwork
+
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "models"))
+    trained = []
+
+    def fake_training(scene, training, prefix, n_episodes, snapshots, seed, **kwargs):
+        # Stands in for minutes of PPO: what matters here is what is saved and loaded.
+        trained.append(n_episodes)
+        policies = {}
+        for n in (*snapshots, n_episodes):
+            policies[n] = grid_cadrl.GridSACADRLPolicy(grid_cadrl.GridNetwork(GA3CNetwork()))
+            policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
+                                    "validation_seed": seed + 2,
+                                    "format": grid_cadrl.MODEL_FORMAT,
+                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n}
+        return policies, pd.DataFrame({"episodes": [n_episodes], "success": [0.5]})
+
+    monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
+    scene = Scene(grand_central)
+    experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    weights = experiment.grid_policy_path(smoke=True)
+    snapshot = grid_cadrl.snapshot_path(weights, 8)
+    snapshot.write_bytes(b"")  # a save cut short by an older version
+    with pytest.warns(cache.CacheWarning, match=f"{snapshot.name} is unreadable"):
+        policies, log, _ = experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    assert trained == [8, 8] and sorted(policies) == [4, 8]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", cache.CacheWarning)
+        experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    assert trained == [8, 8]  # loaded, not trained again
+    assert not [p for p in (tmp_path / "models").iterdir() if ".tmp" in p.name]
 
 
 # ---------------------------------------------------------------- 4. stopping

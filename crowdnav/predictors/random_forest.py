@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from crowdnav.cache import atomic_write
 from crowdnav.features import FEATURE_NAMES, N_FUTURE, _check_past, features, make_windows
 from crowdnav.predictors.base import Predictor
 
@@ -132,8 +133,8 @@ class RandomForest(Predictor):
         import joblib
 
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        joblib.dump({"metadata": self.metadata, "model": self._model}, path, compress=3)
+        with atomic_write(path, suffix=path.suffix) as tmp:  # never a half-written model
+            joblib.dump({"metadata": self.metadata, "model": self._model}, tmp, compress=3)
         return path
 
     @classmethod
