@@ -170,12 +170,13 @@ def run(
         html_dir = Path(html_dir)
     else:
         html_dir = Path(output_dir) / "html" if output_dir else build / "html"
-    logs = Path(output_dir) if output_dir else build  # the background jobs' logs likewise
     output_dir = Path(output_dir) if output_dir else build / "notebooks"
     if figures_dir:
         figures = Path(figures_dir)
     else:
         figures = build / "figures" if smoke else root / "figures"
+    if html_dir.parent == output_dir:
+        build = output_dir  # and the background jobs' logs likewise
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
     # Before any work: an unwritable folder would otherwise fail after a notebook ran.
@@ -226,10 +227,10 @@ def run(
               "scheduler": scheduler, "extra": list(extra)}
     background = []
     if any(p.name.startswith("04") for p in todo):
-        background.append(_start_training(seed, smoke, logs / "grid_sacadrl_training.log", log))
+        background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
         background.append(_start_authors_loops(seed, smoke, n_jobs,
-                                               logs / "authors_loops.log", log))
+                                               build / "authors_loops.log", log))
     try:
         with tempfile.TemporaryDirectory(prefix="crowdnav-kernel-") as sockets:
             results = _run_all(todo, values, output_dir, html_dir, _local_kernels(sockets), log)

@@ -4,6 +4,7 @@ Grid-SA-CADRL training or the authors' loop it starts in the background, not
 their workers.  About 30 s: the run is stopped 20 s in, from a clean model
 cache so that both background jobs are at work."""
 
+import inspect
 import os
 import signal
 import subprocess
@@ -15,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from crowdnav import cache
+from crowdnav import cache, reproduce
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/environ").exists(),
                                 reason="finds the run's processes through /proc")
@@ -41,8 +42,11 @@ def test_sigterm_after_20_s_leaves_no_process_of_the_run(real_data_home, tmp_pat
     env = {**os.environ, "CROWDNAV_DATA": str(real_data_home),
            "CROWDNAV_CACHE": str(tmp_path / "cache"), tag.split("=")[0]: tag.split("=")[1]}
     env.pop("CROWDNAV_MODELS", None)
+    # Where reproduction loads pinned models unless told to train, training is
+    # what starts the Grid-SA-CADRL job in the background.
+    retrain = ["--retrain"] if "retrain" in inspect.signature(reproduce.run).parameters else []
     run = subprocess.Popen(
-        [sys.executable, "-m", "crowdnav.cli", "reproduce", "--smoke", "--no-fetch",
+        [sys.executable, "-m", "crowdnav.cli", "reproduce", "--smoke", "--no-fetch", *retrain,
          "--output", str(tmp_path / "out"), "--figures", str(tmp_path / "fig")],
         env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -55,6 +59,7 @@ def test_sigterm_after_20_s_leaves_no_process_of_the_run(real_data_home, tmp_pat
         if run.poll() is None:
             run.kill()
     assert len(started) >= 3, started  # the run, its two background jobs (and a kernel)
+    assert (tmp_path / "out" / "authors_loops.log").exists()  # the logs too, not in the checkout
     assert "training Grid-SA-CADRL in the background" in out
     assert run.returncode == 128 + signal.SIGTERM, err
     assert err.strip().splitlines()[-1] == "crowdnav reproduce: stopped (SIGTERM)"
