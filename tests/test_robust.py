@@ -550,7 +550,7 @@ def toy_notebooks(folder):
                              new_code_cell("x = 1")],
                       metadata={"kernelspec": {"name": "python3", "display_name": "Python 3",
                                                "language": "python"}})
-    nbformat.write(nb, folder / "05_toy.ipynb")
+    nbformat.write(nb, folder / "01_toy.ipynb")
     return folder
 
 
@@ -564,12 +564,12 @@ def test_extra_with_notebooks_that_take_none_is_said_and_html_stays_in_the_outpu
         """)
     monkeypatch.setattr(reproduce, "notebooks_dir", lambda: toy_notebooks(in_tmp / "nbs"))
     said = []
-    build = reproduce._checkout_root() / "build" / "html" / "05_toy.html"
+    build = reproduce._checkout_root() / "build" / "html" / "01_toy.html"
     existed = build.exists()
     results = reproduce.run(fetch_missing=False, output_dir=in_tmp / "out",
                             figures_dir=in_tmp / "fig", extra=[f"{name}:Mine"], log=said.append)
-    assert any("--extra is ignored: none of 05_toy takes extensions" in s for s in said)
-    assert results[0].html == in_tmp / "out" / "html" / "05_toy.html"
+    assert any("--extra is ignored: none of 01_toy takes extensions" in s for s in said)
+    assert results[0].html == in_tmp / "out" / "html" / "01_toy.html"
     assert build.exists() == existed  # nothing written into the checkout
 
 
@@ -624,14 +624,19 @@ def test_negative_seed_and_zero_jobs_name_the_option(option, capsys):
     assert f"argument {option}" in line
 
 
-def test_a_sigterm_stops_the_cli_process_with_one_line(tmp_path):
-    """The real command in its own process: SIGTERM while it waits for work."""
-    code = ("import sys, time\nfrom crowdnav import cli\n"
+@pytest.mark.parametrize("signum, status, said", [
+    (signal.SIGTERM, 128 + signal.SIGTERM, "stopped (SIGTERM)"),
+    (signal.SIGINT, 130, "interrupted"),
+])
+def test_a_signal_stops_the_cli_process_with_one_line(signum, status, said):
+    """The real command in its own process, stopped while it works."""
+    code = ("import signal, sys, time\nfrom crowdnav import cli\n"
+            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as in a terminal
             "cli._evaluate = lambda args: time.sleep(60)\n"
             "sys.exit(cli.main(['evaluate']))\n")
     process = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
     time.sleep(3)
-    process.send_signal(signal.SIGTERM)
+    process.send_signal(signum)
     _, err = process.communicate(timeout=30)
-    assert process.returncode == 128 + signal.SIGTERM
-    assert err.strip() == "crowdnav evaluate: stopped (SIGTERM)"
+    assert process.returncode == status
+    assert err.strip() == f"crowdnav evaluate: {said}"
