@@ -507,6 +507,31 @@ def test_verify_used_names_a_changed_annotation_set_and_a_missing_file(real_data
         fetch.verify_used(["paper-episodes"], tmp_path)
 
 
+def test_the_annotation_digest_is_reused_until_a_file_changes(write_annotations, tmp_path,
+                                                               monkeypatch):
+    from crowdnav import data
+
+    monkeypatch.setenv("CROWDNAV_CACHE", str(tmp_path / "cache"))
+    home = write_annotations(ANNOTATIONS)
+    folder = home / "grand-central" / "Annotation"
+    settled = time.time() - 60
+    for path in folder.iterdir():
+        os.utime(path, (settled, settled))
+    first = load_grand_central(home, min_length=1).digest
+    assert first == data.annotation_digest(folder)
+    (entry,) = (tmp_path / "cache").glob("annotation-digest-*.json")
+    reads = []
+    monkeypatch.setattr(data.Path, "read_bytes",
+                        lambda self: reads.append(self.name) or open(self, "rb").read())
+    assert load_grand_central(home, min_length=1).digest == first
+    assert not [r for r in reads if r.endswith(".txt")]  # no annotation file read again
+    # Same size, another time: hashed again, a new digest.
+    (folder / "000002.txt").write_text(ANNOTATIONS["000002.txt"].replace("510", "511"))
+    assert load_grand_central(home, min_length=1).digest == data.annotation_digest(folder) != first
+    entry.write_text("{not json")  # a damaged entry: hashed again, not fatal
+    assert load_grand_central(home, min_length=1).digest == data.annotation_digest(folder)
+
+
 def test_evaluate_refuses_a_data_home_with_an_annotation_deleted(real_data_home, tmp_path,
                                                                   capsys):
     home = tmp_path / "home"
