@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis.configuration import set_hypothesis_home_dir
 
 _scratch: Path | None = None
 
@@ -20,6 +21,9 @@ def pytest_configure(config):
     _scratch = Path(tempfile.mkdtemp(prefix="crowdnav-tests-"))
     os.environ.setdefault("CROWDNAV_CACHE", str(_scratch / "cache"))
     os.environ["CROWDNAV_FIGURES"] = str(_scratch / "figures")
+    # Hypothesis keeps what it learns in .hypothesis/ of the working folder (the
+    # checkout): the tests write only into temporary folders.
+    set_hypothesis_home_dir(_scratch / "hypothesis")
 
 
 def pytest_unconfigure(config):
