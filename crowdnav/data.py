@@ -19,9 +19,11 @@ a stale cache.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
-import tempfile
+import time
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -30,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crowdnav import grid
+from crowdnav.cache import load_or_rebuild, save_npz, write_text
 
 __all__ = [
     "DataError",
@@ -277,22 +280,32 @@ class _Raw:
     xy: np.ndarray  # (N, 2) float64
 
     def save(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # Write beside the target and rename, so a crash never leaves a
-        # truncated cache that a later load would trust.
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        # Beside the target and renamed, so a crash never leaves a truncated
+        # cache that a later load would trust.
+        save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy)
 
     @classmethod
     def load(cls, path: Path) -> _Raw:
-        with np.load(path) as f:
-            return cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
+        """Read a cache entry written by :meth:`save`, checked for consistency.
+
+        Raises
+        ------
+        ValueError
+            When the arrays are not what :meth:`save` writes (a file edited
+            or damaged since; the zip's checksums catch most damage first).
+        """
+        # Our own handle: np.load leaks its file on a damaged zip.
+        with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as f:
+            raw = cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
+        n, total = len(raw.ped_id), len(raw.step)
+        if not (raw.ped_id.dtype == raw.offsets.dtype == raw.step.dtype == np.int64
+                and raw.xy.dtype == np.float64 and raw.ped_id.ndim == raw.step.ndim == 1
+                and raw.xy.shape == (total, 2) and raw.offsets.shape == (n + 1,)
+                and n and raw.offsets[0] == 0 and raw.offsets[-1] == total
+                and (np.diff(raw.offsets) > 0).all() and (raw.step >= 0).all()
+                and np.isfinite(raw.xy).all()):
+            raise ValueError("the cached arrays are inconsistent")
+        return raw
 
 
 def _parse_all(contents: list[tuple[Path, bytes]], progress: bool) -> _Raw:
@@ -554,9 +567,21 @@ def load_grand_central(
         raise ValueError(f"fill_gaps must be one of {GAP_FILLS}, got {fill_gaps!r}")
 
     folder = annotation_dir(data_home)
-    contents = [(p, p.read_bytes()) for p in _annotation_files(folder)]
-    digest = _digest_of((p.name, text) for p, text in contents)
-    raw = _load_raw(contents, digest, cache, progress)
+    files = _annotation_files(folder)
+    contents = []  # read once, and only when needed
+
+    def read():
+        if not contents:
+            contents.extend((p, p.read_bytes()) for p in files)
+        return contents
+
+    stats = _stat_key(files) if cache else None
+    digest = _known_digest(folder, stats) if stats else None
+    if digest is None:
+        digest = _digest_of((p.name, text) for p, text in read())
+        if stats:
+            _remember_digest(folder, stats, digest)
+    raw = _load_raw(read, digest, cache, progress)
 
     keep = np.flatnonzero(np.diff(raw.offsets) >= min_length)
     n_steps = int(raw.step.max()) + 1
@@ -569,22 +594,76 @@ def load_grand_central(
     return full.subset(keep)
 
 
-def _load_raw(contents, digest: str, cache: bool, progress: bool) -> _Raw:
-    path = cache_dir() / f"grand-central-{digest[:20]}-v{CACHE_FORMAT}.npz"
-    if cache and path.is_file():
-        try:
-            return _Raw.load(path)
-        except (OSError, ValueError, KeyError):
-            pass  # an unreadable cache is rebuilt below
-    raw = _parse_all(contents, progress)
-    if cache:
-        try:
-            raw.save(path)
-        except OSError as err:
-            import warnings
+_SETTLED_NS = 2_000_000_000
+"""Files modified less than this long ago are hashed every time: a file system
+keeps modification times to a few milliseconds, so two writes of the same size
+in quick succession could leave the same time (the "racy" case)."""
 
-            warnings.warn(f"could not cache the parsed annotations in {path}: {err}", stacklevel=3)
-    return raw
+
+def _stat_key(files) -> str | None:
+    """sha256 over every file's name, size and modification time; None while a
+    file was modified within :data:`_SETTLED_NS`."""
+    h = hashlib.sha256()
+    newest = 0
+    for p in files:
+        st = p.stat()
+        newest = max(newest, st.st_mtime_ns)
+        h.update(f"{p.name}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+    return h.hexdigest() if time.time_ns() - newest > _SETTLED_NS else None
+
+
+def _digest_entry(folder: Path) -> Path:
+    name = hashlib.sha256(str(folder.resolve()).encode()).hexdigest()[:16]
+    return cache_dir() / f"annotation-digest-{name}.json"
+
+
+def _known_digest(folder: Path, stats: str) -> str | None:
+    """The annotation digest computed before for these files, if none of them has
+    changed size or modification time since (then they are hashed again).
+
+    Reading 12,684 files to hash them costs more than the parsed cache saves
+    (0.6 s against 0.2 s for their sizes and times, measured); the digest is
+    what ``crowdnav evaluate`` checks against the pinned one at every run.
+    """
+    try:
+        saved = json.loads(_digest_entry(folder).read_text())
+    except (OSError, ValueError):
+        return None  # none yet, or unreadable: hashed again and rewritten
+    digest = saved.get("digest") if isinstance(saved, dict) else None
+    if (saved.get("stats") if isinstance(saved, dict) else None) != stats or not (
+            isinstance(digest, str) and re.fullmatch(r"[0-9a-f]{64}", digest)):
+        return None
+    return digest
+
+
+def _remember_digest(folder: Path, stats: str, digest: str) -> None:
+    try:
+        write_text(_digest_entry(folder), json.dumps({"folder": str(folder), "stats": stats,
+                                                      "digest": digest}))
+    except OSError:
+        pass  # a read-only cache: hashed again next time
+
+
+def _load_raw(read, digest: str, cache: bool, progress: bool) -> _Raw:
+    """The parsed annotations of ``digest``, from the cache or parsed from
+    ``read()`` (the ``(path, bytes)`` of every file)."""
+    path = cache_dir() / f"grand-central-{digest[:20]}-v{CACHE_FORMAT}.npz"
+
+    def parse():
+        raw = _parse_all(read(), progress)
+        if cache:
+            try:
+                raw.save(path)
+            except OSError as err:
+                warnings.warn(f"could not cache the parsed annotations in {path}: {err}",
+                              stacklevel=4)
+        return raw
+
+    if not cache:
+        return parse()
+    # An unreadable entry (zero bytes, cut short, edited) is parsed again and
+    # replaced, with one warning naming it: it never fails every later run.
+    return load_or_rebuild(path, _Raw.load, parse)
 
 
 def load_homography(data_home_: os.PathLike | str | None = None) -> np.ndarray:

@@ -10,6 +10,7 @@ import numpy as np
 from crowdnav import grid
 from crowdnav.planning import DStarLite
 from crowdnav.policies.base import Policy, action_towards
+from crowdnav.predictors.base import check_occupancy
 
 __all__ = ["DStarLitePolicy", "replanning_trace"]
 
@@ -98,7 +99,8 @@ class DStarLitePolicy(Policy):
             ids, past = self.scene.history(state.t)
         else:  # a table of forecasts by step: building the histories would be wasted
             ids = past = None
-        occupied = self.predictor.occupancy(past, ped_id=ids, step=state.t)
+        occupied = check_occupancy(self.predictor, state.t,
+                                   self.predictor.occupancy(past, ped_id=ids, step=state.t))
         cells, read = _reach(tuple(state.robot), self.horizon)
         # Each cell reads the forecast k = (its king moves from the robot) steps ahead.
         return cells[occupied.reshape(-1)[read] & self._walkable_flat[cells]]

@@ -20,7 +20,7 @@ import numpy as np
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE
-from crowdnav.predictors.base import PACKED_BYTES, Predictor
+from crowdnav.predictors.base import PACKED_BYTES, Predictor, check_occupancy
 from crowdnav.predictors.noisy_oracle import NoisyOracle
 
 __all__ = ["Precomputed", "episode_steps", "precompute", "steps_for", "tabled"]
@@ -177,7 +177,7 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
             for i, t in enumerate(asked):
                 ids, past = scene.history(int(t))
                 occupied = predictor.occupancy(past, ped_id=ids, step=int(t))
-                table[i] = np.packbits(occupied.ravel())
+                table[i] = np.packbits(check_occupancy(predictor, int(t), occupied).ravel())
     packed[wanted - first] = table
     known = None
     if len(wanted) != span:
