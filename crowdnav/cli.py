@@ -155,9 +155,9 @@ def _evaluate(args) -> int:
     from crowdnav.evaluate import evaluate, summarise
     from crowdnav.policies import DStarLitePolicy, Policy
 
-    if args.policy not in ("dstar", "sacadrl", "grid-sacadrl") and ":" not in args.policy:
-        raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, grid-sacadrl, "
-                         "or module:ClassName")
+    if args.policy not in ("dstar", "sacadrl", *RL_ROBOTS) and ":" not in args.policy:
+        raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, "
+                         f"{', '.join(RL_ROBOTS)}, or module:ClassName")
     if args.policy != "dstar":
         # These shape D* Lite only; silently ignoring them would report a run
         # the user did not ask for.
@@ -175,12 +175,12 @@ def _evaluate(args) -> int:
     if args.n == 0 and args.episodes == "held-out":
         raise UsageError("--n must be at least 1 for held-out episodes (0 means all only for "
                          "--episodes authors)")
-    if args.model and not (args.policy == "grid-sacadrl" or (
+    if args.model and not (args.policy in RL_ROBOTS or (
             args.policy == "dstar" and args.predictor in ("random-forest", "behavior-cnn"))):
         what = f"--predictor {args.predictor}" if args.policy == "dstar" else \
             f"--policy {args.policy}"
         _note("evaluate", f"--model is ignored: {what} loads no model (only --predictor "
-              "random-forest, behavior-cnn and --policy grid-sacadrl do)")
+              "random-forest, behavior-cnn and the RL robots' --policy do)")
     if args.episodes not in ("held-out", "authors") and args.n != 1000:
         _note("evaluate", "--n is ignored: an episode file is run whole")
     if args.out:  # now, not after the whole evaluation
@@ -203,18 +203,16 @@ def _evaluate(args) -> int:
         from crowdnav.policies.cadrl import SACADRLPolicy
 
         policy = SACADRLPolicy(data_home=args.data_home)
-    elif args.policy == "grid-sacadrl":
-        from crowdnav.policies.grid_cadrl import MODEL_FORMAT, GridSACADRLPolicy
+    elif args.policy in RL_ROBOTS:
+        from crowdnav.training import manifest, ppo
 
-        path = Path(args.model) if args.model else experiment.grid_policy_path()
-        if not path.exists() and not args.model:
-            raise FileNotFoundError(f"no trained Grid-SA-CADRL at {path}; run "
-                                    "`crowdnav reproduce --only 04` or pass --model")
-        # Weights of an older format load into today's network but are not the
-        # policy this name reports: refused, not run.
-        policy = experiment.load_model(
-            lambda p: GridSACADRLPolicy.load(p, expect={"format": MODEL_FORMAT}), path,
-            "Grid-SA-CADRL", "04", given=bool(args.model))
+        robot = ppo.ROBOTS[args.policy].code
+        # The pinned seed 0 (sha256 checked), or weights of the user's; those of
+        # another format are refused, not run under this name.
+        path = Path(args.model) if args.model else manifest.verify_file(
+            f"{args.policy.replace('-', '_')}_seed0")
+        policy = experiment.load_model(robot.POLICY.load, path, robot.POLICY.name, "04",
+                                       given=bool(args.model))
     else:
         predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
                                               Path(args.model) if args.model else None,
@@ -231,6 +229,10 @@ def _evaluate(args) -> int:
             records.to_csv(tmp, index=False)
         print(f"records: {args.out}")
     return 0
+
+
+RL_ROBOTS = ("grid-sacadrl", "ego-grid")
+"""The RL robots ``--policy`` names, pinned in ``models/``."""
 
 
 def _add_backend(parser) -> None:
@@ -312,15 +314,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help="run a policy over an episode set and summarise it")
     e.add_argument("--policy", default="dstar",
                    help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
-                   "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: notebook "
-                   "04's trained grid variant; or module:ClassName, a Policy of your own")
+                   "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: its "
+                   "trained grid variant; ego-grid: the RL robot beyond the paper (both: the "
+                   "pinned seed 0 of models/); or module:ClassName, a Policy of your own")
     e.add_argument("--predictor",
                    help=f"{', '.join(PREDICTORS)}, or module:ClassName, a Predictor of your own "
                    "(default perfect; --policy dstar only)")
     e.add_argument("--horizon", type=int, help="steps of prediction used (1..5, default 5)")
     e.add_argument("--radius", type=int, help="Baseline block radius (default 1)")
     e.add_argument("--model", help="a saved model for --predictor random-forest or "
-                   "behavior-cnn, or --policy grid-sacadrl (default: the notebooks')")
+                   "behavior-cnn, or --policy grid-sacadrl or ego-grid (default: notebook "
+                   "03's forest, the pinned models of models/)")
     e.add_argument("--episodes", default="held-out",
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
     e.add_argument("--n", type=_count, default=1000, help="episodes (held-out: generated; "

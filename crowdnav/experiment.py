@@ -17,6 +17,7 @@ import numpy as np
 from crowdnav import data, splits
 from crowdnav.cache import atomic_write, load_or_rebuild, load_pickle, save_pickle
 from crowdnav.sim import EpisodeSet, Scene
+from crowdnav.training import manifest
 
 __all__ = ["AUTHORS_LOOP_SIZES", "GRID_SACADRL_BUDGETS", "PREDICTORS", "CNNTraining",
            "authors_loops", "behavior_cnns", "cnn_path",
@@ -391,9 +392,9 @@ def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None
 def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, radius: int = 1):
     """A fitted predictor by name (see :data:`PREDICTORS`); None for ``"none"``.
 
-    ``random-forest`` and ``behavior-cnn`` load the models notebook 03
-    trained on the time split (:func:`forest_path`, :func:`cnn_path`), or
-    ``model_path``.
+    ``random-forest`` loads the forest notebook 03 fitted on the time split
+    (:func:`forest_path`), ``behavior-cnn`` the pinned network of ``models/``
+    (its sha256 checked), or either ``model_path``.
     """
     from crowdnav.predictors import (
         Baseline,
@@ -413,9 +414,9 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
     if name == "random-forest":
         return load_model(RandomForest.load, model_path or forest_path("time split"),
                           name, "03", given=model_path is not None)
-    if name == "behavior-cnn":
-        return load_model(BehaviorCNN.load, model_path or cnn_path("time split"),
-                          name, "03", given=model_path is not None)
+    if name == "behavior-cnn":  # the pinned one of models/ unless a file is given
+        return load_model(BehaviorCNN.load, model_path or manifest.verify_file(
+            "behavior_cnn_time_split"), name, "03", given=model_path is not None)
     if name == "none":
         return None
     if ":" in name:

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from crowdnav import grid
+from crowdnav import cache, grid
 from crowdnav.planning.reference import distances_to
 from crowdnav.policies.base import Policy
 
@@ -165,15 +165,8 @@ class EgoGridPolicy(Policy):
         return int(np.argmax(self.logits(self.observe(state))))
 
     def save(self, path) -> Path:
-        import os
-
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        torch.save({"metadata": {**self.metadata, "format": MODEL_FORMAT},
-                    "state_dict": self.network.state_dict()}, tmp)
-        os.replace(tmp, path)
-        return path
+        return cache.save_torch({"metadata": {**self.metadata, "format": MODEL_FORMAT},
+                                 "state_dict": self.network.state_dict()}, path)
 
     @classmethod
     def load(cls, path) -> EgoGridPolicy:

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from crowdnav import grid
+from crowdnav import cache, grid
 from crowdnav.env import REWARD_WEIGHTS
 from crowdnav.policies.base import Policy, action_towards
 from crowdnav.policies.cadrl import (
@@ -169,18 +169,18 @@ class GridSACADRLPolicy(Policy):
 
     # ------------------------------------------------------------------ saving
     def save(self, path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"metadata": self.metadata, "state_dict": self.network.state_dict()}, path)
-        return path
+        return cache.save_torch({"metadata": self.metadata,
+                                 "state_dict": self.network.state_dict()}, path)
 
     @classmethod
     def load(cls, path, expect: dict | None = None):
         """Weights written by :meth:`save`; ``expect`` lists metadata that must match
         (else ``ValueError``, so stale weights are retrained, not reused)."""
         saved = torch.load(path, weights_only=False)
-        meta = saved.get("metadata", {})
-        for key, value in (expect or {}).items():
+        meta = saved.get("metadata", {}) if isinstance(saved, dict) else {}
+        # Weights of another format load into today's network but are not the
+        # policy this name reports: refused.
+        for key, value in {"format": MODEL_FORMAT, **(expect or {})}.items():
             if meta.get(key) != value:
                 raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
         network = GridNetwork(GA3CNetwork())

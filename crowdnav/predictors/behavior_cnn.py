@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from crowdnav import grid
+from crowdnav import cache, grid
 from crowdnav.features import N_FUTURE, N_PAST, _check_past, make_windows
 from crowdnav.predictors.base import Predictor
 
@@ -163,15 +163,7 @@ def _read_checkpoint(path, key: dict):
 
 
 def _write_checkpoint(path, state: dict) -> None:
-    """``torch.save`` into a temporary file beside ``path``, then rename it."""
-    import os
-    from pathlib import Path
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    cache.save_torch(state, path)
 
 
 def _scenes(step) -> list[np.ndarray]:

@@ -9,14 +9,13 @@ model cache after every epoch, and the same command continues from there.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from crowdnav import data, features, splits
+from crowdnav import cache, data, features, splits
 from crowdnav.training import manifest
 
 __all__ = ["PROTOCOLS", "BehaviorCNNTraining", "check_numbers", "protocol_windows",
@@ -127,17 +126,14 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
         frame = pd.concat([frame, pd.DataFrame([row])]) if frame is not None else \
             pd.DataFrame([row])
         frame = frame.drop_duplicates("epoch", keep="last")
-        tmp = log_path.with_name(f".{log_path.name}.{os.getpid()}.tmp")
-        frame.to_csv(tmp, index=False)
-        os.replace(tmp, log_path)
+        cache.write_text(log_path, frame.to_csv(index=False))
 
     model = BehaviorCNN(**config.model_params()).fit_windows(
         train, val, digest=digest, progress=progress, checkpoint=checkpoint,
         max_seconds=config.max_hours * 3600, on_epoch=log)
     meta = model.metadata
     weights = model.save(out_dir / f"{config.name}.pt")
-    log_file = out_dir / f"{config.name}.csv"
-    model.history.to_csv(log_file, index=False)
+    log_file = cache.write_text(out_dir / f"{config.name}.csv", model.history.to_csv(index=False))
     item = manifest.entry(
         weights, command=f"crowdnav train behavior-cnn --protocol '{config.protocol}' "
         f"--seed {config.seed}", seed=config.seed, data_digest=digest,

@@ -17,10 +17,11 @@ import contextlib
 import fcntl
 import hashlib
 import json
-import os
 import platform
 import subprocess
 from pathlib import Path
+
+from crowdnav import cache
 
 __all__ = ["ModelFileError", "current_commit", "default_models_dir", "entry", "file_digest",
            "read_manifest", "record", "text_digest", "verify_file"]
@@ -65,12 +66,6 @@ def read_manifest(models_dir=None) -> dict:
     return manifest["models"]
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def record(name: str, item: dict, models_dir=None) -> Path:
     """Add or replace the entry ``name`` of the MANIFEST (atomically)."""
     folder = Path(models_dir or default_models_dir())
@@ -80,7 +75,7 @@ def record(name: str, item: dict, models_dir=None) -> Path:
     with open(folder / ".MANIFEST.lock", "w") as lock, _locked(lock):
         models = read_manifest(folder)
         models[name] = item
-        _write_atomic(path, json.dumps({"models": dict(sorted(models.items()))}, indent=1,
+        cache.write_text(path, json.dumps({"models": dict(sorted(models.items()))}, indent=1,
                                        sort_keys=True) + "\n")
     return path
 

@@ -19,7 +19,6 @@ never settles; it is then reported as not converged.
 from __future__ import annotations
 
 import dataclasses
-import os
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from crowdnav import data, experiment
+from crowdnav import cache, data, experiment
 from crowdnav.evaluate import bootstrap, evaluate, summarise
 from crowdnav.sim import EpisodeSet
 from crowdnav.training import manifest
@@ -201,12 +200,7 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def _save_state(path: Path, state: dict) -> None:
-    import torch  # heavy: only where weights are written
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    cache.save_torch(state, path)
 
 
 def _load_state(path: Path, key: dict):
@@ -341,9 +335,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     log = pd.DataFrame(state["rows"])
     log_file = out_dir / f"{config.name}.csv"
     out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = log_file.with_name(f".{log_file.name}.tmp")
-    log.to_csv(tmp, index=False)
-    os.replace(tmp, log_file)
+    cache.write_text(log_file, log.to_csv(index=False))
     base = {**robot.model_metadata(), "algorithm": "PPO (stable-baselines3)",
             "seed": config.seed, "settings": {**config.key(), "ppo": config.ppo.metadata()},
             "episodes_seed": config.pool_seed, "validation_seed": config.validation_seed}
@@ -429,10 +421,7 @@ def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int
     out_dir.mkdir(parents=True, exist_ok=True)
     for entries, files in done:
         for name, blob in files.items():
-            target = out_dir / name
-            tmp = target.with_name(f".{name}.{os.getpid()}.tmp")
-            tmp.write_bytes(blob)
-            os.replace(tmp, target)
+            cache.write_bytes(out_dir / name, blob)
         for name, item in entries.items():
             manifest.record(name, item, out_dir)
         items.update(entries)
