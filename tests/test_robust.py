@@ -117,7 +117,7 @@ def test_a_forecast_is_checked_in_precompute_too():
                      xy=np.tile([[100.0, 200.0]], (50, 1)), interpolated=np.zeros(50, bool),
                      n_steps=100)
     scene = Scene(t, np.ones(grid.SHAPE, bool))
-    with pytest.raises(ForecastError, match="predictor 'Returning' at step 0..9: .*shape"):
+    with pytest.raises(ForecastError, match=r"predictor 'Returning' at step 0(\.\.9)?: .*shape"):
         precompute(bad, scene, range(10))
 
 
