@@ -109,6 +109,24 @@ def test_a_subclass_that_redefines_predict_is_asked_step_by_step(setting):
                for t in steps)
 
 
+def rasterised_one_by_one(current, future):
+    """The occupancy rule written plainly: pedestrian by pedestrian, step by step."""
+    out = np.zeros((N_FUTURE, *grid.SHAPE), dtype=bool)
+    for now, ahead in zip(current, future):
+        points = [now, *ahead]
+        for k in range(1, N_FUTURE + 1):
+            a, b = points[k - 1], points[k]
+            if not np.isfinite(b).all():
+                continue
+            if not np.isfinite(a).all():  # (re)appears: its cell alone
+                out[k - 1][tuple(grid.px_to_cell(b))] = True
+                continue
+            chain = grid.rasterise_segment(grid.px_to_cell(a), grid.px_to_cell(b))
+            for cell in chain if len(chain) == 1 else chain[1:]:  # not the cell it left
+                out[k - 1][tuple(cell)] = True
+    return out
+
+
 def test_paths_of_many_steps_are_rasterised_as_each_step_alone():
     rng = np.random.default_rng(4)
     n, groups = 400, 7
@@ -119,8 +137,10 @@ def test_paths_of_many_steps_are_rasterised_as_each_step_alone():
     group = rng.integers(0, groups, n)
     many = occupancy_from_paths_of_steps(current, future, group, groups)
     for g in range(groups):
-        np.testing.assert_array_equal(many[g], occupancy_from_paths(current[group == g],
-                                                                    future[group == g]))
+        want = rasterised_one_by_one(current[group == g], future[group == g])
+        np.testing.assert_array_equal(many[g], want)
+        np.testing.assert_array_equal(occupancy_from_paths(current[group == g],
+                                                           future[group == g]), want)
 
 
 def test_the_steps_of_episodes_are_the_union_of_their_reach(setting):
