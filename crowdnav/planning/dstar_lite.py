@@ -341,15 +341,13 @@ def _coordinates(shape) -> tuple[tuple[int, int], ...]:
 def _neighbour_table(shape) -> tuple[tuple[int, ...], ...]:
     # Built once per grid shape: an episode's planner is constructed in
     # microseconds instead of rebuilding 2,304 neighbour lists (that was two
-    # thirds of an evaluation).  Tuples, so the shared table cannot be mutated.
+    # thirds of an evaluation).  Tuples, so the shared table cannot be mutated;
+    # each in MOVES order, off-grid moves left out.
     rows, cols = shape
-    table = []
-    for i in range(rows * cols):
-        r, c = divmod(i, cols)
-        out = []
-        for dr, dc in grid.MOVES[1:]:
-            rr, cc = r + int(dr), c + int(dc)
-            if 0 <= rr < rows and 0 <= cc < cols:
-                out.append(rr * cols + cc)
-        table.append(tuple(out))
-    return tuple(table)
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    rr = r[:, None] + grid.MOVES[None, 1:, 0]
+    cc = c[:, None] + grid.MOVES[None, 1:, 1]
+    inside = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)
+    flat = (rr * cols + cc).tolist()
+    return tuple(tuple(v for v, ok in zip(cells, keep) if ok)
+                 for cells, keep in zip(flat, inside.tolist()))
