@@ -20,7 +20,8 @@ import warnings
 from pathlib import Path
 
 __all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "check_writable_dir",
-           "check_writable_file", "load_or_rebuild", "load_pickle", "save_npz", "save_pickle",
+           "check_writable_file", "load_checkpoint", "load_or_rebuild", "load_pickle", "save_npz",
+           "save_pickle",
            "save_torch", "write_bytes", "write_text"]
 
 _PICKLE_MAGIC = b"crowdnav pickle sha256 "
@@ -228,3 +229,27 @@ def check_writable_file(path: os.PathLike | str, what: str) -> Path:
         raise ValueError(f"{what} {path}: the file is read-only")
     check_writable_dir(path.parent, what, named=path)
     return path
+
+
+def load_checkpoint(path: os.PathLike | str | None, key: dict):
+    """A training's checkpoint at ``path`` if it was written for ``key``, else None.
+
+    The checkpoint is a ``torch.save``-d dict whose entries include every
+    item of ``key``.  A missing file, one written for another training, or
+    one that cannot be read (an interrupted write, say) means starting
+    afresh -- with one warning for the unreadable one: a checkpoint is a
+    cache, never a reason to fail.
+    """
+    import torch  # heavy and optional: only the learned models need it
+
+    if path is None or not Path(path).exists():
+        return None
+    try:
+        saved = torch.load(path, weights_only=False)
+    except Exception as err:  # noqa: BLE001 - any unreadable file is rebuilt
+        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); training "
+                      "starts afresh", CacheWarning, stacklevel=2)
+        return None
+    if not isinstance(saved, dict) or any(saved.get(k) != v for k, v in key.items()):
+        return None
+    return saved

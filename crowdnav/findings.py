@@ -266,6 +266,19 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
     return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
 
 
+def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: float):
+    """Seed rows with fewer MRP than ``forest`` at no more than ``max_delay``
+    percent delay: the verdict in words, and the seeds' MRP and delay spans."""
+    labels = list(labels)
+    held = [lab for lab in labels if table.loc[lab, "MRP"] < forest["MRP"]
+            and table.loc[lab, "delay (%)"] <= max_delay]
+    verdict = ("every seed" if len(held) == len(labels) else "no seed" if not held
+               else f"{len(held)} of {len(labels)} seeds")
+    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}"
+    return (verdict, seeds, _span(table.loc[labels, "MRP"].astype(float)),
+            _span(table.loc[labels, "delay (%)"].astype(float)))
+
+
 def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
     """Notebook 04 and 05: does Grid-SA-CADRL make fewer MRP collisions than
     D* Lite + RandomForest at no more than ``max_delay`` percent delay (the
@@ -274,17 +287,10 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     ``rl``: summaries by policy label; ``labels``: the seeds' rows to judge;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    labels = list(labels)
-    held = [lab for lab in labels if rl.loc[lab, "MRP"] < forest["MRP"]
-            and rl.loc[lab, "delay (%)"] <= max_delay]
-    mrp = _span(rl.loc[labels, "MRP"].astype(float))
-    delay = _span(rl.loc[labels, "delay (%)"].astype(float))
-    verdict = ("holds for every seed" if len(held) == len(labels) else
-               "holds for no seed" if not held else
-               f"holds for {len(held)} of {len(labels)} seeds")
-    return (f"Grid-SA-CADRL ({len(labels)} seeds): MRP {mrp} at {delay}% delay; D* Lite + "
-            f"RandomForest: MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
-            f"paper's claim (fewer MRP collisions at no more than {_n(max_delay)}% delay) "
+    verdict, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
+    return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
+            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
+            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) holds for "
             f"{verdict} here.")
 
 
@@ -295,17 +301,11 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
     ``table``: summaries by policy label; ``labels``: its seeds' rows;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    labels = list(labels)
-    reached = [lab for lab in labels if table.loc[lab, "MRP"] < forest["MRP"]
-               and table.loc[lab, "delay (%)"] <= forest["delay (%)"]]
-    verdict = ("reached by every seed" if len(reached) == len(labels) else
-               "reached by no seed" if not reached else
-               f"reached by {len(reached)} of {len(labels)} seeds")
-    return (f"{name} ({len(labels)} seed{'s' if len(labels) > 1 else ''}): MRP "
-            f"{_span(table.loc[labels, 'MRP'].astype(float))} at "
-            f"{_span(table.loc[labels, 'delay (%)'].astype(float))}% delay, against D* Lite + "
-            f"RandomForest's MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The "
-            f"goal (fewer MRP collisions at no more delay) is {verdict}.")
+    verdict, seeds, mrp, delay = _against_forest(table, labels, forest,
+                                                 float(forest["delay (%)"]))
+    return (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against D* Lite + RandomForest's "
+            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The goal (fewer MRP "
+            f"collisions at no more delay) is reached by {verdict}.")
 
 
 # --------------------------------------------------------------------------

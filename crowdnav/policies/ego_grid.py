@@ -35,6 +35,7 @@ from torch import nn
 
 from crowdnav import cache, grid
 from crowdnav.planning.reference import distances_to
+from crowdnav.policies import sb3
 from crowdnav.policies.base import Policy
 
 __all__ = ["EgoGridEnv", "EgoGridNetwork", "EgoGridPolicy", "RADIUS", "ego_prior", "make_ppo"]
@@ -199,7 +200,7 @@ class EgoGridEnv(gym.Wrapper):
         _, info = self.env.reset(seed=seed, options=options)
         sim = self.env.unwrapped.sim
         self.policy.reset(sim.scene, sim.episode, sim.walkable)
-        return self.policy.observe(sim.state()), _renamed(info)
+        return self.policy.observe(sim.state()), sb3.renamed(info)
 
     def step(self, action):
         sim = self.env.unwrapped.sim
@@ -207,14 +208,7 @@ class EgoGridEnv(gym.Wrapper):
         _, r, terminated, truncated, info = self.env.step(int(action))
         d = self.policy.steps_to_goal
         r += self.shaping * (d(before) - d(sim.robot))
-        return self.policy.observe(sim.state()), float(r), terminated, truncated, _renamed(info)
-
-
-def _renamed(info: dict) -> dict:
-    # stable-baselines3 reads info["episode"] as its Monitor's episode statistics.
-    info = dict(info)
-    info["episode_index"] = info.pop("episode")
-    return info
+        return self.policy.observe(sim.state()), float(r), terminated, truncated, sb3.renamed(info)
 
 
 def _sb3_policy_class():
@@ -262,32 +256,9 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings, seed: int):
     """PPO over ``settings.n_envs`` :class:`EgoGridEnv` copies of ``CrowdNavEnv``
     (``checkpoint_prefix`` is unused: this robot starts from its prior, not from
     cadrl_ros)."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from crowdnav.env import CrowdNavEnv
-
-    weights = dict(settings.reward)
-    if episodes.walkable_for(scene) is not scene.walkable:
-        raise ValueError("train on walled episodes (open_grid=False)")
-
-    def make(i):
-        def build():
-            env = CrowdNavEnv(scene, episodes, n_observed=1, step_cap=settings.step_cap,
-                              reward_goal=weights["goal"], reward_caused=weights["caused"],
-                              reward_suffered=weights["suffered"], reward_step=weights["step"])
-            return EgoGridEnv(env, settings.shaping)
-        return build
-
-    vec = DummyVecEnv([make(i) for i in range(settings.n_envs)])
-    vec.seed(seed)
-    model = PPO(_sb3_policy_class(), vec, learning_rate=settings.lr, n_steps=settings.n_steps,
-                batch_size=settings.rollout_batch, n_epochs=settings.n_epochs,
-                gamma=settings.gamma, gae_lambda=settings.lam, clip_range=settings.clip,
-                ent_coef=settings.entropy, seed=seed, device="cpu", verbose=0)
-    model.set_logger(Logger(folder=None, output_formats=[]))
-    return model
+    vec = sb3.make_vec_env(scene, episodes, settings,
+                           lambda env: EgoGridEnv(env, settings.shaping), seed)
+    return sb3.make_model(_sb3_policy_class(), vec, settings, seed)
 
 
 # The trainer's interface (crowdnav.training.ppo.Robot).

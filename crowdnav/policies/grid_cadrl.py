@@ -32,6 +32,7 @@ from torch import nn
 
 from crowdnav import cache, grid
 from crowdnav.env import REWARD_WEIGHTS
+from crowdnav.policies import sb3
 from crowdnav.policies.base import Policy, action_towards
 from crowdnav.policies.cadrl import (
     INPUT_SIZE,
@@ -212,7 +213,7 @@ class GoalRelativeEnv(gym.Wrapper):
         _, info = self.env.reset(seed=seed, options=options)
         sim = self.env.unwrapped.sim
         self.policy.reset(sim.scene, sim.episode, sim.walkable)
-        return self._observe(), _renamed(info)
+        return self._observe(), sb3.renamed(info)
 
     def _observe(self):
         return self.policy.observe(self.env.unwrapped.sim.state()).astype(np.float32)
@@ -223,14 +224,7 @@ class GoalRelativeEnv(gym.Wrapper):
         _, r, terminated, truncated, info = self.env.step(self.policy.move(before, int(action)))
         d = self.policy.steps_to_goal
         r += self.shaping * (d(before) - d(sim.robot))
-        return self._observe(), float(r), terminated, truncated, _renamed(info)
-
-
-def _renamed(info: dict) -> dict:
-    # stable-baselines3 reads info["episode"] as its Monitor's episode statistics.
-    info = dict(info)
-    info["episode_index"] = info.pop("episode")
-    return info
+        return self._observe(), float(r), terminated, truncated, sb3.renamed(info)
 
 
 def _sb3_policy_class():
@@ -327,35 +321,13 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings: PPOSettings, seed: in
     """stable-baselines3's PPO over ``settings.n_envs`` :class:`GoalRelativeEnv`
     copies of :class:`~crowdnav.env.CrowdNavEnv` on ``episodes``, its body and
     heads loaded from the cadrl_ros checkpoint (:class:`GridNetwork`)."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from crowdnav.env import CrowdNavEnv
+    def wrap(env):
+        net = GridNetwork(GA3CNetwork())  # only its observer is used
+        return GoalRelativeEnv(env, GridSACADRLPolicy(net), settings.shaping)
 
-    weights = dict(settings.reward)
-    walkable = episodes.walkable_for(scene)
-    if walkable is not scene.walkable:
-        raise ValueError("train on walled episodes (open_grid=False)")
-
-    def make(i):
-        def build():
-            env = CrowdNavEnv(scene, episodes, n_observed=1, step_cap=settings.step_cap,
-                              reward_goal=weights["goal"], reward_caused=weights["caused"],
-                              reward_suffered=weights["suffered"], reward_step=weights["step"])
-            net = GridNetwork(GA3CNetwork())  # only its observer is used
-            return GoalRelativeEnv(env, GridSACADRLPolicy(net), settings.shaping)
-        return build
-
-    vec = DummyVecEnv([make(i) for i in range(settings.n_envs)])
-    vec.seed(seed)
-    model = PPO(_sb3_policy_class(), vec, learning_rate=settings.lr, n_steps=settings.n_steps,
-                batch_size=settings.rollout_batch, n_epochs=settings.n_epochs,
-                gamma=settings.gamma, gae_lambda=settings.lam, clip_range=settings.clip,
-                ent_coef=settings.entropy, seed=seed, device="cpu", verbose=0)
-    # A logger with no outputs: stable-baselines3's default one makes a new
-    # SB3-<time> folder under the temporary directory on every run.
-    model.set_logger(Logger(folder=None, output_formats=[]))
+    vec = sb3.make_vec_env(scene, episodes, settings, wrap, seed)
+    model = sb3.make_model(_sb3_policy_class(), vec, settings, seed)
     _load_into_sb3(model, GridNetwork(load_ga3c_network(checkpoint_prefix)))
     return model
 

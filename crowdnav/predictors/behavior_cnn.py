@@ -140,28 +140,6 @@ def masked_loss(prediction, target) -> torch.Tensor:
     return (((prediction - target) ** 2) * mask).sum() / (cells * prediction.shape[1])
 
 
-def _read_checkpoint(path, key: dict):
-    """The training state saved at ``path`` for the same ``key``, else None.
-
-    A missing file, one written for another training, or one that cannot be
-    read (an interrupted write, say) means starting afresh: a checkpoint is a
-    cache, never a reason to fail."""
-    import warnings
-    from pathlib import Path
-
-    if path is None or not Path(path).exists():
-        return None
-    try:
-        saved = torch.load(path, weights_only=False)
-    except Exception as err:  # noqa: BLE001 - any unreadable file is rebuilt
-        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); "
-                      "training starts afresh", stacklevel=3)
-        return None
-    if not isinstance(saved, dict) or any(saved.get(k) != v for k, v in key.items()):
-        return None
-    return saved
-
-
 def _write_checkpoint(path, state: dict) -> None:
     cache.save_torch(state, path)
 
@@ -287,7 +265,7 @@ class BehaviorCNN(Predictor):
         val_scenes = _scenes(val.step) if val is not None else []
         state = {"best": np.inf, "best_state": None, "stale": 0, "rows": [], "epoch": 0,
                  "cpu_seconds": 0.0, "wall_seconds": 0.0, "resumed": 0, "stopped": None}
-        saved = _read_checkpoint(checkpoint, key)
+        saved = cache.load_checkpoint(checkpoint, key)
         if saved is not None:
             self.network.load_state_dict(saved["network"])
             optimiser.load_state_dict(saved["optimiser"])

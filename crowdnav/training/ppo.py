@@ -29,6 +29,7 @@ import pandas as pd
 
 from crowdnav import cache, data, experiment
 from crowdnav.evaluate import bootstrap, evaluate, summarise
+from crowdnav.policies import sb3
 from crowdnav.sim import EpisodeSet
 from crowdnav.training import manifest
 
@@ -203,22 +204,6 @@ def _save_state(path: Path, state: dict) -> None:
     cache.save_torch(state, path)
 
 
-def _load_state(path: Path, key: dict):
-    import warnings
-
-    import torch
-
-    if not path.exists():
-        return None
-    try:
-        saved = torch.load(path, weights_only=False)
-    except Exception as err:  # noqa: BLE001 - an unreadable checkpoint is rebuilt
-        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); "
-                      "training starts afresh", stacklevel=2)
-        return None
-    return saved if isinstance(saved, dict) and saved.get("key") == key else None
-
-
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                             progress: bool = True, position: int = 0) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
@@ -249,7 +234,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     step_cap = config.ppo.step_cap
     prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
     model = robot.make_ppo(scene, pool, prefix, config.ppo, config.seed)
-    saved = _load_state(checkpoint, key)
+    saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
              "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0}
     if saved is not None:
@@ -279,15 +264,11 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
             self.target, self.caused, self.suffered, self.finished = target, 0, 0, 0
 
         def _on_step(self) -> bool:
-            for info, done in zip(self.locals["infos"], self.locals["dones"]):
-                c = info["step_collisions"]
-                self.caused += c["SP"] + c["MRP"] + c["swaps"]
-                self.suffered += c["SR"] + c["held"]
-                if done:
-                    state["episodes"] += 1
-                    self.finished += 1
-                    if bar is not None:
-                        bar.update(1)
+            caused, suffered, finished = sb3.tally(self.locals["infos"], self.locals["dones"])
+            self.caused, self.suffered = self.caused + caused, self.suffered + suffered
+            self.finished += finished
+            state["episodes"] += finished
+            bar.update(finished)
             return state["episodes"] < self.target
 
     bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
