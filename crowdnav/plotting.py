@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from crowdnav import grid, sim
+from crowdnav import cache, grid, sim
 
 __all__ = [
     "COLLISION_CASES",
@@ -134,7 +134,8 @@ def savefig(fig, name: str, formats=("png",)) -> list[Path]:
         metadata = {"Software": None} if fmt == "png" else {"Creator": None}
         if fmt in ("pdf", "svg"):
             metadata["Date"] = None
-        fig.savefig(path, format=fmt, metadata=metadata)
+        with cache.atomic_write(path, suffix=f".{fmt}") as tmp:  # never a half-written figure
+            fig.savefig(tmp, format=fmt, metadata=metadata)
         paths.append(path)
     return paths
 
@@ -151,10 +152,10 @@ def save_table(df, name: str, digits: int = 4, index: bool = False) -> list[Path
         The ``.csv``, ``.md`` and ``.tex`` files.
     """
     csv, md, tex = (_target(name, s) for s in (".csv", ".md", ".tex"))
-    df.to_csv(csv, index=index)
+    cache.write_text(csv, df.to_csv(index=index))
     shown = df.map(lambda v: format_number(v, digits))
-    md.write_text(shown.to_markdown(index=index, disable_numparse=True) + "\n")
-    tex.write_text(shown.to_latex(index=index))
+    cache.write_text(md, shown.to_markdown(index=index, disable_numparse=True) + "\n")
+    cache.write_text(tex, shown.to_latex(index=index))
     return [csv, md, tex]
 
 
