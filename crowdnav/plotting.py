@@ -811,27 +811,36 @@ def cnn_learning_curves(ax, histories: dict, kept: dict | None = None):
 
 def seed_learning_curves(axes, logs: dict, paper_budget: int | None = None,
                          stopped: dict | None = None, stats=("MRP", "SP", "delay (%)")):
-    """Validation statistics of several seeds' trainings: the mean over seeds,
-    the band between the lowest and highest seed, each seed thin, the paper's
-    budget (dotted) and each seed's stopping point (a cross) marked.
+    """Validation statistics of several seeds' trainings: each seed thin, and
+    while every seed is still training, the mean over seeds (black) and the
+    band from the lowest to the highest seed; the paper's budget (dotted) and
+    each seed's stopping point (a cross) marked.
 
     ``logs``: seed -> training log (``episodes`` and the statistics), one row
-    per validation; ``stopped``: seed -> ``{"episodes": ...}``.
+    per validation; the k-th validations of the seeds are compared with each
+    other (their episode counts can differ by the few episodes that end at
+    once in the parallel environments).  ``stopped``: seed -> ``{"episodes": ...}``.
     """
-    frames = {seed: log.set_index("episodes") for seed, log in logs.items()}
+    logs = {seed: log.reset_index(drop=True) for seed, log in logs.items()}
+    shared = min(len(log) for log in logs.values())  # validations every seed has
+    x = pd.concat({s: log["episodes"][:shared] for s, log in logs.items()}, axis=1).mean(axis=1)
     for ax, stat in zip(axes, stats):
-        joined = pd.concat({seed: f[stat].astype(float) for seed, f in frames.items()}, axis=1)
-        for seed in joined:
-            ax.plot(joined.index, joined[seed], lw=0.7, alpha=0.6, label=f"seed {seed}")
+        for seed, log in logs.items():
+            ax.plot(log["episodes"], log[stat].astype(float), lw=0.8, alpha=0.7,
+                    label=f"seed {seed}")
+            stop = (stopped or {}).get(seed)
+            if stop is not None and stop["episodes"] in set(log["episodes"]):
+                ax.plot([stop["episodes"]],
+                        [float(log.loc[log["episodes"] == stop["episodes"], stat].iloc[-1])],
+                        "x", ms=8, color="k")
+        joined = pd.concat({s: log[stat][:shared].astype(float) for s, log in logs.items()},
+                           axis=1)
         if joined.shape[1] > 1:
-            ax.fill_between(joined.index, joined.min(axis=1), joined.max(axis=1), color="0.5",
-                            alpha=0.2, lw=0, label="lowest to highest seed")
-        ax.plot(joined.index, joined.mean(axis=1), "k-", lw=1.6, label="mean over seeds")
-        for seed, stop in (stopped or {}).items():
-            if stop["episodes"] in joined.index:
-                ax.plot([stop["episodes"]], [joined.loc[stop["episodes"], seed]], "x", ms=8,
-                        color="k")
+            ax.fill_between(x, joined.min(axis=1), joined.max(axis=1), color="0.5", alpha=0.2,
+                            lw=0, label="lowest to highest seed")
+            ax.plot(x, joined.mean(axis=1), "k-", lw=1.6, label="mean over seeds")
         if paper_budget:
             ax.axvline(paper_budget, color="0.4", ls=":", lw=1, label="the paper's budget")
         ax.set(xlabel="training episodes", ylabel=f"{stat} (validation)")
+    axes[0].plot([], [], "x", color="k", label="where a seed stopped")
     axes[0].legend(fontsize=7)
