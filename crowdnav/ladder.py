@@ -163,10 +163,11 @@ def _obstacle_rule(robot: str, rung: int):
 @functools.lru_cache(maxsize=2)
 def _crowds(home: str):
     from crowdnav.data import load_grand_central
-    from crowdnav.experiment import load_scene
 
     filled = load_grand_central(home, min_length=10)
-    everyone = load_scene(home).trajectories
+    # Everyone the replay simulator shows (experiment.load_scene's trajectories),
+    # read here directly: the ladder sits below experiment.
+    everyone = load_grand_central(home, min_length=1)
     return {"raw": authors.load_crowd(home),
             # The authors' cell mapping, so that this rung changes the gaps only.
             "filled": authors.Crowd.from_trajectories(filled, authors.authors_cells(filled)),

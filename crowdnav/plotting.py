@@ -673,34 +673,6 @@ def horizon_lines(ax, results, stat: str):
     return ax
 
 
-def learning_curve(axes, log, reference: dict | None = None, marks=()):
-    """Validation statistics of a training run against the training episodes.
-
-    Parameters
-    ----------
-    axes : sequence of matplotlib axes
-        One per statistic: ``MRP``, ``SP`` and ``delay (%)`` when three are given.
-    log : pandas.DataFrame
-        The training log of :func:`crowdnav.policies.grid_cadrl.train_grid_sacadrl`
-        (``episodes`` and the validation statistics).
-    reference : dict, optional
-        ``{label: {statistic: value}}`` drawn as horizontal lines (e.g. D* Lite
-        with a predictor on the same validation episodes).
-    marks : iterable of int
-        Training-episode counts to mark (e.g. the paper's 1000).
-    """
-    stats = ["MRP", "SP", "delay (%)"][: len(axes)]
-    for ax, stat in zip(axes, stats):
-        ax.plot(log["episodes"], log[stat].astype(float), "-o", ms=3, label="Grid-SA-CADRL")
-        for i, (label, values) in enumerate((reference or {}).items()):
-            if stat in values:
-                ax.axhline(float(values[stat]), color=f"C{i + 1}", ls="--", label=label)
-        for n in marks:
-            ax.axvline(n, color="0.6", ls=":", lw=1, label=f"snapshot kept: {n} episodes")
-        ax.set(xlabel="training episodes", ylabel=f"{stat} (validation)")
-    axes[0].legend(fontsize=8)
-
-
 def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "collisions"),
                  marks: dict | None = None):
     """The ladder from the authors' protocol to crowdnav's: each statistic

@@ -48,13 +48,14 @@ PRIOR = 2.0
 """Logit bonus per step a move shortens the path to the goal."""
 
 _MOVES = np.asarray(grid.MOVES)
+_NEIGHBOURS = (RADIUS + _MOVES[:, 0], RADIUS + _MOVES[:, 1])
+"""Each move's cell in the window: where the path prior reads channel 3."""
 
 
 def ego_prior(window: torch.Tensor) -> torch.Tensor:
     """The path prior ``(n, 9)`` of windows ``(n, 4, SIDE, SIDE)``: ``-PRIOR * R *``
     channel 3 at each move's cell (0 for staying, ``+PRIOR`` a step closer)."""
-    rows = torch.as_tensor(RADIUS + _MOVES[:, 0])
-    cols = torch.as_tensor(RADIUS + _MOVES[:, 1])
+    rows, cols = (torch.as_tensor(i) for i in _NEIGHBOURS)
     return -PRIOR * RADIUS * window[:, 3, rows, cols]
 
 
@@ -109,7 +110,7 @@ class NumpyForward:
         cols, n, m = self._columns(h, 2)
         h = np.maximum(cols @ self.w2 + self.b2, 0).T.reshape(-1)  # (32, 6, 6) flattened
         h = np.maximum(h @ self.w3 + self.b3, 0)
-        prior = -PRIOR * RADIUS * window[3, RADIUS + _MOVES[:, 0], RADIUS + _MOVES[:, 1]]
+        prior = -PRIOR * RADIUS * window[3, _NEIGHBOURS[0], _NEIGHBOURS[1]]
         return h @ self.wp + self.bp + prior
 
 

@@ -140,10 +140,6 @@ def masked_loss(prediction, target) -> torch.Tensor:
     return (((prediction - target) ** 2) * mask).sum() / (cells * prediction.shape[1])
 
 
-def _write_checkpoint(path, state: dict) -> None:
-    cache.save_torch(state, path)
-
-
 def _scenes(step) -> list[np.ndarray]:
     """Indices of the windows of each step, in step order."""
     step = np.asarray(step)
@@ -322,10 +318,10 @@ class BehaviorCNN(Predictor):
                     if state["stale"] >= p["patience"]:
                         state["stopped"] = "patience"
                 if checkpoint is not None:
-                    _write_checkpoint(checkpoint, {
+                    cache.save_torch({
                         **key, **state, "network": self.network.state_dict(),
                         "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
-                        "torch_rng": torch.get_rng_state()})
+                        "torch_rng": torch.get_rng_state()}, checkpoint)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(val=f"{val_loss:.4g}", stale=state["stale"])
@@ -385,9 +381,9 @@ class BehaviorCNN(Predictor):
 
         self._check_fitted()
         path = Path(path)
-        _write_checkpoint(path, {
+        cache.save_torch({
             "metadata": self.metadata, "state_dict": self.network.state_dict(),
-            "history": None if self.history is None else self.history.to_dict("list")})
+            "history": None if self.history is None else self.history.to_dict("list")}, path)
         return path
 
     @classmethod

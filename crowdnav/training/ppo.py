@@ -200,10 +200,6 @@ def _segment_seed(seed: int, segment: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(segment)]).generate_state(1)[0])
 
 
-def _save_state(path: Path, state: dict) -> None:
-    cache.save_torch(state, path)
-
-
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                             progress: bool = True, position: int = 0) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
@@ -254,9 +250,9 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     def save():
         state["cpu_seconds"] = time.process_time() - cpu0
         state["wall_seconds"] = time.perf_counter() - wall0
-        _save_state(checkpoint, {"key": key, **state, "timesteps": model.num_timesteps,
-                                 "policy": model.policy.state_dict(),
-                                 "optimizer": model.policy.optimizer.state_dict()})
+        cache.save_torch({"key": key, **state, "timesteps": model.num_timesteps,
+                          "policy": model.policy.state_dict(),
+                          "optimizer": model.policy.optimizer.state_dict()}, checkpoint)
 
     class Segment(BaseCallback):
         def __init__(self, target):
