@@ -213,14 +213,14 @@ def load_crowd(data_home=None) -> Crowd:
     ``(int(y / 30), int(x / 30))`` at step ``frame // 20``; no interpolation
     (x = 1920 falls in column 64, off the grid, as in their table).
     """
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     return _load_crowd(str(locate(data_home)))
 
 
 def _paper_file(name: str, data_home=None) -> np.ndarray:
     from crowdnav.data import DataError
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     path = locate(data_home) / "paper-episodes" / name
     try:
@@ -968,7 +968,7 @@ def replay(row: str, data_home=None) -> pd.DataFrame:
     pandas.DataFrame
         As :func:`replay_robot`.
     """
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     if row not in _RUNS:
         raise ValueError(f"unknown row {row!r}; expected one of {ROWS}")

@@ -49,9 +49,9 @@ def _note(command: str, message: str) -> None:
 
 def _fetch(args) -> int:
     from crowdnav import fetch
-    from crowdnav.data import data_home
+    from crowdnav.data import get_data_home
 
-    home = data_home(args.data_home)
+    home = get_data_home(args.data_home)
     if home.exists() and not home.is_dir():
         raise UsageError(f"--data-home {home} is a file, not a folder")
     fetch._resolve(args.names)  # an unknown (misspelt) name is an error, not nothing

@@ -42,7 +42,7 @@ __all__ = [
     "annotation_digest",
     "annotation_dir",
     "cache_dir",
-    "data_home",
+    "get_data_home",
     "load_grand_central",
     "load_homography",
     "models_dir",
@@ -86,7 +86,7 @@ def _checkout_root() -> Path:
     return Path.cwd()
 
 
-def data_home(data_home: os.PathLike | str | None = None) -> Path:
+def get_data_home(data_home: os.PathLike | str | None = None) -> Path:
     """The folder that holds (or will hold) the downloaded data sets.
 
     Parameters
@@ -128,7 +128,7 @@ def models_dir() -> Path:
     return Path(env).expanduser().absolute() if env else cache_dir() / "models"
 
 
-def annotation_dir(data_home_: os.PathLike | str | None = None) -> Path:
+def annotation_dir(data_home: os.PathLike | str | None = None) -> Path:
     """The ``grand-central/Annotation`` folder, checked to exist.
 
     Raises
@@ -137,7 +137,7 @@ def annotation_dir(data_home_: os.PathLike | str | None = None) -> Path:
         When the folder is missing or holds no ``.txt`` file, with the
         command that fetches it.
     """
-    home = data_home(data_home_)
+    home = get_data_home(data_home)
     folder = home / "grand-central" / "Annotation"
     if not folder.is_dir() or not any(folder.glob("*.txt")):
         raise DataError(
@@ -666,14 +666,14 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> _Raw:
     return load_or_rebuild(path, _Raw.load, parse)
 
 
-def load_homography(data_home_: os.PathLike | str | None = None) -> np.ndarray:
+def load_homography(data_home: os.PathLike | str | None = None) -> np.ndarray:
     """The image-to-world homography of the scene, ``(3, 3)`` (``grand-central/H.json``).
 
     It takes pixels in ``(y, x)`` order; see :func:`crowdnav.metrics.px_to_world`.
     """
     import json
 
-    path = data_home(data_home_) / "grand-central" / "H.json"
+    path = get_data_home(data_home) / "grand-central" / "H.json"
     try:
         h = np.asarray(json.loads(path.read_text())["homog"], dtype=np.float64)
     except FileNotFoundError:

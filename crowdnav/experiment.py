@@ -203,7 +203,7 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
                                 expected=(FileNotFoundError, ValueError))
         if found is not None:
             return (*found, validation)
-        prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
+        prefix = data.get_data_home(data_home) / "cadrl_ros" / "network_01900000"
         policies, log = train_grid_sacadrl(
             scene, training, prefix, n_episodes=budgets[1], validation=validation,
             snapshots=[budgets[0]], validate_every=2 if smoke else 250, seed=seed,
@@ -293,7 +293,7 @@ def _authors_data_digest(data_home=None) -> str:
     """The annotations' digest and the authors' files' SHA-256: what their loop reads."""
     import hashlib
 
-    home = data.data_home(data_home)
+    home = data.get_data_home(data_home)
     h = hashlib.sha256(data.load_grand_central(home, min_length=10, fill_gaps="none")
                        .digest.encode())
     for path in sorted((home / "paper-episodes").rglob("*")):

@@ -166,7 +166,7 @@ def scene_history(trajectories, t: int):
     return snap.ped_id, past
 
 
-def _check_past(past) -> np.ndarray:
+def check_past(past) -> np.ndarray:
     past = np.asarray(past, dtype=np.float64)
     if past.ndim != 3 or past.shape[1:] != (N_PAST, 2):
         raise ValueError(
@@ -186,7 +186,7 @@ def features(past) -> np.ndarray:
         px positions, oldest first (see :data:`FEATURE_NAMES` and the module
         docstring for the formulas).
     """
-    g = _check_past(past) / grid.CELL_PX
+    g = check_past(past) / grid.CELL_PX
     d = np.diff(g, axis=1)  # (n, 4, 2)
     s = np.hypot(d[..., 0], d[..., 1])  # (n, 4)
     a = np.diff(s, axis=1)  # (n, 3)

@@ -25,7 +25,7 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from crowdnav.data import DataError, annotation_digest, data_home
+from crowdnav.data import DataError, annotation_digest, get_data_home
 
 __all__ = ["DATASETS", "Dataset", "FileSource", "GitSource", "fetch", "status", "verify"]
 
@@ -150,7 +150,7 @@ def _resolve(names) -> list[Dataset]:
     return [DATASETS[n] for n in names]
 
 
-def verify(name: str, data_home_=None) -> list[str]:
+def verify(name: str, data_home=None) -> list[str]:
     """Check one data set in the data home against its digests.
 
     Returns
@@ -159,17 +159,17 @@ def verify(name: str, data_home_=None) -> list[str]:
         The problems found; empty when the copy is complete and intact.
     """
     (dataset,) = _resolve([name])
-    return _problems(dataset, data_home(data_home_) / dataset.name)
+    return _problems(dataset, get_data_home(data_home) / dataset.name)
 
 
-def verify_used(names, data_home_=None, annotations: str | None = None) -> None:
+def verify_used(names, data_home=None, annotations: str | None = None) -> None:
     """Check the data sets a command reads, where it reads them.
 
     Parameters
     ----------
     names : iterable of str
         Data sets whose pinned files (sha256) are checked.
-    data_home_ : path-like, optional
+    data_home : path-like, optional
     annotations : str, optional
         The annotation digest of the trajectories already loaded
         (:attr:`crowdnav.data.Trajectories.digest`): checked against the
@@ -180,7 +180,7 @@ def verify_used(names, data_home_=None, annotations: str | None = None) -> None:
     DataError
         Naming the first file that is not the pinned one and how to fix it.
     """
-    home = data_home(data_home_)
+    home = get_data_home(data_home)
     problems = []
     if annotations is not None:
         expected = DATASETS["grand-central"].annotation_digest
@@ -204,20 +204,20 @@ def verify_used(names, data_home_=None, annotations: str | None = None) -> None:
                         "are not the pinned data's.", home)
 
 
-def status(data_home_=None) -> dict[str, list[str]]:
+def status(data_home=None) -> dict[str, list[str]]:
     """:func:`verify` for every data set of the registry."""
-    return {name: verify(name, data_home_) for name in DATASETS}
+    return {name: verify(name, data_home) for name in DATASETS}
 
 
-def fetch(names=None, data_home_=None, sources=None, force: bool = False, progress: bool = True):
+def fetch(names=None, data_home=None, sources=None, force: bool = False, progress: bool = True):
     """Download data sets into the data home, verify them, and move them into place.
 
     Parameters
     ----------
     names : iterable of str, optional
         Keys of :data:`DATASETS`; all of them by default.
-    data_home_ : path-like, optional
-        See :func:`crowdnav.data.data_home`.
+    data_home : path-like, optional
+        See :func:`crowdnav.data.get_data_home`.
     sources : dict of str to GitSource or FileSource, optional
         Replace the pinned source of some data sets (a mirror).  The digests
         stay the registry's, so a mirror must serve identical bytes.
@@ -238,7 +238,7 @@ def fetch(names=None, data_home_=None, sources=None, force: bool = False, progre
         Naming the data set, the source and the ``CROWDNAV_DATA``
         alternative, when a download fails or does not verify.
     """
-    home = data_home(data_home_)
+    home = get_data_home(data_home)
     datasets = _resolve(names)
     if home.exists() and not home.is_dir():
         raise DataError(f"the data home {home} is a file, not a folder; pass --data-home a "

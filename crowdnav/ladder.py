@@ -211,7 +211,7 @@ def run_loop(robot: str, rung: int, data_home=None, episodes=None, seed: int = 0
     pandas.DataFrame
         Per episode ``steps, optimal_steps, collisions, timeout, reached``.
     """
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     if rung not in LOOP_RUNGS:
         raise ValueError(f"rungs 0-6 run the authors' loop, got {rung}")
@@ -266,7 +266,7 @@ def loop_records(rungs=LOOP_RUNGS, robots=ROBOTS, data_home=None, episodes=None,
     """:func:`run_loop` for every (rung, robot), the robots in parallel over
     ``n_jobs`` processes; rung 1 reuses rung 0's runs (it changes only the
     optimal steps).  Returns ``{(rung, robot): records}``."""
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     home = str(locate(data_home))
     run = [r for r in rungs if r != 1] + ([0] if 1 in rungs and 0 not in rungs else [])
@@ -665,7 +665,7 @@ def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, s
     none more than 9 in a row (see :func:`crowdnav.authors.run_episode`), so
     no cap on such waits would shorten them without changing a result.
     """
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     home = str(locate(data_home))
     if n is not None and n < IN_PROCESS_BELOW:

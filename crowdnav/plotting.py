@@ -179,7 +179,7 @@ def show_frame(ax, data_home=None, alpha: float = 1.0):
     The axes use pixel coordinates with y pointing down, as the annotations do.
     """
     from crowdnav.data import DataError
-    from crowdnav.data import data_home as locate
+    from crowdnav.data import get_data_home as locate
 
     path = locate(data_home) / "grand-central" / "reference.jpg"
     if not path.is_file():

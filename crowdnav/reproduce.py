@@ -27,7 +27,7 @@ from pathlib import Path
 
 from crowdnav.cache import check_writable_dir, write_text
 from crowdnav.data import _checkout_root
-from crowdnav.data import data_home as locate_data_home
+from crowdnav.data import get_data_home as locate_data_home
 
 __all__ = ["NotebookFailed", "discover", "run"]
 

@@ -502,7 +502,7 @@ class EpisodeSet:
         walls.
         """
         from crowdnav.data import DataError
-        from crowdnav.data import data_home as locate
+        from crowdnav.data import get_data_home as locate
 
         path = locate(data_home) / "paper-episodes" / "gen_paths.npy"
         where = "row {i} (0-based)"

@@ -25,7 +25,7 @@ import numpy as np
 from PIL import Image
 
 from crowdnav import authors
-from crowdnav.data import data_home
+from crowdnav.data import get_data_home
 
 HEADER = """\
 ; The authors' static obstacle grid, 36 rows x 64 columns, row 0 at the top; # blocked, . free.
@@ -37,7 +37,7 @@ HEADER = """\
 
 
 def main(argv=None) -> int:
-    folder = data_home() / "paper-episodes" / "authors-grid"
+    folder = get_data_home() / "paper-episodes" / "authors-grid"
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("painted", nargs="?", default=folder / "frame_painted.jpg", type=Path)
     parser.add_argument("original", nargs="?", default=folder / "frame_original.jpg", type=Path)

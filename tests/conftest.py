@@ -26,6 +26,16 @@ def pytest_configure(config):
     set_hypothesis_home_dir(_scratch / "hypothesis")
 
 
+def pytest_collection_modifyitems(config, items):
+    # One xdist group per test module, and one for all the notebooks: nbval runs a
+    # notebook's cells in order in one kernel, and notebook 04 loads the forest that
+    # notebook 03 saved, so the notebooks must share a worker and run in file order.
+    for item in items:
+        module = item.nodeid.split("::")[0]
+        group = "notebooks" if module.endswith(".ipynb") else module
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 def pytest_unconfigure(config):
     # The figures and caches of a run (some 16 MB) are of no use after it.
     if _scratch is not None:
@@ -35,9 +45,9 @@ def pytest_unconfigure(config):
 @pytest.fixture(scope="session")
 def real_data_home() -> Path:
     """The full data home: ``$CROWDNAV_DATA``, else ``data/`` in the checkout."""
-    from crowdnav.data import data_home
+    from crowdnav.data import get_data_home
 
-    home = data_home()
+    home = get_data_home()
     if (home / "grand-central" / "Annotation").is_dir():
         return home
     message = f"no data in {home}: run `crowdnav fetch` or set CROWDNAV_DATA to a data home"

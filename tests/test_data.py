@@ -122,10 +122,10 @@ def test_missing_folder_says_how_to_fetch(tmp_path):
 
 def test_data_home_resolution(monkeypatch, tmp_path):
     monkeypatch.setenv("CROWDNAV_DATA", str(tmp_path / "env"))
-    assert data.data_home() == tmp_path / "env"
-    assert data.data_home(tmp_path / "arg") == tmp_path / "arg"
+    assert data.get_data_home() == tmp_path / "env"
+    assert data.get_data_home(tmp_path / "arg") == tmp_path / "arg"
     monkeypatch.delenv("CROWDNAV_DATA")
-    assert data.data_home().name == "data"
+    assert data.get_data_home().name == "data"
 
 
 def test_subset_and_frame(write_annotations):

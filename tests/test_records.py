@@ -176,10 +176,10 @@ def frozen_case(setting, set_name, which, horizon):
     """The records of one frozen case (also what ``freeze_records.py`` stores)."""
     _, _, _, perfect, _ = setting
     if which in ("GA3C-CADRL", "Grid-SA-CADRL untrained"):
-        from crowdnav.data import data_home
+        from crowdnav.data import get_data_home
 
         scene, sets = setting[0], setting[1]
-        records = evaluate(rl_policy(which, data_home()), scene,
+        records = evaluate(rl_policy(which, get_data_home()), scene,
                            sets[set_name].head(RL_EPISODES), seed=0)
         return records[COMPARED].reset_index(drop=True)
     if isinstance(which, float):  # notebook 05's sweep: the oracle over the Perfect table

@@ -196,7 +196,7 @@ def _tf_lstm_to_torch(kernel: np.ndarray, bias: np.ndarray, n_inputs: int, forge
 
 
 def load_ga3c_network(prefix) -> GA3CNetwork:
-    """The cadrl_ros checkpoint ``prefix`` (e.g. ``data_home()/cadrl_ros/network_01900000``)
+    """The cadrl_ros checkpoint ``prefix`` (e.g. ``get_data_home()/cadrl_ros/network_01900000``)
     as a :class:`GA3CNetwork` in evaluation mode."""
     tensors = read_bundle(prefix)
     net = GA3CNetwork()
@@ -326,7 +326,7 @@ class SACADRLPolicy(Policy):
                  decisions_per_step: int = 5, tie_break: str = "goal", slide: bool = True,
                  lookahead: int = 32):
         if network is None:
-            from crowdnav.data import data_home as locate
+            from crowdnav.data import get_data_home as locate
 
             network = load_ga3c_network(locate(data_home) / "cadrl_ros" / "network_01900000")
         if tie_break not in ("goal", "index"):

@@ -6,7 +6,7 @@ import numpy as np
 from sklearn.exceptions import NotFittedError as _SklearnNotFitted
 
 from crowdnav import grid
-from crowdnav.features import N_FUTURE, N_PAST, _check_past
+from crowdnav.features import N_FUTURE, N_PAST, check_past
 
 __all__ = ["PACKED_BYTES", "ForecastError", "NotFittedError", "Predictor", "check_forecast",
            "check_occupancy", "histories_of_steps", "occupancy_from_paths",
@@ -307,7 +307,7 @@ class Predictor:
 
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         """Cells predicted occupied at ``t+1 .. t+5``, shape ``(5, 36, 64)``."""
-        past = _check_past(past)
+        past = check_past(past)
         future = check_forecast(self, step, self.predict(past, ped_id=ped_id, step=step), len(past))
         return occupancy_from_paths(past[:, -1], future)
 
@@ -353,7 +353,7 @@ class Predictor:
             # Row-wise or by step: predicting many steps' pedestrians together
             # gives each the numbers of predicting its step alone.
             future = check_forecast(self, block[index], self.predict(
-                _check_past(past), ped_id=ids, step=block[index]), len(past))
+                check_past(past), ped_id=ids, step=block[index]), len(past))
             out[lo:lo + len(block)] = pack(
                 occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))
         return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from crowdnav import grid
-from crowdnav.features import N_FUTURE, _check_past
+from crowdnav.features import N_FUTURE, check_past
 from crowdnav.predictors.base import Predictor
 
 
@@ -33,7 +33,7 @@ class Baseline(Predictor):
         self._params = {"radius": self.radius, "grow": self.grow}
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
-        past = _check_past(past)
+        past = check_past(past)
         return np.repeat(past[:, -1:], N_FUTURE, axis=1)
 
     def occupancy_table(self, scene, steps) -> np.ndarray | None:
@@ -65,7 +65,7 @@ class Baseline(Predictor):
         return out
 
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
-        past = _check_past(past)
+        past = check_past(past)
         cells = grid.px_to_cell(past[:, -1])
         occupied = np.zeros((N_FUTURE, *grid.SHAPE), dtype=bool)
         for k in range(N_FUTURE):

@@ -32,7 +32,7 @@ import torch
 from torch import nn
 
 from crowdnav import cache, grid
-from crowdnav.features import N_FUTURE, N_PAST, _check_past, make_windows
+from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import Predictor
 
 __all__ = ["BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss"]
@@ -355,7 +355,7 @@ class BehaviorCNN(Predictor):
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         self._check_fitted()
-        past = _check_past(past)
+        past = check_past(past)
         out = np.empty((len(past), N_FUTURE, 2))
         steps = np.zeros(len(past), int) if step is None else np.broadcast_to(
             np.asarray(step), (len(past),))

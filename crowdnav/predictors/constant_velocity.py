@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crowdnav.features import N_FUTURE, _check_past
+from crowdnav.features import N_FUTURE, check_past
 from crowdnav.predictors.base import Predictor
 
 
@@ -23,7 +23,7 @@ class ConstantVelocity(Predictor):
     table of all steps is one vectorised pass (:meth:`Predictor.occupancy_table`)."""
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
-        past = _check_past(past)
+        past = check_past(past)
         velocity = past[:, -1] - past[:, -2]
         k = np.arange(1, N_FUTURE + 1)[None, :, None]
         return past[:, -1:, :] + k * velocity[:, None, :]

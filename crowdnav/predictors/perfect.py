@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crowdnav.features import N_FUTURE, _check_past
+from crowdnav.features import N_FUTURE, check_past
 from crowdnav.predictors.base import Predictor
 
 
@@ -41,7 +41,7 @@ class Perfect(Predictor):
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         self._check_fitted()
-        past = _check_past(past)
+        past = check_past(past)
         if ped_id is None or step is None:
             raise ValueError("Perfect.predict needs ped_id and step to look the future up")
         ped_id = np.asarray(ped_id, dtype=np.int64).reshape(-1)
@@ -110,7 +110,7 @@ class Perfect(Predictor):
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         """Every recorded pedestrian's cells at ``step+1 .. step+5``, arrivals included."""
         self._check_fitted()
-        _check_past(past)
+        check_past(past)
         if step is None:
             raise ValueError("Perfect.occupancy needs the step to look the future up")
         from crowdnav import grid

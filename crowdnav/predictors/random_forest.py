@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdnav.cache import atomic_write
-from crowdnav.features import FEATURE_NAMES, N_FUTURE, _check_past, features, make_windows
+from crowdnav.features import FEATURE_NAMES, N_FUTURE, check_past, features, make_windows
 from crowdnav.predictors.base import Predictor
 
 __all__ = ["MODEL_FORMAT", "RandomForest", "tune"]
@@ -120,7 +120,7 @@ class RandomForest(Predictor):
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         self._check_fitted()
-        past = _check_past(past)
+        past = check_past(past)
         if len(past) == 0:
             return np.empty((0, N_FUTURE, 2))
         self._model.n_jobs = self.n_jobs

@@ -228,7 +228,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one core per seed: deterministic, and seeds run side by side
     step_cap = config.ppo.step_cap
-    prefix = data.data_home(data_home) / "cadrl_ros" / "network_01900000"
+    prefix = data.get_data_home(data_home) / "cadrl_ros" / "network_01900000"
     model = robot.make_ppo(scene, pool, prefix, config.ppo, config.seed)
     saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,

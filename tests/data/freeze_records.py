@@ -15,11 +15,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from test_records import FROZEN, FROZEN_CASES, frozen_case, setting  # noqa: E402
 
-from crowdnav.data import data_home  # noqa: E402
+from crowdnav.data import get_data_home  # noqa: E402
 
 
 def main():
-    state = setting.__wrapped__(data_home())
+    state = setting.__wrapped__(get_data_home())
     tables = [frozen_case(state, set_name, which, horizon).assign(case=case, set=set_name)
               for case, set_name, which, horizon in FROZEN_CASES]
     pd.concat(tables).to_csv(FROZEN, index=False)
