@@ -539,13 +539,15 @@ class EpisodeSet:
                    "authors (gen_paths.npy)", notes)
 
     def save(self, path: os.PathLike | str) -> Path:
-        """CSV with a header line that records seed, window and source."""
+        """CSV with a header line that records seed, window, source and the number of
+        episodes (so that a file cut short at a line boundary is recognised)."""
         path = Path(path)
         with atomic_write(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
             window = "" if self.window is None else f"{self.window[0]}:{self.window[1]}"
             seed = "" if self.seed is None else self.seed
             f.write(f"# crowdnav episodes; seed={seed}; window={window}; "
-                    f"open_grid={int(self.open_grid)}; source={self.source}\n")
+                    f"open_grid={int(self.open_grid)}; source={self.source}; "
+                    f"episodes={len(self)}\n")
             w = csv.writer(f)
             w.writerow(_EPISODE_COLUMNS)
             w.writerows(np.column_stack([self.start_step, self.start, self.goal,
@@ -601,6 +603,9 @@ class EpisodeSet:
                                 f"got {len(row)}", path)
         if not values:
             raise DataError(f"{path}: no episodes (the file has its header lines only)", path)
+        if meta["episodes"] is not None and meta["episodes"] != len(values):
+            raise DataError(f"{path}: the header line says {meta['episodes']} episodes, the file "
+                            f"holds {len(values)} (cut short, or rows added by hand?)", path)
         try:
             rows = np.array(values, dtype=np.int64).reshape(-1, 6)
         except OverflowError:
@@ -632,13 +637,15 @@ def _episode_meta(path, header: str) -> dict:
         meta[key] = value
     try:
         meta["seed"] = int(meta["seed"]) if meta.get("seed") else None
+        # Files written before the count was recorded have no episodes= field.
+        meta["episodes"] = int(meta["episodes"]) if meta.get("episodes") else None
         if meta.get("window"):
             first, stop = (int(v) for v in meta["window"].split(":"))
             meta["window"] = (first, stop)
         else:
             meta["window"] = None
     except ValueError:
-        raise DataError(f"{path}, line 1: seed must be a whole number and window "
+        raise DataError(f"{path}, line 1: seed and episodes must be whole numbers and window "
                         "'first:stop' (whole numbers)", path) from None
     return meta
 

@@ -443,6 +443,24 @@ def test_optimal_steps_are_checked_on_the_walkable_grid_with_walls(tmp_path):
         EpisodeSet.load(bad, scene)
 
 
+def test_an_episode_file_cut_short_at_a_line_boundary_is_refused(tmp_path):
+    rows = np.array([GOOD, (20, 1, 1, 30, 60, 59), (30, 2, 2, 3, 3, 1)], dtype=np.int64)
+    saved = EpisodeSet(rows[:, 0], rows[:, 1:3], rows[:, 3:5], rows[:, 5], 7, (0, 100))
+    path = saved.save(tmp_path / "e.csv")
+    assert path.read_text().splitlines()[0].endswith("; episodes=3")
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:-1]))  # the last episode lost, every line still whole
+    with pytest.raises(DataError, match=f"{path}: the header line says 3 episodes, the file "
+                       "holds 2"):
+        EpisodeSet.load(path)
+
+
+def test_an_episode_file_without_a_count_still_loads(tmp_path):
+    # Files written before the header recorded the count.
+    path = episode_text(tmp_path, HEADER + COLUMNS + "10,5,5,5,20,15\n")
+    assert len(EpisodeSet.load(path)) == 1
+
+
 def test_an_episode_file_that_is_not_utf8_names_the_file(tmp_path):
     path = tmp_path / "episodes.csv"
     path.write_bytes(HEADER.encode() + b"\xff\xfe" + COLUMNS.encode())
@@ -453,7 +471,7 @@ def test_an_episode_file_that_is_not_utf8_names_the_file(tmp_path):
 def test_an_episode_header_with_a_bad_field_names_the_file(tmp_path):
     path = episode_text(tmp_path, "# crowdnav episodes; seed=x; window=0:1\n" + COLUMNS
                         + "10,5,5,5,20,15\n")
-    with pytest.raises(DataError, match=f"{path}, line 1: seed must be a whole number"):
+    with pytest.raises(DataError, match=f"{path}, line 1: seed and episodes must be whole"):
         EpisodeSet.load(path)
 
 
