@@ -9,13 +9,17 @@ from crowdnav.features import make_windows, scene_history
 from crowdnav.predictors import (
     Baseline,
     ConstantVelocity,
+    Forecaster,
+    NoisyOracle,
     NotFittedError,
     Perfect,
     Predictor,
     RandomForest,
+    clone,
     occupancy_from_paths,
 )
 from crowdnav.predictors.behavior_cnn import BehaviorCNN
+from crowdnav.predictors.checks import check_forecaster
 from crowdnav.predictors.random_forest import RandomForest as RF
 
 
@@ -217,3 +221,87 @@ def test_behavior_cnns_trained_in_the_background_are_those_trained_here(scene, t
     assert experiment.cnn_path("a").exists()  # saved, so the next run loads them
     again = experiment.behavior_cnns(parts, params, seed=1, n_jobs=2)
     assert again["b"].metadata == got["b"].metadata
+
+
+class HalfSpeed(Predictor):
+    """The extension of docs/running.md: one class with a ``predict``."""
+
+    name = "HalfSpeed"
+
+    def predict(self, past, ped_id=None, step=None):
+        velocity = 0.5 * (past[:, -1] - past[:, -2])
+        return past[:, -1:] + np.arange(1, 6)[None, :, None] * velocity[:, None]
+
+
+class Ahead(Predictor):
+    """An extension with a parameter of its own, kept as scikit-learn keeps them."""
+
+    name = "Ahead"
+
+    def __init__(self, steps: int = 1, scale: float = 1.0):
+        self.steps = steps
+        self.scale = scale
+
+    def predict(self, past, ped_id=None, step=None):
+        velocity = self.scale * (past[:, -1] - past[:, -2])
+        return past[:, -1:] + self.steps * np.arange(1, 6)[None, :, None] * velocity[:, None]
+
+
+CONTRACT = {
+    "Perfect": lambda: Perfect(),
+    "Baseline": lambda: Baseline(radius=2, grow=True),
+    "ConstantVelocity": lambda: ConstantVelocity(),
+    "RandomForest": lambda: RandomForest(n_estimators=3, min_samples_leaf=2, seed=4),
+    "BehaviorCNN": lambda: BehaviorCNN(filters=4, epochs=1, lr=2e-3),
+    "HalfSpeed": lambda: HalfSpeed(),
+    "Ahead": lambda: Ahead(steps=2, scale=0.5),
+}
+
+
+@pytest.mark.parametrize("name", CONTRACT)
+def test_every_predictor_keeps_the_contract(name, scene):
+    check_forecaster(CONTRACT[name](), scene, step=10)
+
+
+def test_the_noisy_oracle_is_a_forecaster_of_cells_not_of_positions(scene):
+    oracle = NoisyOracle(Perfect().fit(scene), 0.5)
+    assert isinstance(oracle, Forecaster) and not isinstance(oracle, Predictor)
+    assert not hasattr(oracle, "predict")
+    check_forecaster(oracle, scene, step=10)
+    assert oracle.set_params(p=0.25).name == "noisy oracle p=0.25"
+    with pytest.raises(ValueError, match="probability"):
+        oracle.set_params(p=2)
+    assert clone(oracle).oracle is oracle.oracle  # the fitted oracle is shared, not refitted
+
+
+def test_parameters_come_from_init_and_are_checked_there():
+    forest = RandomForest(n_estimators=7, n_jobs=2)
+    assert forest.get_params() == {"n_estimators": 7, "min_samples_leaf": 5, "max_features": 1.0,
+                                   "seed": 0, "n_jobs": 2}
+    assert repr(Baseline()) == "Baseline(radius=1, grow=False)"
+    assert forest.set_params(n_jobs=1) is forest and forest.n_jobs == 1
+    with pytest.raises(ValueError, match="no parameter depth; its parameters: n_estimators"):
+        forest.set_params(depth=3)
+    with pytest.raises(ValueError, match="at least 1"):
+        forest.set_params(n_estimators=0)
+    cnn = BehaviorCNN(epochs=3.0)
+    assert cnn.get_params()["epochs"] == 3 and type(cnn.get_params()["epochs"]) is int
+    assert clone(cnn).get_params() == cnn.get_params()
+
+
+def test_metadata_params_are_those_it_always_had(scene):
+    """The cache keys: a forest's leave n_jobs out; Behavior-CNN's are all seven, in order."""
+    forest = RandomForest(n_estimators=3, min_samples_leaf=2, n_jobs=1).fit(scene)
+    assert forest.metadata["params"] == {"n_estimators": 3, "min_samples_leaf": 2,
+                                         "max_features": 1.0, "seed": 0}
+    assert list(BehaviorCNN().get_params()) == ["filters", "epochs", "batch_size", "lr",
+                                                "patience", "min_delta", "seed"]
+
+
+def test_a_predictor_must_name_its_parameters():
+    class Loose(Predictor):
+        def __init__(self, **kwargs):
+            self.kwargs = kwargs
+
+    with pytest.raises(TypeError, match="names each of its parameters"):
+        Loose().get_params()

@@ -41,8 +41,10 @@ class DStarLitePolicy(Policy):
 
     Parameters
     ----------
-    predictor : crowdnav.predictors.Predictor or None
-        Fitted.  None plans on the empty grid (ignores pedestrians).
+    predictor : crowdnav.predictors.base.Forecaster or None
+        Fitted: a :class:`~crowdnav.predictors.Predictor`, or any forecaster
+        of occupied cells.  None plans on the empty grid (ignores
+        pedestrians).
     horizon : int, default 5
         1..5.
     """
@@ -60,11 +62,11 @@ class DStarLitePolicy(Policy):
         self.predictor = predictor
         self.horizon = int(horizon)
         self.record = bool(record)
-        self.name = f"D* Lite + {getattr(predictor, 'name', 'no prediction')}"
+        self.name = f"D* Lite + {'no prediction' if predictor is None else predictor.name}"
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         super().reset(scene, episode, walkable, rng)
-        if hasattr(self.predictor, "reset"):  # a stochastic predictor draws from this episode
+        if self.predictor is not None:  # a stochastic predictor draws from this episode
             self.predictor.reset(self.rng)
         self.planner = DStarLite(self.walkable, episode.start, episode.goal)
         self._walkable_flat = self.walkable.reshape(-1)
@@ -95,7 +97,7 @@ class DStarLitePolicy(Policy):
         """
         if self.predictor is None:
             return _NONE
-        if getattr(self.predictor, "uses_history", True):
+        if self.predictor.uses_history:
             ids, past = self.scene.history(state.t)
         else:  # a table of forecasts by step: building the histories would be wasted
             ids = past = None

@@ -4,10 +4,18 @@ Every predictor has ``fit(trajectories)``, ``predict(past, ped_id=, step=)``
 returning ``(n, 5, 2)`` future px positions for ``t+1 .. t+5`` and
 ``occupancy(...)`` returning ``(5, 36, 64)`` booleans; see
 :class:`~crowdnav.predictors.base.Predictor`.  To add your own, subclass it
-in one file and implement ``predict`` (and ``fit`` if it learns).
+in one file and implement ``predict`` (and ``fit`` if it learns).  A
+forecaster of occupied cells alone (no positions) subclasses
+:class:`~crowdnav.predictors.base.Forecaster` and implements ``occupancy``.
 """
 
-from crowdnav.predictors.base import NotFittedError, Predictor, occupancy_from_paths
+from crowdnav.predictors.base import (
+    Forecaster,
+    NotFittedError,
+    Predictor,
+    clone,
+    occupancy_from_paths,
+)
 from crowdnav.predictors.baseline import Baseline
 from crowdnav.predictors.constant_velocity import ConstantVelocity
 from crowdnav.predictors.noisy_oracle import NoisyOracle
@@ -19,12 +27,14 @@ __all__ = [
     "Baseline",
     "BehaviorCNN",
     "ConstantVelocity",
+    "Forecaster",
     "NoisyOracle",
     "NotFittedError",
     "Perfect",
     "Precomputed",
     "Predictor",
     "RandomForest",
+    "clone",
     "occupancy_from_paths",
     "precompute",
 ]

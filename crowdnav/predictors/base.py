@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 from sklearn.exceptions import NotFittedError as _SklearnNotFitted
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past
 
-__all__ = ["PACKED_BYTES", "ForecastError", "NotFittedError", "Predictor", "check_forecast",
-           "check_occupancy", "histories_of_steps", "occupancy_from_paths",
-           "occupancy_from_paths_of_steps", "pack"]
+__all__ = ["PACKED_BYTES", "ForecastError", "Forecaster", "NotFittedError", "Predictor",
+           "check_forecast", "check_occupancy", "clone", "histories_of_steps",
+           "occupancy_from_paths", "occupancy_from_paths_of_steps", "pack"]
 
 PACKED_BYTES = N_FUTURE * grid.N_ROWS * grid.N_COLS // 8
 """Bytes of one step's ``(5, 36, 64)`` forecast packed by :func:`pack` (1,440:
@@ -248,13 +250,40 @@ def _declares(predictor, flag: str) -> bool:
     return False
 
 
-class Predictor:
-    """Base class: forecast the next 5 positions of the pedestrians in a scene.
+def _init_params(cls) -> list[str]:
+    """The names of ``cls.__init__``'s parameters, in the signature's order.
 
-    Subclasses implement :meth:`predict`; :meth:`fit` defaults to learning
-    nothing and :meth:`occupancy` to rasterising the predicted paths.
+    As scikit-learn's ``BaseEstimator._get_param_names``, except that the
+    order is the signature's (not sorted), so that metadata built from
+    :meth:`Forecaster.get_params` keeps the order it has always had.
+    """
+    if cls.__init__ is object.__init__:
+        return []
+    names = []
+    for param in list(inspect.signature(cls.__init__).parameters.values())[1:]:
+        if param.kind in (param.VAR_POSITIONAL, param.VAR_KEYWORD):
+            raise TypeError(f"{cls.__name__}.__init__ takes *{param.name}: a predictor names "
+                            "each of its parameters, so that get_params can list them")
+        names.append(param.name)
+    return names
 
-    All methods take the pedestrians present at one step ``t``:
+
+class Forecaster:
+    """Base class of what a planner asks: the cells occupied at ``t+1 .. t+5``.
+
+    A forecaster answers :meth:`occupancy`; :class:`Predictor`, its subclass,
+    also forecasts positions (``predict``) and is what the paper's
+    predictors are.  A forecaster that has no positions to give
+    (:class:`~crowdnav.predictors.NoisyOracle`, which forgets cells, and
+    :class:`~crowdnav.predictors.Precomputed`, a table of forecasts) is a
+    forecaster and no more.
+
+    Its parameters are the arguments of ``__init__``, each kept as the
+    attribute of the same name (scikit-learn's convention): :meth:`get_params`
+    reads them, :meth:`set_params` sets them, :func:`clone` copies them into
+    a new, unfitted forecaster.
+
+    The methods take the pedestrians present at one step ``t``:
 
     past : array_like, shape (n, 5, 2)
         px positions at ``t-4 .. t``, oldest first, padded at the front by
@@ -268,13 +297,11 @@ class Predictor:
 
     name = "predictor"
     needs_fit = False
-    rowwise = False
-    """Each pedestrian's forecast depends on its own history alone (not on
-    the others present), so many steps can be predicted in one call."""
-    by_step = False
-    """``predict`` groups the pedestrians it is given by their ``step`` and
-    forecasts each group as if asked alone, so it too can be asked about
-    many steps in one call."""
+    uses_history = True
+    """Whether :meth:`occupancy` reads the pedestrians' histories (``past``,
+    ``ped_id``).  A forecaster that answers from the step alone (a table of
+    forecasts by step) sets it False, and the policies then pass None
+    rather than build the histories."""
     precomputable = True
     """Whether its forecast for a step depends on that step alone (through
     the pedestrians' histories, ids and the step), so that one table by step
@@ -282,12 +309,10 @@ class Predictor:
     builds that table once.  Set it to False for a predictor that keeps
     state from one call to the next; one that draws anew in every episode
     (overrides :meth:`reset`) is never precomputed."""
-    may_vanish = False
-    """Whether :meth:`predict` may return NaN for a pedestrian who leaves the
-    scene (see :func:`check_forecast`)."""
 
-    def fit(self, trajectories) -> Predictor:
-        """Learn from :class:`crowdnav.data.Trajectories`; returns ``self``."""
+    def fit(self, trajectories) -> Forecaster:
+        """Learn from :class:`crowdnav.data.Trajectories`; returns ``self``.
+        The default learns nothing."""
         self._fitted = True
         return self
 
@@ -298,11 +323,78 @@ class Predictor:
             )
 
     def reset(self, rng=None) -> None:
-        """Called by a policy at the start of every episode with that episode's
-        :class:`numpy.random.Generator`; a stochastic predictor draws from it.
-        The default does nothing."""
+        """Start an episode: called by a policy at the start of every episode
+        with that episode's :class:`numpy.random.Generator`, from which a
+        stochastic forecaster draws.  The default does nothing: a
+        deterministic forecaster has nothing to reset (and one that does
+        override it is never precomputed, see :attr:`precomputable`)."""
+
+    def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:  # pragma: no cover
+        """Cells forecast occupied at ``t+1 .. t+5``, booleans of shape ``(5, 36, 64)``."""
+        raise NotImplementedError
+
+    def occupancy_table(self, scene, steps) -> np.ndarray | None:
+        """:meth:`occupancy` at every step of ``steps`` in one pass, packed;
+        None (the default) when there is no such pass and
+        :func:`~crowdnav.predictors.precompute` asks step by step.  See
+        :meth:`Predictor.occupancy_table`."""
+        return None
+
+    def get_params(self) -> dict:
+        """The parameters of ``__init__`` and their values, in the signature's order."""
+        return {name: getattr(self, name) for name in _init_params(type(self))}
+
+    def set_params(self, **params) -> Forecaster:
+        """Set parameters by name, checked as ``__init__`` checks them; returns ``self``.
+
+        What was fitted is kept (as in scikit-learn): refit after changing a
+        parameter that shapes the model.
+        """
+        names = _init_params(type(self))
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise ValueError(f"{type(self).__name__} has no parameter {', '.join(unknown)}; "
+                             f"its parameters: {', '.join(names) or 'none'}")
+        checked = type(self)(**{**self.get_params(), **params})
+        for name in params:
+            setattr(self, name, getattr(checked, name))
+        return self
+
+    def __repr__(self) -> str:
+        params = self.get_params()
+        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in params.items())})"
+
+
+def clone(forecaster: Forecaster) -> Forecaster:
+    """A new, unfitted forecaster with the same parameters (scikit-learn's ``clone``).
+
+    The parameter values themselves are not copied: a
+    :class:`~crowdnav.predictors.NoisyOracle`'s clone shares its fitted oracle.
+    """
+    return type(forecaster)(**forecaster.get_params())
+
+
+class Predictor(Forecaster):
+    """Base class: forecast the next 5 positions of the pedestrians in a scene.
+
+    Subclasses implement :meth:`predict`; :meth:`fit` defaults to learning
+    nothing and :meth:`occupancy` to rasterising the predicted paths.  The
+    arguments are those of :class:`Forecaster`.
+    """
+
+    rowwise = False
+    """Each pedestrian's forecast depends on its own history alone (not on
+    the others present), so many steps can be predicted in one call."""
+    by_step = False
+    """``predict`` groups the pedestrians it is given by their ``step`` and
+    forecasts each group as if asked alone, so it too can be asked about
+    many steps in one call."""
+    may_vanish = False
+    """Whether :meth:`predict` may return NaN for a pedestrian who leaves the
+    scene (see :func:`check_forecast`)."""
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:  # pragma: no cover
+        """px positions at ``t+1 .. t+5`` of each pedestrian, shape ``(n, 5, 2)``."""
         raise NotImplementedError
 
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
@@ -357,7 +449,3 @@ class Predictor:
             out[lo:lo + len(block)] = pack(
                 occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))
         return out
-
-    def __repr__(self) -> str:
-        params = getattr(self, "_params", {})
-        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in params.items())})"

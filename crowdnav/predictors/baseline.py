@@ -30,7 +30,6 @@ class Baseline(Predictor):
             raise ValueError(f"radius must be a non-negative integer, got {radius!r}")
         self.radius = int(radius)
         self.grow = bool(grow)
-        self._params = {"radius": self.radius, "grow": self.grow}
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
         past = check_past(past)

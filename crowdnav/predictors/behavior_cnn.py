@@ -179,10 +179,13 @@ class BehaviorCNN(Predictor):
     def __init__(self, filters: int = 64, epochs: int = 6, batch_size: int = 16,
                  lr: float = 1e-3, patience: int = 2, min_delta: float = 0.0,
                  seed: int = 0):
-        self._params = {"filters": int(filters), "epochs": int(epochs),
-                        "batch_size": int(batch_size), "lr": float(lr),
-                        "patience": int(patience), "min_delta": float(min_delta),
-                        "seed": int(seed)}
+        self.filters = int(filters)
+        self.epochs = int(epochs)
+        self.batch_size = int(batch_size)
+        self.lr = float(lr)
+        self.patience = int(patience)
+        self.min_delta = float(min_delta)
+        self.seed = int(seed)
         self.network = BehaviorCNNNetwork(filters)
         self.metadata: dict = {}
         self.history = None
@@ -242,7 +245,7 @@ class BehaviorCNN(Predictor):
 
         import pandas as pd
 
-        p = self._params
+        p = self.get_params()
         # The caps are not part of the key: a capped run resumed with a larger
         # cap goes on where it stopped.
         key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),

@@ -10,6 +10,10 @@ robot in ``virtual_robot_framework.ipynb`` of avgaydashenko/cuddly-robot-part-2,
 commit 7feede48, replayed by :mod:`crowdnav.authors`); notebook 05 sweeps ``p``
 and places the real predictors on the same axis by their next-cell hit rate.
 
+It forecasts cells, not positions, so it is a
+:class:`~crowdnav.predictors.base.Forecaster` and not a
+:class:`~crowdnav.predictors.Predictor`: it has no ``predict``.
+
 Its randomness comes from the generator the policy is reset with (one per
 episode, spawned by :func:`crowdnav.evaluate.evaluate`), so the records are
 the same for a seed whatever the number of workers.
@@ -19,17 +23,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.base import Forecaster
 
 __all__ = ["NoisyOracle"]
 
 
-class NoisyOracle(Predictor):
+class NoisyOracle(Forecaster):
     """Keep each truly occupied cell with probability ``p``.
 
     Parameters
     ----------
-    oracle : crowdnav.predictors.Predictor
+    oracle : crowdnav.predictors.base.Forecaster
         A fitted :class:`~crowdnav.predictors.Perfect` (or its
         :func:`~crowdnav.predictors.precomputed.precompute` table).
     p : float
@@ -42,21 +46,21 @@ class NoisyOracle(Predictor):
             raise ValueError(f"p must be a probability in [0, 1], got {p}")
         self.oracle = oracle
         self.p = p
-        self.name = f"noisy oracle p={p:g}"
-        self._params = {"p": p}
         self.rng = np.random.default_rng(0)
+
+    @property
+    def name(self) -> str:
+        """Shown in tables: ``noisy oracle p=0.9``."""
+        return f"noisy oracle p={self.p:g}"
 
     @property
     def uses_history(self) -> bool:
         """Whether its oracle needs the pedestrians' histories (a precomputed table does not)."""
-        return getattr(self.oracle, "uses_history", True)
+        return self.oracle.uses_history
 
     def reset(self, rng=None) -> None:
         """Draw from ``rng`` from now on (the policy calls this at every episode)."""
         self.rng = np.random.default_rng(rng)
-
-    def predict(self, past, ped_id=None, step=None):
-        raise NotImplementedError("the noisy oracle forecasts occupied cells, not positions")
 
     def occupancy(self, past=None, ped_id=None, step=None) -> np.ndarray:
         truth = self.oracle.occupancy(past, ped_id=ped_id, step=step)

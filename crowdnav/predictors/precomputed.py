@@ -20,7 +20,7 @@ import numpy as np
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE
-from crowdnav.predictors.base import PACKED_BYTES, Predictor, check_occupancy
+from crowdnav.predictors.base import PACKED_BYTES, Forecaster, Predictor, check_occupancy
 from crowdnav.predictors.noisy_oracle import NoisyOracle
 
 __all__ = ["Precomputed", "episode_steps", "precompute", "steps_for", "tabled"]
@@ -54,7 +54,7 @@ def episode_steps(episodes, scene, step_cap: int) -> np.ndarray:
     return np.flatnonzero(np.cumsum(cover)[:-1] > 0)
 
 
-class Precomputed(Predictor):
+class Precomputed(Forecaster):
     """A predictor's occupancy forecasts for a range of steps, looked up by step.
 
     Built by :func:`precompute`.  Only :meth:`occupancy` is available: the
@@ -89,12 +89,6 @@ class Precomputed(Predictor):
     def steps(self) -> range:
         """The range of steps the table spans (see ``known`` for gaps)."""
         return range(self.first_step, self.first_step + len(self.packed))
-
-    def predict(self, past, ped_id=None, step=None):
-        raise NotImplementedError(
-            "a Precomputed predictor keeps occupancy forecasts only; call the wrapped "
-            "predictor for positions"
-        )
 
     def occupancy(self, past=None, ped_id=None, step=None) -> np.ndarray:
         i = -1 if step is None else int(step) - self.first_step

@@ -47,19 +47,23 @@ class RandomForest(Predictor):
                  max_features=1.0, seed: int = 0, n_jobs: int = 1):
         if n_estimators < 1 or min_samples_leaf < 1:
             raise ValueError("n_estimators and min_samples_leaf must be at least 1")
-        self._params = {"n_estimators": int(n_estimators),
-                        "min_samples_leaf": int(min_samples_leaf),
-                        "max_features": max_features, "seed": int(seed)}
+        self.n_estimators = int(n_estimators)
+        self.min_samples_leaf = int(min_samples_leaf)
+        self.max_features = max_features
+        self.seed = int(seed)
         self.n_jobs = n_jobs
         self.metadata: dict = {}
+
+    def _tree_params(self) -> dict:
+        """:meth:`get_params` but ``n_jobs``: what shapes the trees, as the metadata records it."""
+        return {k: v for k, v in self.get_params().items() if k != "n_jobs"}
 
     def _estimator(self):
         from sklearn.ensemble import RandomForestRegressor
 
-        p = self._params
         return RandomForestRegressor(
-            n_estimators=p["n_estimators"], min_samples_leaf=p["min_samples_leaf"],
-            max_features=p["max_features"], random_state=p["seed"], n_jobs=self.n_jobs,
+            n_estimators=self.n_estimators, min_samples_leaf=self.min_samples_leaf,
+            max_features=self.max_features, random_state=self.seed, n_jobs=self.n_jobs,
         )
 
     def fit(self, trajectories) -> RandomForest:
@@ -82,7 +86,7 @@ class RandomForest(Predictor):
             "format": MODEL_FORMAT,
             "crowdnav": crowdnav.__version__,
             "sklearn": sklearn.__version__,
-            "params": dict(self._params),
+            "params": self._tree_params(),
             "features": list(FEATURE_NAMES),
             "n_windows": len(windows),
             "n_pedestrians": int(len(np.unique(windows.ped_id))),
@@ -102,11 +106,10 @@ class RandomForest(Predictor):
         import copy
 
         self._check_fitted()
-        if n_estimators < self._params["n_estimators"]:
-            raise ValueError(f"cannot grow {self._params['n_estimators']} trees into "
-                             f"{n_estimators}")
+        if n_estimators < self.n_estimators:
+            raise ValueError(f"cannot grow {self.n_estimators} trees into {n_estimators}")
         out = copy.copy(self)
-        out._params = {**self._params, "n_estimators": int(n_estimators)}
+        out.n_estimators = int(n_estimators)
         out._model = copy.copy(self._model)
         out._model.estimators_ = list(self._model.estimators_)  # warm start appends here
         start = time.perf_counter()
@@ -114,7 +117,7 @@ class RandomForest(Predictor):
         out._model.set_params(warm_start=True, n_estimators=int(n_estimators), n_jobs=self.n_jobs)
         out._model.fit(features(windows.past), target)
         out._model.set_params(warm_start=False)
-        out.metadata = {**self.metadata, "params": dict(out._params),
+        out.metadata = {**self.metadata, "params": out._tree_params(),
                         "fit_seconds": time.perf_counter() - start}
         return out
 
@@ -219,7 +222,7 @@ def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool 
     from crowdnav import metrics
 
     others = [k for k in grid if k != "n_estimators"]
-    sizes = sorted(grid.get("n_estimators", [RandomForest()._params["n_estimators"]]))
+    sizes = sorted(grid.get("n_estimators", [RandomForest().n_estimators]))
     groups = list(itertools.product(*(grid[k] for k in others)))
     bar = None
     if progress:
