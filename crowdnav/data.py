@@ -78,7 +78,7 @@ class DataError(ValueError):
 # where things live
 
 
-def _checkout_root() -> Path:
+def checkout_root() -> Path:
     """The source checkout this package runs from, else the working folder."""
     root = Path(__file__).resolve().parents[1]
     if (root / "pyproject.toml").is_file():
@@ -101,7 +101,7 @@ def get_data_home(data_home: os.PathLike | str | None = None) -> Path:
         An absolute path; it need not exist yet.
     """
     if data_home is None:
-        data_home = os.environ.get("CROWDNAV_DATA") or _checkout_root() / "data"
+        data_home = os.environ.get("CROWDNAV_DATA") or checkout_root() / "data"
     return Path(os.path.abspath(Path(data_home).expanduser()))
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from crowdnav.cache import check_writable_dir, write_text
-from crowdnav.data import _checkout_root
+from crowdnav.data import checkout_root
 from crowdnav.data import get_data_home as locate_data_home
 
 __all__ = ["NotebookFailed", "discover", "run"]
@@ -45,7 +45,7 @@ class Result:
 
 
 def notebooks_dir() -> Path:
-    return _checkout_root() / "notebooks"
+    return checkout_root() / "notebooks"
 
 
 def discover(folder: Path | None = None, only=None) -> list[Path]:
@@ -167,7 +167,7 @@ def run(
     crowdnav.data.DataError
         When a data set in the data home does not verify (``fetch_missing``).
     """
-    root = _checkout_root()
+    root = checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
     # The HTML goes beside the executed notebooks when they go elsewhere, so a
     # run told where to write (a test's temporary folder) writes nothing here.

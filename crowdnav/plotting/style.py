@@ -1,0 +1,55 @@
+"""The house style: matplotlib rcParams, the colours of the roles, styled subplots."""
+
+from __future__ import annotations
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+
+__all__ = ["COLORS", "STYLE", "subplots", "use_style"]
+
+
+STYLE = {
+    "figure.dpi": 100,
+    "savefig.dpi": 150,
+    "savefig.bbox": "tight",
+    "font.size": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.grid": False,
+    "legend.frameon": False,
+    "image.cmap": "viridis",
+    "axes.prop_cycle": mpl.cycler(
+        color=["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442",
+               "#000000"]
+    ),
+}
+"""rcParams of the house style (Okabe-Ito colours, which survive colour blindness)."""
+
+COLORS = {
+    "robot": "#D55E00",
+    "pedestrian": "#0072B2",
+    "goal": "#009E73",
+    "prediction": "#CC79A7",
+    "obstacle": "#444444",
+}
+
+def use_style() -> None:
+    """Apply :data:`STYLE` to matplotlib's rcParams (call once in a notebook)."""
+    mpl.rcParams.update(STYLE)
+
+
+def subplots(*args, **kwargs):
+    """:func:`matplotlib.pyplot.subplots` in the house style.
+
+    The style applies to this figure only (through :func:`matplotlib.rc_context`).
+    """
+    with mpl.rc_context(STYLE):
+        fig, axes = plt.subplots(*args, **kwargs)
+        # The first figure of a Jupyter kernel loads the inline backend, which
+        # turns interactive mode on; leaving the context would restore the
+        # mode of before (off), and no later figure would be shown.
+        interactive = mpl.is_interactive()
+    mpl.interactive(interactive)
+    return fig, axes

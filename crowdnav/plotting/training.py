@@ -1,0 +1,66 @@
+"""Learning curves: Behavior-CNN's losses by epoch, the RL seeds' validation
+statistics by training episode."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+__all__ = ["cnn_learning_curves", "seed_learning_curves"]
+
+
+def cnn_learning_curves(ax, histories: dict, kept: dict | None = None):
+    """Behavior-CNN's training and validation loss per epoch, one colour per
+    protocol, with the kept (best) epoch marked by a star.
+
+    ``histories``: protocol -> history (``epoch, train loss, validation loss``);
+    ``kept``: protocol -> the epoch whose weights were kept.
+    """
+    for i, (name, h) in enumerate(histories.items()):
+        colour = f"C{i}"
+        ax.plot(h["epoch"], h["train loss"], "o-", ms=3, color=colour, label=f"{name}, train")
+        ax.plot(h["epoch"], h["validation loss"], "s--", ms=3, color=colour,
+                label=f"{name}, validation")
+        best = (kept or {}).get(name)
+        if best is not None and best in set(h["epoch"]):
+            value = float(h.loc[h["epoch"] == best, "validation loss"].iloc[0])
+            ax.plot([best], [value], "*", ms=12, color=colour, mec="k",
+                    label=f"{name}, kept (epoch {best})")
+    ax.set(xlabel="epoch", ylabel="masked squared error", yscale="log")
+    ax.legend(fontsize=7)
+
+
+def seed_learning_curves(axes, logs: dict, paper_budget: int | None = None,
+                         stopped: dict | None = None, stats=("MRP", "SP", "delay (%)")):
+    """Validation statistics of several seeds' trainings: each seed thin, and
+    while every seed is still training, the mean over seeds (black) and the
+    band from the lowest to the highest seed; the paper's budget (dotted) and
+    each seed's stopping point (a cross) marked.
+
+    ``logs``: seed -> training log (``episodes`` and the statistics), one row
+    per validation; the k-th validations of the seeds are compared with each
+    other (their episode counts can differ by the few episodes that end at
+    once in the parallel environments).  ``stopped``: seed -> ``{"episodes": ...}``.
+    """
+    logs = {seed: log.reset_index(drop=True) for seed, log in logs.items()}
+    shared = min(len(log) for log in logs.values())  # validations every seed has
+    x = pd.concat({s: log["episodes"][:shared] for s, log in logs.items()}, axis=1).mean(axis=1)
+    for ax, stat in zip(axes, stats):
+        for seed, log in logs.items():
+            ax.plot(log["episodes"], log[stat].astype(float), lw=0.8, alpha=0.7,
+                    label=f"seed {seed}")
+            stop = (stopped or {}).get(seed)
+            if stop is not None and stop["episodes"] in set(log["episodes"]):
+                ax.plot([stop["episodes"]],
+                        [float(log.loc[log["episodes"] == stop["episodes"], stat].iloc[-1])],
+                        "x", ms=8, color="k")
+        joined = pd.concat({s: log[stat][:shared].astype(float) for s, log in logs.items()},
+                           axis=1)
+        if joined.shape[1] > 1:
+            ax.fill_between(x, joined.min(axis=1), joined.max(axis=1), color="0.5", alpha=0.2,
+                            lw=0, label="lowest to highest seed")
+            ax.plot(x, joined.mean(axis=1), "k-", lw=1.6, label="mean over seeds")
+        if paper_budget:
+            ax.axvline(paper_budget, color="0.4", ls=":", lw=1, label="the paper's budget")
+        ax.set(xlabel="training episodes", ylabel=f"{stat} (validation)")
+    axes[0].plot([], [], "x", color="k", label="where a seed stopped")
+    axes[0].legend(fontsize=7)
