@@ -3,6 +3,7 @@ stopping a run stops all of it: one test (or a few) per probe of an adversarial
 new user, each asserting the clear error or the recovery."""
 
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -539,7 +540,7 @@ def test_the_annotation_digest_is_reused_until_a_file_changes(write_annotations,
     assert first == data.annotation_digest(folder)
     (entry,) = (tmp_path / "cache").glob("annotation-digest-*.json")
     reads = []
-    monkeypatch.setattr(data.Path, "read_bytes",
+    monkeypatch.setattr(pathlib.Path, "read_bytes",
                         lambda self: reads.append(self.name) or open(self, "rb").read())
     assert load_grand_central(home, min_length=1).digest == first
     assert not [r for r in reads if r.endswith(".txt")]  # no annotation file read again
@@ -607,7 +608,7 @@ def test_extra_with_notebooks_that_take_none_is_said_and_html_stays_in_the_outpu
         """)
     monkeypatch.setattr(reproduce, "notebooks_dir", lambda: toy_notebooks(in_tmp / "nbs"))
     said = []
-    build = reproduce._checkout_root() / "build" / "html" / "01_toy.html"
+    build = reproduce.checkout_root() / "build" / "html" / "01_toy.html"
     existed = build.exists()
     results = reproduce.run(fetch_missing=False, output_dir=in_tmp / "out",
                             figures_dir=in_tmp / "fig", extra=[f"{name}:Mine"], log=said.append)

@@ -24,7 +24,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crowdnav import authors, cache, grid
-from crowdnav.data import DataError, _parse_annotation, load_grand_central
+from crowdnav.data import DataError, load_grand_central
+from crowdnav.data.annotations import parse_annotation
 from crowdnav.sim import EpisodeSet
 from crowdnav.tfbundle import BundleError, read_bundle
 
@@ -65,7 +66,7 @@ ANNOTATION = b"".join(b"%d %d %d\n" % (100 + 7 * i, 900 - 5 * i, 20 * i) for i i
 def test_a_damaged_annotation_file_parses_as_written_or_is_refused(text):
     path = Path("/nowhere/000123.txt")
     try:
-        points = _parse_annotation(path, text)
+        points = parse_annotation(path, text)
     except DataError as err:
         assert names_file(err, path) and err.path == path
         return
