@@ -7,9 +7,17 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 
+from crowdnav import book, experiment, fetch, parallel, reproduce
 from crowdnav.cache import atomic_write, check_writable_file
-from crowdnav.data import DataError
+from crowdnav.data import DataError, get_data_home
+from crowdnav.evaluate import evaluate, summarise
+from crowdnav.experiment import PREDICTORS
+from crowdnav.parallel import BACKENDS
+from crowdnav.policies import DStarLitePolicy, Policy
+from crowdnav.training import behavior_cnn as cnn_training
+from crowdnav.training import manifest, ppo
 
 
 class UsageError(ValueError):
@@ -48,9 +56,6 @@ def _note(command: str, message: str) -> None:
 
 
 def _fetch(args) -> int:
-    from crowdnav import fetch
-    from crowdnav.data import get_data_home
-
     home = get_data_home(args.data_home)
     if home.exists() and not home.is_dir():
         raise UsageError(f"--data-home {home} is a file, not a folder")
@@ -70,9 +75,6 @@ def _fetch(args) -> int:
 
 
 def _train(args) -> int:
-    from crowdnav.training import behavior_cnn as cnn_training
-    from crowdnav.training import manifest
-
     manifest.current_commit()  # the code this command loaded, before the checkout moves on
 
     if args.name == "behavior-cnn":
@@ -95,8 +97,6 @@ def _train(args) -> int:
                 return 130
             print(_trained_line(config.name, item))
         return 0
-    from crowdnav.training import ppo
-
     seeds = args.seeds or [0, 1, 2]
     try:
         items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
@@ -122,8 +122,6 @@ def _trained_line(name: str, item: dict) -> str:
 
 
 def _reproduce(args) -> int:
-    from crowdnav import reproduce
-
     try:
         results = reproduce.run(
             only=args.only,
@@ -149,12 +147,6 @@ def _reproduce(args) -> int:
 
 
 def _evaluate(args) -> int:
-    from pathlib import Path
-
-    from crowdnav import experiment, parallel
-    from crowdnav.evaluate import evaluate, summarise
-    from crowdnav.policies import DStarLitePolicy, Policy
-
     if args.policy not in ("dstar", "sacadrl", *RL_ROBOTS) and ":" not in args.policy:
         raise ValueError(f"unknown policy {args.policy!r}; known: dstar, sacadrl, "
                          f"{', '.join(RL_ROBOTS)}, or module:ClassName")
@@ -188,8 +180,6 @@ def _evaluate(args) -> int:
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     if not args.no_verify:  # the pinned data, checked where it is used
-        from crowdnav import fetch
-
         used = (["paper-episodes"] if args.episodes == "authors" else []) + (
             ["cadrl_ros"] if args.policy in ("sacadrl", "grid-sacadrl") else [])
         fetch.verify_used(used, args.data_home, annotations=scene.trajectories.digest)
@@ -200,12 +190,11 @@ def _evaluate(args) -> int:
         if not isinstance(policy, Policy):
             raise ValueError(f"{args.policy} is a predictor, not a policy; pass it as --predictor")
     elif args.policy == "sacadrl":
+        # Imported here: it loads torch (seconds), which no other command needs.
         from crowdnav.policies.cadrl import SACADRLPolicy
 
         policy = SACADRLPolicy(data_home=args.data_home)
     elif args.policy in RL_ROBOTS:
-        from crowdnav.training import manifest, ppo
-
         robot = ppo.ROBOTS[args.policy].code
         # The pinned seed 0 (sha256 checked), or weights of the user's; those of
         # another format are refused, not run under this name.
@@ -236,8 +225,6 @@ RL_ROBOTS = ("grid-sacadrl", "ego-grid")
 
 
 def _add_backend(parser) -> None:
-    from crowdnav.parallel import BACKENDS
-
     parser.add_argument("--backend", choices=BACKENDS, default=None,
                         help="where parallel episodes run: loky (local processes, the "
                         "default) or dask (a Dask cluster, with --scheduler)")
@@ -308,8 +295,6 @@ def build_parser() -> argparse.ArgumentParser:
     _add_backend(r)
     r.set_defaults(func=_reproduce)
 
-    from crowdnav.experiment import PREDICTORS
-
     e = sub.add_parser("evaluate", parents=[common],
                        help="run a policy over an episode set and summarise it")
     e.add_argument("--policy", default="dstar",
@@ -342,8 +327,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _book(args) -> int:
-    from crowdnav import book
-
     site = book.build(args.notebooks, args.output, quiet=not args.verbose)
     print(f"the book: {site / 'index.html'} (opens offline: python -m webbrowser "
           f"{site / 'index.html'})")

@@ -25,6 +25,9 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pooch
+import requests
+
 from crowdnav.data import DataError, annotation_digest, get_data_home
 
 __all__ = ["DATASETS", "Dataset", "FileSource", "GitSource", "fetch", "status", "verify"]
@@ -298,8 +301,6 @@ def _fetch_error(dataset: Dataset, source, home: Path, reason) -> DataError:
 
 
 def _pooch_files(dataset: Dataset, source: FileSource, staging: Path, progress: bool) -> Path:
-    import pooch
-
     logger = pooch.get_logger()
     level = logger.level
     if not progress:
@@ -315,9 +316,6 @@ def _pooch_files(dataset: Dataset, source: FileSource, staging: Path, progress: 
 
 
 def _pooch_one(url: str, name: str, digest: str, out: Path, progress: bool) -> None:
-    import pooch
-    import requests
-
     try:
         # pooch downloads to a temporary file and keeps it only when the hash
         # matches; a mismatch raises ValueError and removes the download.

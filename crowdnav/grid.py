@@ -14,6 +14,7 @@ pedestrians crossed it during the recording (:func:`walkable_mask`).
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 __all__ = [
     "CELL_PX",
@@ -193,8 +194,6 @@ def mask_from_counts(counts, min_visitors: int = DEFAULT_MIN_VISITORS,
         raise ValueError(f"min_visitors must be at least 1, got {min_visitors}")
     mask = np.asarray(counts) >= min_visitors
     if largest_component and mask.any():
-        from scipy import ndimage
-
         labels, n = ndimage.label(mask, structure=np.ones((3, 3)))
         sizes = np.bincount(labels.ravel())[1:]
         mask = labels == (1 + int(np.argmax(sizes)))

@@ -17,7 +17,10 @@ positions at ``t+1 .. t+5``).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
+import pandas as pd
 
 from crowdnav import grid
 
@@ -127,8 +130,6 @@ def error_table(windows, predictions: dict, homography=None):
     pandas.DataFrame
         One row per predictor.
     """
-    import pandas as pd
-
     rows = []
     for name, pred in predictions.items():
         row = {
@@ -164,8 +165,6 @@ def evaluate_predictors(windows, predictors: dict, homography=None):
         As :func:`error_table`, plus the seconds each predictor took.
     predictions : dict of str to ndarray (n, 5, 2)
     """
-    import time
-
     predictions, seconds = {}, {}
     for name, predictor in predictors.items():
         start = time.perf_counter()

@@ -6,11 +6,13 @@ import functools
 import time
 
 import numpy as np
+import pandas as pd
 
 from crowdnav import grid
-from crowdnav.planning import DStarLite
+from crowdnav.planning import DStarLite, astar
 from crowdnav.policies.base import Policy, action_towards
 from crowdnav.predictors.base import check_occupancy
+from crowdnav.sim import Simulator
 
 __all__ = ["DStarLitePolicy", "replanning_trace"]
 
@@ -162,11 +164,6 @@ def replanning_trace(policy: DStarLitePolicy, scene, episodes, walkable=None):
         One row per step: ``episode, step, dstar_expansions, dstar_seconds,
         astar_expansions, astar_seconds, same_cost``.
     """
-    import pandas as pd
-
-    from crowdnav.planning import astar
-    from crowdnav.sim import Simulator
-
     rows = []
     for i, episode in enumerate(episodes):
         sim = Simulator(scene, episode, walkable)

@@ -216,6 +216,7 @@ def _sb3_policy_class():
     """stable-baselines3's actor-critic around :class:`EgoGridNetwork`: its body as
     the features extractor, its heads as the action and value nets, and the path
     prior added to the action logits."""
+    # stable-baselines3 imports torch (seconds): only for training.
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 

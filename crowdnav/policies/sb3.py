@@ -9,6 +9,8 @@ collisions the robot caused and suffered.
 
 from __future__ import annotations
 
+from crowdnav.env import CrowdNavEnv
+
 __all__ = ["make_model", "make_vec_env", "renamed", "tally"]
 
 
@@ -26,9 +28,8 @@ def make_vec_env(scene, episodes, settings, wrap, seed: int):
 
     ``settings`` is a :class:`~crowdnav.policies.grid_cadrl.PPOSettings` (the
     reward and step cap are read from it)."""
+    # stable-baselines3 imports torch (seconds): only for training.
     from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from crowdnav.env import CrowdNavEnv
 
     if episodes.walkable_for(scene) is not scene.walkable:
         raise ValueError("train on walled episodes (open_grid=False)")
@@ -49,6 +50,7 @@ def make_model(policy_class, vec, settings, seed: int):
     """stable-baselines3's PPO (Schulman et al. 2017) with ``settings``' schedule,
     on the CPU, with a logger that writes nothing (the default one makes a new
     ``SB3-<time>`` folder under the temporary directory on every run)."""
+    # stable-baselines3 imports torch (seconds): only for training.
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import Logger
 

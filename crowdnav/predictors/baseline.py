@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE, check_past
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.base import PACKED_BYTES, Predictor, pack, present_at_steps
 
 
 class Baseline(Predictor):
@@ -45,8 +46,6 @@ class Baseline(Predictor):
         """
         if type(self).occupancy is not Baseline.occupancy:
             return None  # a subclass forecasts otherwise
-        from crowdnav.predictors.base import PACKED_BYTES, pack, present_at_steps
-
         steps = np.asarray(steps, dtype=np.int64)
         index, _, row = present_at_steps(scene.trajectories, steps)
         current = scene.trajectories.xy[row]
@@ -72,8 +71,6 @@ class Baseline(Predictor):
             marks = np.zeros(grid.SHAPE, dtype=bool)
             marks[cells[:, 0], cells[:, 1]] = True
             if r:
-                from scipy import ndimage
-
                 marks = ndimage.binary_dilation(marks, structure=np.ones((3, 3)), iterations=r)
             occupied[k] = marks
         return occupied

@@ -27,9 +27,14 @@ cell's values.  :func:`encode` reports how many collided.
 
 from __future__ import annotations
 
+import copy
+import time
+
 import numpy as np
+import pandas as pd
 import torch
 from torch import nn
+from tqdm.auto import tqdm
 
 from crowdnav import cache, grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
@@ -240,11 +245,6 @@ class BehaviorCNN(Predictor):
         on_epoch : callable, optional
             Called with each epoch's log row after its checkpoint is saved.
         """
-        import copy
-        import time
-
-        import pandas as pd
-
         p = self.get_params()
         # The caps are not part of the key: a capped run resumed with a larger
         # cap goes on where it stopped.
@@ -278,8 +278,6 @@ class BehaviorCNN(Predictor):
             time.perf_counter() - state["wall_seconds"]
         bar = None
         if progress:
-            from tqdm.auto import tqdm
-
             bar = tqdm(total=p["epochs"], initial=state["epoch"], desc="training Behavior-CNN")
         previous = torch.are_deterministic_algorithms_enabled()
         torch.use_deterministic_algorithms(True)

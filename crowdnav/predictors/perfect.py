@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from crowdnav import grid
 from crowdnav.features import N_FUTURE, check_past
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.base import PACKED_BYTES, Predictor, occupancy_from_paths
 
 
 class Perfect(Predictor):
@@ -77,9 +78,6 @@ class Perfect(Predictor):
         """
         if type(self).occupancy is not Perfect.occupancy:
             return None  # a subclass forecasts otherwise
-        from crowdnav import grid
-        from crowdnav.predictors.base import PACKED_BYTES
-
         self._check_fitted()
         steps = np.asarray(steps, dtype=np.int64)
         if len(steps) == 0:
@@ -113,9 +111,6 @@ class Perfect(Predictor):
         check_past(past)
         if step is None:
             raise ValueError("Perfect.occupancy needs the step to look the future up")
-        from crowdnav import grid
-        from crowdnav.predictors.base import occupancy_from_paths
-
         t = self._trajectories
         rows = t.rows_at(int(step))
         arrivals = [t.rows_at(int(step) + k) for k in range(1, N_FUTURE + 1)]

@@ -7,12 +7,20 @@ original position"), with scikit-learn's :class:`RandomForestRegressor`.
 
 from __future__ import annotations
 
+import copy
+import itertools
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import sklearn
+from sklearn.ensemble import RandomForestRegressor
+from tqdm.auto import tqdm
 
+import crowdnav
+from crowdnav import metrics
 from crowdnav.cache import atomic_write
 from crowdnav.features import FEATURE_NAMES, N_FUTURE, check_past, features, make_windows
 from crowdnav.predictors.base import Predictor
@@ -59,8 +67,6 @@ class RandomForest(Predictor):
         return {k: v for k, v in self.get_params().items() if k != "n_jobs"}
 
     def _estimator(self):
-        from sklearn.ensemble import RandomForestRegressor
-
         return RandomForestRegressor(
             n_estimators=self.n_estimators, min_samples_leaf=self.min_samples_leaf,
             max_features=self.max_features, random_state=self.seed, n_jobs=self.n_jobs,
@@ -78,10 +84,6 @@ class RandomForest(Predictor):
         target = (windows.future - windows.current[:, None]).reshape(len(windows), -1)
         self._model = self._estimator().fit(features(windows.past), target)
         self._fitted = True
-        import sklearn
-
-        import crowdnav
-
         self.metadata = {
             "format": MODEL_FORMAT,
             "crowdnav": crowdnav.__version__,
@@ -103,8 +105,6 @@ class RandomForest(Predictor):
         trees as that fit would); this forest is left as it is.  Its
         ``fit_seconds`` is the time of the added trees.
         """
-        import copy
-
         self._check_fitted()
         if n_estimators < self.n_estimators:
             raise ValueError(f"cannot grow {self.n_estimators} trees into {n_estimators}")
@@ -215,19 +215,11 @@ def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool 
     RandomForest
         With ``return_best``.
     """
-    import itertools
-
-    import pandas as pd
-
-    from crowdnav import metrics
-
     others = [k for k in grid if k != "n_estimators"]
     sizes = sorted(grid.get("n_estimators", [RandomForest().n_estimators]))
     groups = list(itertools.product(*(grid[k] for k in others)))
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=len(groups) * len(sizes), desc="tuning")
     rows, best = [], None
     for values in groups:
