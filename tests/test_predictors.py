@@ -6,6 +6,7 @@ import pytest
 from crowdnav import grid
 from crowdnav.data import load_grand_central
 from crowdnav.features import make_windows, scene_history
+from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import (
     Baseline,
     ConstantVelocity,
@@ -21,6 +22,7 @@ from crowdnav.predictors import (
 from crowdnav.predictors.behavior_cnn import BehaviorCNN
 from crowdnav.predictors.checks import check_forecaster
 from crowdnav.predictors.random_forest import RandomForest as RF
+from crowdnav.sim import Episode, Scene, run_episode
 
 
 @pytest.fixture(scope="module")
@@ -305,3 +307,34 @@ def test_a_predictor_must_name_its_parameters():
 
     with pytest.raises(TypeError, match="names each of its parameters"):
         Loose().get_params()
+
+
+class Counting(Forecaster):
+    """A forecaster of cells from the step alone that counts its episodes."""
+
+    name = "Counting"
+    uses_history = False
+
+    def __init__(self):
+        self.episodes, self.asked = 0, []
+
+    def reset(self, rng=None):
+        self.episodes += 1
+
+    def occupancy(self, past=None, ped_id=None, step=None):
+        self.asked.append(past)
+        return np.zeros((5, *grid.SHAPE), dtype=bool)
+
+
+def test_dstar_lite_resets_its_forecaster_and_spares_it_the_histories(scene):
+    """Forecaster's contract, read without probing: reset at every episode, and no
+    histories for one that does not use them."""
+    forecaster = Counting()
+    policy = DStarLitePolicy(forecaster, horizon=1)
+    replay = Scene(scene, np.ones(grid.SHAPE, bool))
+    for _ in range(2):
+        run_episode(policy, replay, Episode(0, (5, 5), (5, 9), 4))
+    assert forecaster.episodes == 2
+    assert forecaster.asked and all(past is None for past in forecaster.asked)
+    assert DStarLitePolicy(None).name == "D* Lite + no prediction"
+    assert run_episode(DStarLitePolicy(None), replay, Episode(0, (5, 5), (5, 9), 4))["reached"]

@@ -178,6 +178,7 @@ class SACADRLPolicy(Policy):
         self._to_goal = distances_to(self.walkable, episode.goal)
         self._paths, self._next = {}, None
         self._subgoal_key = None
+        self._past_t = None  # the step whose histories _past_xy holds
         self._open = bool(self.walkable.all())
         self.cell = tuple(episode.start)
         self.position = _centre(self.cell)
@@ -239,7 +240,7 @@ class SACADRLPolicy(Policy):
         else:
             origin = _centre(cell)
         key = (cell, None if position is None else tuple(np.round(origin, 6)))
-        if getattr(self, "_subgoal_key", None) == key:
+        if self._subgoal_key == key:
             return self._subgoal_value
         best = cell
         path = self._path(cell)
@@ -298,7 +299,7 @@ class SACADRLPolicy(Policy):
 
     def _past(self, t: int) -> np.ndarray:
         # One history per step, however many decisions look at it.
-        if getattr(self, "_past_t", None) != t:
+        if self._past_t != t:
             self._past_t, self._past_xy = t, self.scene.history(t)[1]
         return self._past_xy
 

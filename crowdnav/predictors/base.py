@@ -74,7 +74,7 @@ def check_forecast(predictor, step, future, n: int) -> np.ndarray:
         raise ForecastError(f"{at}: predict() returned infinite positions")
     gone = np.isnan(future)
     if gone.any():
-        if not getattr(predictor, "may_vanish", False):
+        if not predictor.may_vanish:
             raise ForecastError(f"{at}: predict() returned NaN positions; a forecast must be "
                                 "finite (set may_vanish = True only for a predictor that "
                                 "knows when a pedestrian leaves)")
@@ -297,6 +297,7 @@ class Forecaster:
 
     name = "predictor"
     needs_fit = False
+    _fitted = False
     uses_history = True
     """Whether :meth:`occupancy` reads the pedestrians' histories (``past``,
     ``ped_id``).  A forecaster that answers from the step alone (a table of
@@ -317,7 +318,7 @@ class Forecaster:
         return self
 
     def _check_fitted(self) -> None:
-        if self.needs_fit and not getattr(self, "_fitted", False):
+        if self.needs_fit and not self._fitted:
             raise NotFittedError(
                 f"{type(self).__name__} is not fitted yet; call fit(trajectories) first"
             )
