@@ -108,7 +108,7 @@ def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool 
     for name, parts in windows.items():
         path = cnn_path(name, smoke)
         wanted = {"n_windows": len(parts["train"]), "annotation_digest": digest,
-                  "params": BehaviorCNN(seed=seed, **params).get_params()}
+                  "params": BehaviorCNN(seed=seed, **params).model_params()}
         # Stale metadata (ValueError) retrains quietly; an unreadable file retrains
         # with one warning naming it.
         model = load_or_rebuild(path, lambda p, w=wanted: BehaviorCNN.load(p, expect=w),

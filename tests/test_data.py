@@ -137,3 +137,10 @@ def test_subset_and_frame(write_annotations):
     frame = t.to_frame()
     assert list(frame.columns) == ["ped_id", "step", "x", "y", "interpolated"]
     assert len(frame) == 5
+
+
+def test_the_checkout_is_found_from_inside_the_data_package(tmp_path, monkeypatch):
+    """data/, figures/ and notebooks/ default to the checkout's, wherever the command runs."""
+    monkeypatch.chdir(tmp_path)
+    root = data.checkout_root()
+    assert (root / "pyproject.toml").is_file() and (root / "crowdnav" / "data").is_dir()

@@ -296,8 +296,9 @@ def test_metadata_params_are_those_it_always_had(scene):
     forest = RandomForest(n_estimators=3, min_samples_leaf=2, n_jobs=1).fit(scene)
     assert forest.metadata["params"] == {"n_estimators": 3, "min_samples_leaf": 2,
                                          "max_features": 1.0, "seed": 0}
-    assert list(BehaviorCNN().get_params()) == ["filters", "epochs", "batch_size", "lr",
-                                                "patience", "min_delta", "seed"]
+    assert forest.metadata["params"] == forest.model_params()  # the cache key of notebook 03
+    assert list(BehaviorCNN().model_params()) == ["filters", "epochs", "batch_size", "lr",
+                                                  "patience", "min_delta", "seed"]
 
 
 def test_a_predictor_must_name_its_parameters():

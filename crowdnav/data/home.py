@@ -44,7 +44,7 @@ class DataError(ValueError):
 
 def checkout_root() -> Path:
     """The source checkout this package runs from, else the working folder."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]  # crowdnav/data/home.py -> the checkout
     if (root / "pyproject.toml").is_file():
         return root
     return Path.cwd()

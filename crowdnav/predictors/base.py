@@ -341,9 +341,18 @@ class Forecaster:
         :meth:`Predictor.occupancy_table`."""
         return None
 
+    runtime_params: tuple[str, ...] = ()
+    """Parameters that say how to run, not what is learned (the forest's ``n_jobs``):
+    left out of :meth:`model_params`."""
+
     def get_params(self) -> dict:
         """The parameters of ``__init__`` and their values, in the signature's order."""
         return {name: getattr(self, name) for name in _init_params(type(self))}
+
+    def model_params(self) -> dict:
+        """:meth:`get_params` but :attr:`runtime_params`: what shapes the model, as a
+        saved model's metadata records it and a cached model is compared by."""
+        return {k: v for k, v in self.get_params().items() if k not in self.runtime_params}
 
     def set_params(self, **params) -> Forecaster:
         """Set parameters by name, checked as ``__init__`` checks them; returns ``self``.

@@ -245,7 +245,7 @@ class BehaviorCNN(Predictor):
         on_epoch : callable, optional
             Called with each epoch's log row after its checkpoint is saved.
         """
-        p = self.get_params()
+        p = self.model_params()
         # The caps are not part of the key: a capped run resumed with a larger
         # cap goes on where it stopped.
         key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),

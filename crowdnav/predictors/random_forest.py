@@ -50,6 +50,8 @@ class RandomForest(Predictor):
     rowwise = True
     """Each pedestrian's forecast depends on its own history alone, so
     :func:`~crowdnav.predictors.precompute` predicts many steps in one call."""
+    runtime_params = ("n_jobs",)
+    """The cores change how fast the trees grow, not the trees: not in the metadata."""
 
     def __init__(self, n_estimators: int = 40, min_samples_leaf: int = 5,
                  max_features=1.0, seed: int = 0, n_jobs: int = 1):
@@ -61,10 +63,6 @@ class RandomForest(Predictor):
         self.seed = int(seed)
         self.n_jobs = n_jobs
         self.metadata: dict = {}
-
-    def _tree_params(self) -> dict:
-        """:meth:`get_params` but ``n_jobs``: what shapes the trees, as the metadata records it."""
-        return {k: v for k, v in self.get_params().items() if k != "n_jobs"}
 
     def _estimator(self):
         return RandomForestRegressor(
@@ -88,7 +86,7 @@ class RandomForest(Predictor):
             "format": MODEL_FORMAT,
             "crowdnav": crowdnav.__version__,
             "sklearn": sklearn.__version__,
-            "params": self._tree_params(),
+            "params": self.model_params(),
             "features": list(FEATURE_NAMES),
             "n_windows": len(windows),
             "n_pedestrians": int(len(np.unique(windows.ped_id))),
@@ -117,7 +115,7 @@ class RandomForest(Predictor):
         out._model.set_params(warm_start=True, n_estimators=int(n_estimators), n_jobs=self.n_jobs)
         out._model.fit(features(windows.past), target)
         out._model.set_params(warm_start=False)
-        out.metadata = {**self.metadata, "params": out._tree_params(),
+        out.metadata = {**self.metadata, "params": out.model_params(),
                         "fit_seconds": time.perf_counter() - start}
         return out
 
