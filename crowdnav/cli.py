@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 
+from crowdnav import reproduce
 from crowdnav.cache import atomic_write, check_writable_file
 from crowdnav.data import DataError
 
@@ -122,8 +123,6 @@ def _trained_line(name: str, item: dict) -> str:
 
 
 def _reproduce(args) -> int:
-    from crowdnav import reproduce
-
     try:
         results = reproduce.run(
             only=args.only,
@@ -368,17 +367,26 @@ class Terminated(KeyboardInterrupt):
 
 
 def _terminate(signum, frame):
+    reproduce.stop_kernels()
     raise Terminated(signum)
+
+
+def _interrupt(signum, frame):
+    reproduce.stop_kernels()
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    previous = None
-    if hasattr(signal, "SIGTERM"):
+    previous = {}
+    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt}
+    for signum, handler in handlers.items():
+        if signum is None or signal.getsignal(signum) is signal.SIG_IGN:
+            continue  # no SIGTERM here, or a caller (nohup, a shell's &) ignores it
         try:
-            previous = signal.signal(signal.SIGTERM, _terminate)
+            previous[signum] = signal.signal(signum, handler)
         except ValueError:  # not the main thread: leave signals to the caller
-            previous = None
+            break
     try:
         return args.func(args)
     except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
@@ -394,8 +402,8 @@ def main(argv=None) -> int:
         print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":

@@ -392,6 +392,30 @@ def _signal_group(process, signum) -> None:
         process.terminate()
 
 
+def stop_kernels() -> None:
+    """End at once (SIGKILL) the Jupyter kernels this process started, with their workers.
+
+    Called when a run is stopped (Ctrl-C, SIGTERM) before the exception unwinds
+    through papermill: its graceful shutdown asks a kernel that is still running
+    a cell to close its sockets, and the kernel then prints ZMQ's traceback after
+    the one line that says the run stopped.  The kernel's saves are atomic, so
+    killing it leaves no file a later run would take for finished.  Linux only
+    (it finds the kernels in ``/proc``); elsewhere papermill's shutdown is left to
+    do the work.
+    """
+    me = os.getpid()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(") ", 1)[1].split()[1])
+            if parent != me or b"ipykernel" not in (stat.parent / "cmdline").read_bytes():
+                continue
+            # jupyter_client starts each kernel in a session of its own: its group
+            # holds the kernel and the workers it started (loky's, joblib's).
+            os.killpg(int(stat.parent.name), signal.SIGKILL)
+        except (OSError, ValueError, IndexError):
+            continue  # gone meanwhile, or not ours to signal
+
+
 def _local_kernels(folder: str):
     """Kernel configuration: talk to the kernels over Unix sockets in ``folder``.
 

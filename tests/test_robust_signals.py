@@ -63,6 +63,9 @@ def test_sigterm_after_20_s_leaves_no_process_of_the_run(real_data_home, tmp_pat
     assert "training Grid-SA-CADRL in the background" in out
     assert run.returncode == 128 + signal.SIGTERM, err
     assert err.strip().splitlines()[-1] == "crowdnav reproduce: stopped (SIGTERM)"
+    # The kernels are killed before papermill's graceful shutdown, which would
+    # make a kernel busy with a cell print ZMQ's traceback.
+    assert "Traceback" not in err, err
     deadline = time.time() + 10
     while (left := tagged(tag)) and time.time() < deadline:
         time.sleep(0.2)
