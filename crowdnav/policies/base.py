@@ -33,6 +33,14 @@ class Policy:
     """
 
     name = "policy"
+    predictor = None
+    """The forecaster it plans with (:class:`~crowdnav.predictors.base.Forecaster`),
+    or None (the default): a policy that sees only ``scene.history``."""
+    asks_occupancy_only = False
+    """Whether it asks its :attr:`predictor` for the occupancy forecast at the
+    current step and nothing else, so that the evaluator may hand it a table
+    of those forecasts (:func:`crowdnav.evaluate.forecasts_once`);
+    :class:`~crowdnav.policies.DStarLitePolicy` does."""
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         self.scene = scene

@@ -51,10 +51,7 @@ class DStarLitePolicy(Policy):
         1..5.
     """
 
-    asks_occupancy_only = True
-    """It asks its predictor for the occupancy forecast at the current step
-    and nothing else, so :func:`crowdnav.evaluate.evaluate` may hand it a
-    table of those forecasts (:func:`crowdnav.evaluate.forecasts_once`)."""
+    asks_occupancy_only = True  # see Policy: the evaluator may hand it a table of forecasts
 
     def __init__(self, predictor=None, horizon: int = 5, record: bool = False):
         if not 1 <= int(horizon) <= 5:
