@@ -339,3 +339,13 @@ def test_dstar_lite_resets_its_forecaster_and_spares_it_the_histories(scene):
     assert forecaster.asked and all(past is None for past in forecaster.asked)
     assert DStarLitePolicy(None).name == "D* Lite + no prediction"
     assert run_episode(DStarLitePolicy(None), replay, Episode(0, (5, 5), (5, 9), 4))["reached"]
+
+
+def test_a_parameter_not_kept_is_named():
+    class Hidden(Predictor):
+        def __init__(self, k: int = 1):
+            self._k = k
+
+    with pytest.raises(AttributeError, match="keeps no attribute 'k'"):
+        Hidden().get_params()
+    assert repr(Hidden()) == "Hidden(...)"

@@ -310,6 +310,9 @@ class Forecaster:
     builds that table once.  Set it to False for a predictor that keeps
     state from one call to the next; one that draws anew in every episode
     (overrides :meth:`reset`) is never precomputed."""
+    runtime_params: tuple[str, ...] = ()
+    """Parameters that say how to run, not what is learned (the forest's ``n_jobs``):
+    left out of :meth:`model_params`."""
 
     def fit(self, trajectories) -> Forecaster:
         """Learn from :class:`crowdnav.data.Trajectories`; returns ``self``.
@@ -341,13 +344,25 @@ class Forecaster:
         :meth:`Predictor.occupancy_table`."""
         return None
 
-    runtime_params: tuple[str, ...] = ()
-    """Parameters that say how to run, not what is learned (the forest's ``n_jobs``):
-    left out of :meth:`model_params`."""
-
     def get_params(self) -> dict:
-        """The parameters of ``__init__`` and their values, in the signature's order."""
-        return {name: getattr(self, name) for name in _init_params(type(self))}
+        """The parameters of ``__init__`` and their values, in the signature's order.
+
+        Raises
+        ------
+        AttributeError
+            Naming a parameter that ``__init__`` does not keep as the attribute
+            of its name.
+        """
+        out = {}
+        for name in _init_params(type(self)):
+            try:
+                out[name] = getattr(self, name)
+            except AttributeError:
+                raise AttributeError(
+                    f"{type(self).__name__} keeps no attribute {name!r}: a predictor keeps each "
+                    "parameter of __init__ as the attribute of its name (scikit-learn's "
+                    "convention), so that get_params, set_params and clone find it") from None
+        return out
 
     def model_params(self) -> dict:
         """:meth:`get_params` but :attr:`runtime_params`: what shapes the model, as a
@@ -371,8 +386,11 @@ class Forecaster:
         return self
 
     def __repr__(self) -> str:
-        params = self.get_params()
-        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in params.items())})"
+        try:
+            params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        except AttributeError:  # a parameter not kept: say so in get_params, not here
+            params = "..."
+        return f"{type(self).__name__}({params})"
 
 
 def clone(forecaster: Forecaster) -> Forecaster:
