@@ -203,7 +203,7 @@ def test_behavior_cnn_predicts_on_one_thread_what_two_threads_compute(setting):
 
     from crowdnav.features import make_windows
     from crowdnav.predictors import BehaviorCNN
-    from crowdnav.predictors.behavior_cnn import _scenes, decode, encode
+    from crowdnav.predictors.behavior_cnn import decode, encode, scene_windows
 
     scene = setting[0]
     windows = make_windows(scene.trajectories)
@@ -214,7 +214,7 @@ def test_behavior_cnn_predicts_on_one_thread_what_two_threads_compute(setting):
     try:
         want = np.empty((len(test), N_FUTURE, 2))
         with torch.no_grad():  # the forward passes on the caller's two threads
-            for group in _scenes(test.step):
+            for group in scene_windows(test.step):
                 volume, _, _ = encode(test.past[group])
                 output = cnn.network(torch.tensor(volume[None]))[0].numpy()
                 want[group] = decode(output, test.past[group])

@@ -40,7 +40,7 @@ from crowdnav import cache, grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import Predictor
 
-__all__ = ["BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss"]
+__all__ = ["BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss", "scene_windows"]
 
 MODEL_FORMAT = 2
 """Saved weights' format; 2: trained on one thread, channels-last."""
@@ -145,7 +145,7 @@ def masked_loss(prediction, target) -> torch.Tensor:
     return (((prediction - target) ** 2) * mask).sum() / (cells * prediction.shape[1])
 
 
-def _scenes(step) -> list[np.ndarray]:
+def scene_windows(step) -> list[np.ndarray]:
     """Indices of the windows of each step, in step order."""
     step = np.asarray(step)
     order = np.argsort(step, kind="stable")
@@ -260,8 +260,8 @@ class BehaviorCNN(Predictor):
         torch.set_num_threads(1)
         self.network = BehaviorCNNNetwork(p["filters"]).to(memory_format=torch.channels_last)
         optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
-        train_scenes = _scenes(train.step)
-        val_scenes = _scenes(val.step) if val is not None else []
+        train_scenes = scene_windows(train.step)
+        val_scenes = scene_windows(val.step) if val is not None else []
         state = {"best": np.inf, "best_state": None, "stale": 0, "rows": [], "epoch": 0,
                  "cpu_seconds": 0.0, "wall_seconds": 0.0, "resumed": 0, "stopped": None}
         saved = cache.load_checkpoint(checkpoint, key)
@@ -369,7 +369,7 @@ class BehaviorCNN(Predictor):
         torch.set_num_threads(1)
         try:
             with torch.no_grad():
-                for scene in _scenes(steps):
+                for scene in scene_windows(steps):
                     volume, _, _ = encode(past[scene])
                     output = self.network(torch.tensor(volume[None]))[0].numpy()
                     out[scene] = decode(output, past[scene])

@@ -92,9 +92,9 @@ CHECK_SCENES = 8
 
 def check_numbers(model, val) -> dict:
     """The masked loss of ``model`` on the first :data:`CHECK_SCENES` validation scenes."""
-    from crowdnav.predictors.behavior_cnn import _scenes
+    from crowdnav.predictors.behavior_cnn import scene_windows
 
-    scenes = _scenes(val.step)[:CHECK_SCENES]
+    scenes = scene_windows(val.step)[:CHECK_SCENES]
     steps = [int(val.step[s[0]]) for s in scenes]
     return {"validation_steps": steps, "loss": float(model._loss(val, scenes))}
 
