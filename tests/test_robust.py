@@ -676,10 +676,13 @@ def test_a_signal_stops_the_cli_process_with_one_line(signum, status, said):
     """The real command in its own process, stopped while it works."""
     code = ("import signal, sys, time\nfrom crowdnav import cli\n"
             "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as in a terminal
-            "cli._evaluate = lambda args: time.sleep(60)\n"
+            "cli._evaluate = lambda args: (print('working', flush=True), time.sleep(60))\n"
             "sys.exit(cli.main(['evaluate']))\n")
-    process = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
-    time.sleep(3)
+    process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    # Signal once the command is at work (its handlers are installed), however slowly a
+    # busy machine imports crowdnav.
+    assert process.stdout.readline().strip() == "working"
     process.send_signal(signum)
     _, err = process.communicate(timeout=30)
     assert process.returncode == status
