@@ -21,18 +21,18 @@ from __future__ import annotations
 
 import contextlib
 
+import joblib
 import numpy as np
+import pandas as pd
+from joblib.parallel import get_active_backend
+from tqdm.auto import tqdm
 
+from crowdnav import parallel, stats
 from crowdnav.predictors.precomputed import episode_steps, tabled
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
 __all__ = ["bootstrap", "evaluate", "forecasts_once", "run_reusing", "saved_records",
            "summarise"]
-
-IN_PROCESS_BELOW = 32
-"""Fewer episodes than this run in the calling process whatever ``n_jobs``
-says: each chunk ships the scene (some 30 MB) and the policy to a worker,
-about 0.1 s, which a few episodes do not repay (the records are the same)."""
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
 COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
@@ -50,8 +50,6 @@ def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
 
 def _local_pool() -> bool:
     """Whether joblib's active backend is its default of local processes."""
-    from joblib.parallel import get_active_backend
-
     return type(get_active_backend()[0]).__name__ == "LokyBackend"
 
 
@@ -60,11 +58,6 @@ def _sent_once(backend, *shared):
     of MB) to the workers once instead of shipping them with every chunk.  Never
     the policy: it keeps per-episode state, and the threads of one worker would
     share a scattered copy."""
-    import contextlib
-
-    import joblib
-    from joblib.parallel import get_active_backend
-
     active, _ = get_active_backend()
     if backend is None and type(active).__name__ == "DaskDistributedBackend":
         return joblib.parallel_config(backend="dask", scatter=list(shared))
@@ -113,7 +106,8 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
     episodes : crowdnav.sim.EpisodeSet
     n_jobs : int, default 1
         joblib workers (processes); ``-1`` for all cores.  Below
-        :data:`IN_PROCESS_BELOW` episodes on local processes, one.
+        :data:`crowdnav.parallel.IN_PROCESS_BELOW` episodes on local
+        processes, one.
     step_cap : int
     seed : int
         Root of the per-episode generators (for stochastic policies).
@@ -142,25 +136,20 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
 
 
 def _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend):
-    import joblib
-    import pandas as pd
-
     n = len(episodes)
     walkable = episodes.walkable_for(scene)
     seeds = np.random.SeedSequence(seed).spawn(n)
-    if n < IN_PROCESS_BELOW and backend is None and _local_pool():
-        n_jobs = 1  # shipping the scene to workers would cost more than it saves
+    if backend is None and _local_pool():
+        n_jobs = parallel.jobs_for(n, n_jobs)  # shipping the scene costs more than few save
     workers = joblib.effective_n_jobs(n_jobs)
     n_chunks = min(n, max(1, workers * 8)) if n else 0
     chunks = [c for c in np.array_split(np.arange(n), n_chunks)] if n else []
     tasks = (joblib.delayed(_run_chunk)(policy, scene, episodes, c.tolist(), walkable, step_cap,
                                         [seeds[i] for i in c]) for c in chunks)
     with _sent_once(backend, scene, episodes):
-        parallel = joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator")
-        results = parallel(tasks)
+        pool = joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator")
+        results = pool(tasks)
         if progress:
-            from tqdm.auto import tqdm
-
             results = tqdm(results, total=len(chunks), desc=getattr(policy, "name", "episodes"))
         records = [r for chunk in results for r in chunk]
     return pd.DataFrame(records, columns=list(COLUMNS))
@@ -180,8 +169,6 @@ def saved_records(path, episodes):
     pandas.DataFrame or None
         As :func:`evaluate` returned it (same columns and dtypes).
     """
-    import pandas as pd
-
     try:
         records = pd.read_csv(path)
     except FileNotFoundError:
@@ -250,36 +237,14 @@ def summarise(records) -> dict:
     return summary
 
 
-def _resampled_summaries(records, weights) -> dict:
-    """The statistics of :func:`summarise` for each row of episode ``weights``
-    (how many times each episode is drawn), all at once."""
-    reached = records["reached"].to_numpy(bool)
-    steps = records["steps"].to_numpy(float) * reached
-    optimal = records["optimal_steps"].to_numpy(float) * reached
-    positive = reached & (records["optimal_steps"].to_numpy() > 0)
-    ratio = np.zeros(len(records))
-    ratio[positive] = (records["steps"].to_numpy(float)[positive]
-                       / records["optimal_steps"].to_numpy(float)[positive] - 1) * 100
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = {
-            "delay (%)": (weights @ steps / (weights @ optimal) - 1) * 100,
-            "mean delay per episode (%)": weights @ ratio / (weights @ positive),
-            "success rate": weights @ reached / weights.sum(axis=1),
-        }
-    for key in ("timeouts", *COUNTS):
-        column = "timeout" if key == "timeouts" else key
-        out[key] = weights @ records[column].to_numpy(float)
-    return out
+BOOTSTRAPPED = ("delay (%)", "mean delay per episode (%)", "success rate", "timeouts",
+                *COUNTS)
+"""The statistics :func:`bootstrap` gives intervals of."""
 
 
 def bootstrap(records, n_resamples: int = 2000, level: float = 0.95, seed: int = 0):
-    """Percentile bootstrap intervals of the summary statistics, over episodes.
-
-    Each resample draws as many episodes as there are, with replacement, and
-    recomputes the statistic from the drawn records (the delay as a ratio of
-    sums, the collision counts as totals over the resample), so an interval
-    says how much a statistic would move on another set of episodes from the
-    same distribution.
+    """Percentile bootstrap intervals of the summary statistics, over episodes
+    (:func:`crowdnav.stats.bootstrap`, the one bootstrap).
 
     Parameters
     ----------
@@ -293,23 +258,12 @@ def bootstrap(records, n_resamples: int = 2000, level: float = 0.95, seed: int =
     Returns
     -------
     pandas.DataFrame
-        Indexed by statistic (``delay (%)``, ``mean delay per episode (%)``,
-        ``success rate``, ``timeouts``, ``SR``, ``SP``, ``MRP``, ``held``,
-        ``swaps``), columns ``low`` and ``high``.
+        Indexed by statistic (:data:`BOOTSTRAPPED`: ``delay (%)``, ``mean
+        delay per episode (%)``, ``success rate``, ``timeouts``, ``SR``,
+        ``SP``, ``MRP``, ``held``, ``swaps``), columns ``low`` and ``high``.
     """
-    import pandas as pd
-
-    if not 0 < level < 1:
-        raise ValueError(f"level must be in (0, 1), got {level}")
     if len(records) == 0:
         raise ValueError("no records to resample")
-    rng = np.random.default_rng(seed)
-    n = len(records)
-    weights = rng.multinomial(n, np.full(n, 1 / n), size=int(n_resamples)).astype(float)
-    tail = (1 - level) / 2 * 100
-    rows = {}
-    for key, values in _resampled_summaries(records, weights).items():
-        low, high = np.nanpercentile(values, [tail, 100 - tail]) if np.isfinite(values).any() \
-            else (np.nan, np.nan)
-        rows[key] = {"low": float(low), "high": float(high)}
-    return pd.DataFrame(rows).T
+    intervals = stats.bootstrap(records, BOOTSTRAPPED, n_resamples, level, seed)
+    return pd.DataFrame({key: {"low": float(low), "high": float(high)}
+                         for key, (low, high) in intervals.items()}).T

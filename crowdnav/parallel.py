@@ -18,9 +18,21 @@ evaluate --backend dask --scheduler ADDRESS`` call it for you.
 
 from __future__ import annotations
 
-__all__ = ["BACKENDS", "use"]
+import warnings
+
+import joblib
+
+__all__ = ["BACKENDS", "IN_PROCESS_BELOW", "jobs_for", "map_jobs", "use"]
 
 BACKENDS = ("loky", "dask")
+
+IN_PROCESS_BELOW = 100
+"""Fewer episodes than this run in the calling process whatever ``n_jobs`` says.
+
+A worker's set-up is not repaid by a few episodes: an evaluation ships the
+scene (some 30 MB) and the policy with every chunk, and a run of the authors'
+loop builds its crowds once per worker (several seconds).  The records are
+the same either way (every episode draws from its own seeded stream)."""
 
 _clients: dict = {}  # one Client per scheduler address, kept alive for the session
 
@@ -44,6 +56,25 @@ def _client(scheduler):
     return client
 
 
+def jobs_for(n_episodes: int, n_jobs: int) -> int:
+    """``n_jobs``, or 1 below :data:`IN_PROCESS_BELOW` episodes."""
+    return 1 if n_episodes < IN_PROCESS_BELOW else n_jobs
+
+
+def map_jobs(func, jobs, n_jobs: int, *args) -> list:
+    """``[func(item, *args, **kwargs) for item, kwargs in jobs]``, over ``n_jobs``
+    processes (joblib's local pool)."""
+    if n_jobs <= 1:
+        return [func(item, *args, **kwargs) for item, kwargs in jobs]
+    with warnings.catch_warnings():
+        # loky says so when it replaces an idle worker of its reused pool;
+        # the results are unaffected, and the notice would make a notebook's
+        # output differ from run to run.
+        warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
+        return joblib.Parallel(n_jobs=n_jobs)(joblib.delayed(func)(item, *args, **kwargs)
+                                              for item, kwargs in jobs)
+
+
 def use(backend: str | None = None, scheduler=None):
     """Run crowdnav's joblib work on ``backend``.
 
@@ -62,8 +93,6 @@ def use(backend: str | None = None, scheduler=None):
         In force from now on; use it in a ``with`` statement to limit it to a
         block.
     """
-    import joblib
-
     backend = backend or "loky"
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")

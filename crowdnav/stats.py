@@ -1,6 +1,7 @@
-"""Descriptive statistics of the recording, for notebook 01 (paper, section III).
+"""Statistics: of the recording, for notebook 01 (paper, section III), and the
+one bootstrap over episodes that every table's intervals come from.
 
-Each function takes :class:`crowdnav.data.Trajectories` loaded with
+Each descriptive function takes :class:`crowdnav.data.Trajectories` loaded with
 ``fill_gaps="none"`` where the annotated points alone matter, and returns a
 :class:`pandas.DataFrame` ready to show or save.
 """
@@ -13,6 +14,11 @@ import pandas as pd
 from crowdnav import grid, paper
 
 __all__ = [
+    "bootstrap",
+    "collisions_of",
+    "interval",
+    "resample_weights",
+    "resampled",
     "cell_moves",
     "dataset_counts",
     "displacement_by_band",
@@ -132,3 +138,126 @@ def walkable_sweep(trajectories, thresholds=(1, 2, 3, 5, 10, 20, 50, 100)) -> pd
             "positions off the mask (%)": 100 * outside.mean(),
         })
     return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------
+# the bootstrap over episodes, for every record schema
+
+
+def collisions_of(records) -> pd.Series:
+    """Collisions per episode: the authors' count where the records have it
+    (their loop), else crowdnav's SR + SP + MRP + held (its simulator)."""
+    if "collisions" in records:
+        return records["collisions"]
+    return records[["SR", "SP", "MRP", "held"]].sum(axis=1)
+
+
+def resample_weights(n: int, n_resamples: int = 2000, seed: int = 0) -> np.ndarray:
+    """``(n_resamples, n)`` multinomial counts: how often each of ``n`` episodes is
+    drawn in each resample of ``n`` draws with replacement."""
+    rng = np.random.default_rng(seed)
+    return rng.multinomial(n, np.full(n, 1 / n), size=int(n_resamples)).astype(float)
+
+
+def resampled(records, weights, statistics) -> dict:
+    """Each of ``statistics`` for every row of episode ``weights``, at once.
+
+    ``delay (%)`` is the paper's ratio of sums over the reached episodes;
+    ``mean delay per episode (%)`` the mean over reached episodes with a
+    non-zero optimum; ``success rate`` the reached share; ``collisions``
+    :func:`collisions_of` summed; ``timeouts`` and any other name the total of
+    that column (``timeout``, ``SR``, ...).
+    """
+    reached = records["reached"].to_numpy(bool)
+    out = {}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for name in statistics:
+            if name == "delay (%)":
+                steps = records["steps"].to_numpy(float) * reached
+                optimal = records["optimal_steps"].to_numpy(float) * reached
+                out[name] = (weights @ steps / (weights @ optimal) - 1) * 100
+            elif name == "mean delay per episode (%)":
+                positive = reached & (records["optimal_steps"].to_numpy() > 0)
+                ratio = np.zeros(len(records))
+                ratio[positive] = (records["steps"].to_numpy(float)[positive]
+                                   / records["optimal_steps"].to_numpy(float)[positive] - 1) * 100
+                out[name] = weights @ ratio / (weights @ positive)
+            elif name == "success rate":
+                out[name] = weights @ reached / weights.sum(axis=1)
+            elif name == "collisions":
+                out[name] = weights @ collisions_of(records).to_numpy(float)
+            else:
+                column = "timeout" if name == "timeouts" else name
+                out[name] = weights @ records[column].to_numpy(float)
+    return out
+
+
+def bootstrap(records, statistics, n_resamples: int = 2000, level: float = 0.95,
+              seed: int = 0, omit_nan: bool = True) -> dict:
+    """Percentile bootstrap intervals of ``statistics`` over episodes.
+
+    Each resample draws as many episodes as there are, with replacement
+    (:func:`resample_weights`), and recomputes each statistic from the drawn
+    records (:func:`resampled`), so an interval says how much a statistic
+    would move on another set of episodes from the same distribution.
+
+    Parameters
+    ----------
+    records : pandas.DataFrame
+        Per episode, from crowdnav's simulator or the authors' loop.
+    statistics : sequence of str
+        Names :func:`resampled` knows.
+    n_resamples, level, seed
+    omit_nan : bool, default True
+        Resamples where a statistic is undefined (no reached episode) are
+        left out of its percentiles (``numpy.nanpercentile``; all undefined:
+        NaN); False keeps them (``numpy.percentile``: NaN when any is).
+
+    Returns
+    -------
+    dict of str to (float, float)
+        ``(low, high)`` per statistic.
+    """
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    weights = resample_weights(len(records), n_resamples, seed)
+    tail = (1 - level) / 2 * 100
+    out = {}
+    for name, values in resampled(records, weights, statistics).items():
+        if not omit_nan:
+            out[name] = tuple(np.percentile(values, [tail, 100 - tail]))
+        elif np.isfinite(values).any():
+            out[name] = tuple(np.nanpercentile(values, [tail, 100 - tail]))
+        else:
+            out[name] = (np.nan, np.nan)
+    return out
+
+
+def interval(records, n_resamples: int = 2000, level: float = 0.95, seed: int = 0) -> dict:
+    """Delay and collisions with percentile bootstrap intervals over episodes
+    (:func:`bootstrap`), for the authors' collision count too: a ladder row.
+
+    A resample without a defined delay makes its interval NaN
+    (``omit_nan=False``), rather than an interval of the others.
+
+    Returns
+    -------
+    dict
+        ``delay (%)``, ``collisions`` and each's ``low`` / ``high``;
+        ``episodes``, ``timeouts``, and the totals of ``SR, SP, MRP, held``
+        (NaN where the records have no such column).
+    """
+    reached = records["reached"].to_numpy(bool)
+    steps = records["steps"].to_numpy(float) * reached
+    optimal = records["optimal_steps"].to_numpy(float) * reached
+    out = {"delay (%)": (steps.sum() / optimal.sum() - 1) * 100,
+           "collisions": collisions_of(records).to_numpy(float).sum()}
+    intervals = bootstrap(records, ("delay (%)", "collisions"), n_resamples, level, seed,
+                          omit_nan=False)
+    for key, (low, high) in intervals.items():
+        out[f"{key} low"], out[f"{key} high"] = low, high
+    out["episodes"] = len(records)
+    out["timeouts"] = int((~reached).sum())
+    for key in ("SR", "SP", "MRP", "held"):
+        out[key] = int(records[key].sum()) if key in records else np.nan
+    return out

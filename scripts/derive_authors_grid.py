@@ -51,7 +51,7 @@ def main(argv=None) -> int:
         print(f"{int(grid.sum())} blocked cells; "
               f"{'equal to' if same else 'DIFFERENT from'} the shipped grid")
         return 0 if same else 1
-    target = Path(authors.__file__).with_name("authors_obstacles.txt")
+    target = Path(authors.__file__).parent.with_name("authors_obstacles.txt")
     target.write_text(HEADER + text)
     print(f"wrote {target}: {int(grid.sum())} blocked cells")
     return 0

@@ -163,18 +163,18 @@ def test_collision_is_counted_at_the_top_of_a_step_on_an_occupied_cell():
     bully0 = lambda crowd, cell, t, rs: authors.bully_obstacles(crowd, cell, t, 0.0, rs)  # noqa: E731
     out = _episode(crowd, (0, 0), (0, 2), bully0)
     assert out["trajectory"][:2] == [(0, 0), (0, 1)] and out["collisions"] == 1
-    split = authors._split(crowd, 0, out["trajectory"])
+    split = authors.split_collisions(crowd, 0, out["trajectory"])
     assert split["MRP"] == 1 and sum(split[k] for k in ("SR", "SP", "held", "at start")) == 0
     # The cuddly robot sees it coming and does not collide.
-    out = _episode(crowd, (0, 0), (0, 2), authors._obstacles_for("cuddly", 1.0))
+    out = _episode(crowd, (0, 0), (0, 2), authors.obstacle_rule("cuddly", 1.0))
     assert out["collisions"] == 0 and (0, 1) not in out["trajectory"][1:2]
 
 
 def test_an_occupied_start_is_a_collision_at_the_first_step():
     crowd = _crowd((0, 0, 0, 0))
-    out = _episode(crowd, (0, 0), (0, 3), authors._obstacles_for("cuddly", 1.0))
+    out = _episode(crowd, (0, 0), (0, 3), authors.obstacle_rule("cuddly", 1.0))
     assert out["collisions"] == 1
-    assert authors._split(crowd, 0, out["trajectory"])["at start"] == 1
+    assert authors.split_collisions(crowd, 0, out["trajectory"])["at start"] == 1
 
 
 def test_unknown_robot_and_row_are_rejected():

@@ -19,7 +19,7 @@ def held_out(real_data_home):
 
 
 def test_same_records_with_one_and_two_workers(held_out, monkeypatch):
-    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)  # a real pool, however few
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # a real pool, however few
     everyone, scene, episodes = held_out
     policy = DStarLitePolicy(ConstantVelocity())
     one = evaluate(policy, scene, episodes, n_jobs=1, seed=3)
@@ -86,7 +86,7 @@ def test_a_few_episodes_run_in_process_with_the_same_records(held_out, monkeypat
     monkeypatch.setattr(joblib, "Parallel", Watched)
     few = evaluate(policy, scene, episodes.head(4), n_jobs=2, seed=3)
     assert pooled == [1]
-    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)
     pd.testing.assert_frame_equal(few, evaluate(policy, scene, episodes.head(4), n_jobs=2,
                                                 seed=3))
     assert pooled == [1, 2]

@@ -72,7 +72,7 @@ def your_module(tmp_path, monkeypatch):
 
 def test_your_predictor_and_policy_appear_in_the_results_table(real_data_home, your_module,
                                                                monkeypatch):
-    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)  # your classes in workers
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # your classes in workers
     scene = experiment.load_scene(real_data_home)
     episodes = experiment.held_out_episodes(scene, 6, seed=4, data_home=real_data_home)
     predictor = experiment.load_extension(f"{your_module}:Drift")

@@ -99,7 +99,7 @@ def test_unfiltered_baseline_reproduces_the_published_rows_among_the_candidates(
 def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, unfiltered):
     e = authors.generator_candidates(home).iloc[4]
     with pytest.raises(authors.PathCycleError):
-        authors.run_episode(authors.load_crowd(home), authors._static_cells(), e.start_step,
+        authors.run_episode(authors.load_crowd(home), authors.static_cells(), e.start_step,
                             (e.start_row, e.start_col), (e.goal_row, e.goal_col),
                             authors.dummy_obstacles, np.random.RandomState(0))
     row = unfiltered.loc[4]
@@ -110,7 +110,7 @@ def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, u
 
 
 def test_the_baseline_split_over_workers_gives_the_same_records(home, unfiltered, monkeypatch):
-    monkeypatch.setattr(ladder, "IN_PROCESS_BELOW", 0)  # workers, however few the candidates
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # workers, however few the candidates
     split = ladder.unfiltered_records(robots=("Baseline",), data_home=home, n=30,
                                       n_jobs=2)["Baseline"]
     pd.testing.assert_frame_equal(split, unfiltered, check_exact=True)

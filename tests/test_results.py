@@ -162,7 +162,7 @@ def test_table_puts_the_papers_numbers_beside_ours():
 # ------------------------------------------------------------------ Dask
 
 def test_dask_backend_gives_the_records_of_the_local_run(setting, monkeypatch):
-    monkeypatch.setattr("crowdnav.evaluate.IN_PROCESS_BELOW", 0)  # a local pool, however few
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # a local pool, however few
     distributed = pytest.importorskip("distributed")
     scene, episodes, perfect = setting
     table = precompute(perfect, scene, steps_for(episodes, scene, step_cap=200))
