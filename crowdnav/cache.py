@@ -19,6 +19,8 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "check_writable_dir",
            "check_writable_file", "load_checkpoint", "load_or_rebuild", "load_pickle", "save_npz",
            "save_pickle",
@@ -91,8 +93,6 @@ def write_text(path: os.PathLike | str, text: str, encoding: str = "utf-8") -> P
 
 def save_npz(path: os.PathLike | str, **arrays) -> Path:
     """``np.savez`` of ``arrays`` into ``path``, atomically."""
-    import numpy as np
-
     with atomic_write(path, suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
     return Path(path)

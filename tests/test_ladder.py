@@ -110,7 +110,7 @@ def test_a_candidate_whose_path_extraction_cycles_is_recorded_not_raised(home, u
 
 
 def test_the_baseline_split_over_workers_gives_the_same_records(home, unfiltered, monkeypatch):
-    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # workers, however few the candidates
+    monkeypatch.setattr("crowdnav.parallel.IN_PROCESS_BELOW", 0)  # workers, however few
     split = ladder.unfiltered_records(robots=("Baseline",), data_home=home, n=30,
                                       n_jobs=2)["Baseline"]
     pd.testing.assert_frame_equal(split, unfiltered, check_exact=True)
@@ -193,3 +193,44 @@ def test_authors_loops_are_run_once_and_rerun_when_their_inputs_change(home, tmp
     monkeypatch.setattr(experiment, "_source_digest", lambda: "changed code")
     experiment.authors_loops(smoke=True, seed=1, data_home=home)
     assert len(runs) == 6  # the same seed, but other code
+
+
+# --------------------------------------------------------------------------
+# the rungs as data
+
+
+def test_consecutive_rungs_differ_in_exactly_one_protocol_field():
+    from crowdnav.protocol import Protocol
+
+    assert ladder.RUNGS[0].protocol == Protocol.authors()
+    assert ladder.RUNGS[-1].protocol == Protocol.crowdnav()
+    for before, after in zip(ladder.RUNGS, ladder.RUNGS[1:]):
+        assert before.protocol.differences(after.protocol) == [after.field], after.name
+    assert ladder.LOOP_RUNGS + ladder.SIMULATOR_RUNGS == tuple(range(len(ladder.RUNGS)))
+
+
+def test_a_rung_changing_two_fields_or_a_bad_value_is_refused():
+    from crowdnav.protocol import Protocol
+
+    with pytest.raises(ValueError, match="exactly one field"):
+        ladder._rungs([("a", {}, ""), ("b", {"crowd": "filled", "horizon": 5}, "")])
+    with pytest.raises(ValueError, match="crowd must be one of"):
+        Protocol(crowd="somebody")
+    with pytest.raises(ValueError, match="horizon must be a whole number"):
+        Protocol(horizon=0)
+
+
+def test_one_collision_rule_counts_per_pedestrian_or_per_step():
+    from crowdnav.collisions import Collisions, classify
+
+    # Two pedestrians walk into the robot's cell, which it stayed in.
+    ids, before, after = np.array([1, 2]), np.array([[0, 1], [1, 0]]), np.array([[0, 0], [0, 0]])
+    assert classify((0, 0), (0, 0), ids, before, ids, after) == Collisions(SR=2)
+    assert classify((0, 0), (0, 0), ids, before, ids, after, per="step") == Collisions(SR=1)
+    # The robot moves onto one standing and one arriving pedestrian: per step, MRP.
+    before = np.array([[0, 1], [1, 1]])
+    after = np.array([[0, 1], [0, 1]])
+    assert classify((0, 0), (0, 1), ids, before, ids, after) == Collisions(SP=1, MRP=1)
+    assert classify((0, 0), (0, 1), ids, before, ids, after, per="step") == Collisions(MRP=1)
+    with pytest.raises(ValueError, match="per must be"):
+        classify((0, 0), (0, 0), ids, before, ids, after, per="episode")

@@ -497,14 +497,15 @@ def test_gen_paths_of_another_dtype_is_refused(dtype, tmp_path):
     home = paper_home(tmp_path, gen_paths=np.array([GOOD], dtype=dtype))
     with pytest.raises(DataError, match=f"gen_paths.npy: expected integer rows .*{dtype.__name__}"):
         EpisodeSet.from_authors(home)
-    with pytest.raises(DataError, match=f"gen_paths.npy: expected int64, got {dtype.__name__}"):
+    with pytest.raises(DataError,
+                       match=f"gen_paths.npy: expected integer rows .int64., got {dtype.__name__}"):
         authors.episodes(home)
 
 
 def test_results_holding_nan_are_refused(tmp_path):
     results = np.ones((14, 975))
     results[3, 7] = np.nan
-    with pytest.raises(DataError, match="results.npy: expected int64, got float64"):
+    with pytest.raises(DataError, match="results.npy: expected integer rows .int64., got float64"):
         authors.published(paper_home(tmp_path, results=results))
     results = np.ones((14, 975), np.int64)
     results[3, 7] = -5
