@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "check_writable_dir",
-           "check_writable_file", "load_checkpoint", "load_or_rebuild", "load_pickle", "save_npz",
-           "save_pickle",
-           "save_torch", "write_bytes", "write_text"]
+           "check_writable_file", "load_checkpoint", "load_or_rebuild", "load_pickle", "lock",
+           "save_npz", "save_pickle", "save_torch", "source_digest", "write_bytes",
+           "write_text"]
 
 _PICKLE_MAGIC = b"crowdnav pickle sha256 "
 
@@ -253,3 +253,31 @@ def load_checkpoint(path: os.PathLike | str | None, key: dict):
     if not isinstance(saved, dict) or any(saved.get(k) != v for k, v in key.items()):
         return None
     return saved
+
+
+@contextlib.contextmanager
+def lock(path: os.PathLike | str):
+    """An exclusive lock on ``path`` (``flock``) for the ``with`` block; none where
+    the platform has no ``fcntl``.  A second process wanting the same entry waits
+    for the first to finish it, then loads it rather than building it again."""
+    try:
+        import fcntl  # POSIX only
+    except ImportError:  # not on POSIX: no concurrent training to wait for
+        yield
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as file:  # closing it releases the lock
+        fcntl.flock(file, fcntl.LOCK_EX)
+        yield
+
+
+def source_digest() -> str:
+    """SHA-256 of crowdnav's own files: saved runs of its code are stale after any change."""
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*")):
+        if path.suffix in (".py", ".txt") and "__pycache__" not in path.parts:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()

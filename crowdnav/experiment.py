@@ -8,14 +8,20 @@ result for the same arguments.
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from crowdnav import data, splits
-from crowdnav.cache import atomic_write, load_or_rebuild, load_pickle, save_pickle
+from crowdnav import authors, data, ladder, splits
+from crowdnav.cache import (
+    atomic_write,
+    load_or_rebuild,
+    load_pickle,
+    lock,
+    save_pickle,
+    source_digest,
+)
 from crowdnav.sim import EpisodeSet, Scene
 from crowdnav.training import manifest
 
@@ -186,7 +192,7 @@ def grid_sacadrl(scene: Scene, smoke: bool = False, seed: int = 0, data_home=Non
     weights = grid_policy_path(smoke)
     wanted = {"seed": seed, "episodes_seed": seed + 1, "validation_seed": seed + 2,
               "format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)"}
-    with _exclusive(weights.with_suffix(".lock")):
+    with lock(weights.with_suffix(".lock")):
         def saved(_):
             policies = {n: load_or_rebuild(snapshot_path(weights, n),
                                            lambda p, n=n: GridSACADRLPolicy.load(
@@ -246,13 +252,11 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
     unfiltered : dict
         ``{robot: records}``.
     """
-    from crowdnav import ladder
-
     n_authors, n_candidates = AUTHORS_LOOP_SIZES[bool(smoke)]
     path = _model_path("authors_loops", None, smoke, ".pkl")
     key = {"format": AUTHORS_LOOPS_FORMAT, "seed": int(seed), "n_authors": n_authors,
-           "n_candidates": n_candidates, "code": _source_digest(),
-           "data": _authors_data_digest(data_home)}
+           "n_candidates": n_candidates, "code": source_digest(),
+           "data": authors.data_digest(data_home)}
     def load(p):
         saved = load_pickle(p)
         if not isinstance(saved, dict) or saved.get("key") != key:
@@ -269,53 +273,10 @@ def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: in
         save_pickle({"key": key, "loop": loop, "unfiltered": unfiltered}, path)
         return loop, unfiltered
 
-    with _exclusive(path.with_suffix(".lock")):
+    with lock(path.with_suffix(".lock")):
         # None yet, stale or damaged (the digest): run them; unreadable
         # otherwise: run them, with one warning.
         return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
-
-
-def _source_digest() -> str:
-    """SHA-256 of crowdnav's own files: saved runs of its code are stale after any change."""
-    import hashlib
-    from pathlib import Path
-
-    root = Path(__file__).parent
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*")):
-        if path.suffix in (".py", ".txt") and "__pycache__" not in path.parts:
-            h.update(path.relative_to(root).as_posix().encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
-
-
-def _authors_data_digest(data_home=None) -> str:
-    """The annotations' digest and the authors' files' SHA-256: what their loop reads."""
-    import hashlib
-
-    home = data.get_data_home(data_home)
-    h = hashlib.sha256(data.load_grand_central(home, min_length=10, fill_gaps="none")
-                       .digest.encode())
-    for path in sorted((home / "paper-episodes").rglob("*")):
-        if path.is_file():
-            h.update(path.relative_to(home).as_posix().encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
-
-
-@contextlib.contextmanager
-def _exclusive(path):
-    """An exclusive lock on ``path`` (``flock``) for the ``with`` block; none where
-    the platform has no ``fcntl``."""
-    try:
-        import fcntl
-    except ImportError:  # not on POSIX: no concurrent training to wait for
-        yield
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as file:  # closing it releases the lock
-        fcntl.flock(file, fcntl.LOCK_EX)
-        yield
 
 
 def _save(model, path) -> None:

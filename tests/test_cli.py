@@ -226,11 +226,11 @@ def test_a_second_trainer_waits_for_the_first(tmp_path):
     import sys
     import time
 
-    from crowdnav.experiment import _exclusive
+    from crowdnav.cache import lock as _exclusive
 
     lock, order = tmp_path / "weights.lock", tmp_path / "order.txt"
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import time, pathlib; from crowdnav.experiment import _exclusive\n"
+        "import time, pathlib; from crowdnav.cache import lock as _exclusive\n"
         f"with _exclusive(pathlib.Path({str(lock)!r})):\n"
         f"    pathlib.Path({str(order)!r}).write_text('first ')\n"
         "    time.sleep(1.5)\n"

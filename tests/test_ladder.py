@@ -190,7 +190,7 @@ def test_authors_loops_are_run_once_and_rerun_when_their_inputs_change(home, tmp
     assert again[1]["Perfect"]["steps"].tolist() == [4]
     experiment.authors_loops(smoke=True, seed=1, data_home=home)
     assert len(runs) == 4  # another seed
-    monkeypatch.setattr(experiment, "_source_digest", lambda: "changed code")
+    monkeypatch.setattr(experiment, "source_digest", lambda: "changed code")
     experiment.authors_loops(smoke=True, seed=1, data_home=home)
     assert len(runs) == 6  # the same seed, but other code
 

@@ -194,11 +194,13 @@ def split_collisions(crowd: Crowd, start_step: int, trajectory) -> dict:
     The authors count a step when the robot's cell is occupied at its top,
     which is the end of the previous move: :func:`crowdnav.collisions.classify`
     with ``per="step"`` of that move.  The first step's collisions, where the
-    robot was placed on an occupied start, are ``at start``.
+    robot was placed on an occupied start, are ``at start`` (none for an
+    episode that starts at its goal: the loop makes no step).
     """
     out = dict.fromkeys((*SPLIT, "swaps"), 0)
-    cell = trajectory[0]
-    out["at start"] = int(cell in crowd.where(start_step).values())
+    if len(trajectory) < 2:
+        return out  # started at its goal: no step, so nothing was counted
+    out["at start"] = int(trajectory[0] in crowd.where(start_step).values())
     for k in range(1, len(trajectory) - 1):
         t, before, cell = start_step + k, trajectory[k - 1], trajectory[k]
         # Most steps touch nobody: nobody in the robot's cell now, nor (for a
