@@ -127,11 +127,12 @@ def test_bootstrap_intervals_hold_the_estimate_and_shrink_with_more_episodes():
 
 def test_resampling_all_episodes_once_gives_the_summary():
     # bootstrap() recomputes summarise()'s statistics by weights; the two must not drift.
-    from crowdnav.evaluate import _resampled_summaries
+    from crowdnav.evaluate import BOOTSTRAPPED
+    from crowdnav.stats import resampled
 
     rec = _records(np.array([True, True, False, True]), [12, 11, 200, 9], [10, 10, 30, 9],
                    [1, 0, 2, 5])
-    once = _resampled_summaries(rec, np.ones((1, len(rec))))
+    once = resampled(rec, np.ones((1, len(rec))), BOOTSTRAPPED)
     expected = summarise(rec)
     for stat, values in once.items():
         assert values[0] == pytest.approx(expected[stat]), stat

@@ -618,9 +618,9 @@ def test_extra_with_notebooks_that_take_none_is_said_and_html_stays_in_the_outpu
 
 
 def test_generating_many_episodes_shows_progress(monkeypatch, capsys):
-    from crowdnav import sim
+    from crowdnav import episodes
 
-    monkeypatch.setattr(sim, "_QUIET_BELOW", 3)
+    monkeypatch.setattr(episodes, "_QUIET_BELOW", 3)
     EpisodeSet.generate(empty_scene(), 5, seed=0, window=(0, 50), progress=True)
     assert "drawing episodes" in capsys.readouterr().err
     EpisodeSet.generate(empty_scene(), 2, seed=0, window=(0, 50), progress=True)
