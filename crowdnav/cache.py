@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "check_writable_dir",
-           "check_writable_file", "load_checkpoint", "load_or_rebuild", "load_pickle", "lock",
-           "save_npz", "save_pickle", "save_torch", "source_digest", "write_bytes",
-           "write_text"]
+__all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "cached", "check_metadata",
+           "check_writable_dir", "check_writable_file", "load_checkpoint", "load_model",
+           "load_or_rebuild", "load_pickle", "load_torch", "lock", "save_model", "save_npz",
+           "save_pickle", "save_torch", "source_digest", "write_bytes", "write_text"]
 
 _PICKLE_MAGIC = b"crowdnav pickle sha256 "
 
@@ -135,6 +135,81 @@ def save_torch(obj, path: os.PathLike | str) -> Path:
     with atomic_write(path) as tmp:
         torch.save(obj, tmp)
     return Path(path)
+
+
+def load_torch(path: os.PathLike | str):
+    """What :func:`save_torch` wrote (any pickled object, not only tensors)."""
+    import torch  # heavy and optional: only the learned models need it
+
+    return torch.load(path, weights_only=False)
+
+
+def save_model(path: os.PathLike | str, metadata: dict, dump, **payload) -> Path:
+    """``dump({"metadata": metadata, **payload}, tmp)`` into a file beside ``path``,
+    renamed over it: a model is saved whole with the metadata it was trained with,
+    or not at all.
+
+    Parameters
+    ----------
+    path : path-like
+    metadata : dict
+        What :func:`load_model` compares a later run's wishes with.
+    dump : callable
+        ``dump(obj, file)``: ``torch.save``, or ``joblib.dump`` with its options.
+    **payload
+        The model's own entries (``state_dict=...``, ``model=...``), saved after
+        the metadata in this order.
+    """
+    path = Path(path)
+    with atomic_write(path, suffix=path.suffix) as tmp:
+        dump({"metadata": metadata, **payload}, tmp)
+    return path
+
+
+def check_metadata(path: os.PathLike | str, metadata: dict, expect: dict | None) -> None:
+    """Raise ``ValueError`` naming ``path`` and the first item of ``expect`` that
+    ``metadata`` records otherwise (the entry is stale: retrained, not reused)."""
+    for key, value in (expect or {}).items():
+        if metadata.get(key) != value:
+            raise ValueError(f"{path}: {key} is {metadata.get(key)!r}, expected {value!r}")
+
+
+def load_model(path: os.PathLike | str, read, expect: dict | None = None) -> tuple[dict, dict]:
+    """A model :func:`save_model` wrote, and its metadata, checked against ``expect``.
+
+    Parameters
+    ----------
+    path : path-like
+    read : callable
+        ``read(path)``: :func:`load_torch` or ``joblib.load``.
+    expect : dict, optional
+        Metadata the model must carry (:func:`check_metadata`).
+
+    Returns
+    -------
+    saved : dict
+        Everything that was saved (``{}`` for a file of another layout).
+    metadata : dict
+    """
+    saved = read(path)
+    if not isinstance(saved, dict):
+        saved = {}
+    metadata = saved.get("metadata", {})
+    check_metadata(path, metadata, expect)
+    return saved, metadata
+
+
+def cached(path: os.PathLike | str, load, build):
+    """The model cache: ``load(path)``, or ``build()`` (which saves it) when there is
+    no entry, or only a stale one (``ValueError``, e.g. from :func:`check_metadata`),
+    or a corrupt one (one :class:`CacheWarning` naming the file).
+
+    Under a lock beside ``path``: a second process wanting the same entry waits
+    for the first to build it, then loads it instead of building it again.
+    """
+    path = Path(path)
+    with lock(path.with_suffix(".lock")):
+        return load_or_rebuild(path, load, build, expected=(FileNotFoundError, ValueError))
 
 
 def load_or_rebuild(path: os.PathLike | str, load, rebuild, expected=(FileNotFoundError,)):

@@ -151,8 +151,8 @@ def _reproduce(args) -> int:
 def _evaluate(args) -> int:
     from pathlib import Path
 
-    from crowdnav import experiment, parallel
-    from crowdnav.evaluate import evaluate, summarise
+    from crowdnav import experiment, models, parallel
+    from crowdnav.evaluate import evaluate, summarise, summary_line
     from crowdnav.policies import DStarLitePolicy, Policy
 
     if args.policy not in ("dstar", "sacadrl", *RL_ROBOTS) and ":" not in args.policy:
@@ -211,8 +211,8 @@ def _evaluate(args) -> int:
         # another format are refused, not run under this name.
         path = Path(args.model) if args.model else manifest.verify_file(
             f"{args.policy.replace('-', '_')}_seed0")
-        policy = experiment.load_model(robot.POLICY.load, path, robot.POLICY.name, "04",
-                                       given=bool(args.model))
+        policy = models.load_model(robot.POLICY.load, path, robot.POLICY.name, "04",
+                                   given=bool(args.model))
     else:
         predictor = experiment.make_predictor(args.predictor, scene, args.data_home,
                                               Path(args.model) if args.model else None,
@@ -223,7 +223,7 @@ def _evaluate(args) -> int:
                            progress=not args.quiet)
     horizon = f" (horizon {args.horizon})" if args.policy == "dstar" else ""
     print(f"{policy.name}{horizon} on {episodes}")
-    print(experiment.summary_line(summarise(records)))
+    print(summary_line(summarise(records)))
     if args.out:
         with atomic_write(args.out) as tmp:
             records.to_csv(tmp, index=False)

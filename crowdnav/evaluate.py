@@ -32,7 +32,7 @@ from crowdnav.predictors.precomputed import episode_steps, tabled
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
 __all__ = ["bootstrap", "evaluate", "forecasts_once", "run_reusing", "saved_records",
-           "summarise"]
+           "summarise", "summary_line"]
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
 COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
@@ -267,3 +267,11 @@ def bootstrap(records, n_resamples: int = 2000, level: float = 0.95, seed: int =
     intervals = stats.bootstrap(records, BOOTSTRAPPED, n_resamples, level, seed)
     return pd.DataFrame({key: {"low": float(low), "high": float(high)}
                          for key, (low, high) in intervals.items()}).T
+
+
+def summary_line(summary: dict) -> str:
+    """:func:`summarise`'s numbers in one line, for the command line."""
+    keys = ["episodes", "delay (%)", "mean delay per episode (%)", "success rate", "timeouts",
+            "SR", "SP", "MRP", "held", "swaps"]
+    return "  ".join(f"{k}={summary[k]:.4g}" if isinstance(summary[k], float)
+                     and not np.isnan(summary[k]) else f"{k}={summary[k]}" for k in keys)

@@ -31,9 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from crowdnav import authors, parallel, results
+from crowdnav import authors, cache, parallel, results
 from crowdnav.authors import PAPER_ROBOTS, paper_values
 from crowdnav.data import get_data_home, load_grand_central
+from crowdnav.models import model_path
 from crowdnav.planning.reference import distances_to
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import NoisyOracle
@@ -51,12 +52,13 @@ from crowdnav.selection import (
 )
 from crowdnav.stats import collisions_of, interval
 
-__all__ = ["AUTHORS_LOOP_GUARD", "CHANGES", "DRAW_FREE", "LOOP_RUNGS", "OUTCOMES", "ROBOTS",
-           "RUNGS", "RUNG_MARKS", "SELECTION_SETS", "SIMULATOR_RUNGS", "UNFILTERED_STEP_CAP",
-           "Rung", "authors_block", "collisions_of", "describe", "describe_selection",
-           "interval", "loop_records", "method_name", "paper_values", "robot_rungs",
-           "robot_unfiltered", "run_loop", "selection_table", "simulator_policies",
-           "simulator_records", "summarise", "table", "unfiltered_records"]
+__all__ = ["AUTHORS_LOOPS_FORMAT", "AUTHORS_LOOP_GUARD", "AUTHORS_LOOP_SIZES", "CHANGES",
+           "DRAW_FREE", "LOOP_RUNGS", "OUTCOMES", "ROBOTS", "RUNGS", "RUNG_MARKS",
+           "SELECTION_SETS", "SIMULATOR_RUNGS", "UNFILTERED_STEP_CAP", "Rung", "authors_block",
+           "authors_loops", "collisions_of", "describe", "describe_selection", "interval",
+           "loop_records", "method_name", "paper_values", "robot_rungs", "robot_unfiltered",
+           "run_loop", "selection_table", "simulator_policies", "simulator_records",
+           "summarise", "table", "unfiltered_records"]
 
 CHANGES = (
     ("authors' protocol", {}, "their code, regenerated exactly: their D* Lite and grid, raw "
@@ -496,3 +498,57 @@ def describe(ladder: pd.DataFrame, paper: bool = True) -> str:
         lines.append("* No value moves beyond the previous rung's interval at rung"
                      f"{'s' if len(quiet) > 1 else ''} " + ", ".join(quiet) + ".")
     return "\n".join(lines)
+
+
+AUTHORS_LOOP_SIZES = {False: (0, 0), True: (12, 40)}
+"""Notebook 05's runs of the authors' loop, full and smoke: how many of the
+authors' 975 episodes and of their generator's 2,772 candidates (0: all)."""
+
+AUTHORS_LOOPS_FORMAT = 1
+"""Saved runs' format (see :func:`authors_loops`)."""
+
+
+def authors_loops(smoke: bool = False, seed: int = 0, data_home=None, n_jobs: int = 1):
+    """Notebook 05's runs of the authors' own loop, from the cache when they are there.
+
+    :func:`loop_records` (rungs 0-6 on the first episodes of the authors'
+    975) and :func:`unfiltered_records` (rung 0 on their generator's
+    candidates), at the sizes of :data:`AUTHORS_LOOP_SIZES`.  They need
+    nothing but the data and crowdnav's code, so ``crowdnav reproduce`` starts
+    them in a background process at the lowest priority when the run begins:
+    they take the processor time that notebooks 01-04 leave idle, and
+    notebook 05 waits (a lock) for what is left, then loads them.  Runs saved
+    with the same sizes, seed, data and crowdnav source are loaded; anything
+    else is run again.
+
+    Returns
+    -------
+    loop : dict
+        ``{(rung, robot): records}``.
+    unfiltered : dict
+        ``{robot: records}``.
+    """
+    n_authors, n_candidates = AUTHORS_LOOP_SIZES[bool(smoke)]
+    path = model_path("authors_loops", None, smoke, ".pkl")
+    key = {"format": AUTHORS_LOOPS_FORMAT, "seed": int(seed), "n_authors": n_authors,
+           "n_candidates": n_candidates, "code": cache.source_digest(),
+           "data": authors.data_digest(data_home)}
+
+    def load(p):
+        saved = cache.load_pickle(p)
+        if not isinstance(saved, dict) or saved.get("key") != key:
+            raise ValueError("saved for other sizes, seed, data or code")
+        return saved["loop"], saved["unfiltered"]
+
+    def run():
+        loop = loop_records(data_home=data_home,
+                            episodes=range(n_authors) if n_authors else None, n_jobs=n_jobs)
+        unfiltered = unfiltered_records(data_home=data_home, n=n_candidates or None,
+                                        n_jobs=n_jobs, seed=seed)
+        # Whole or not at all, behind a digest: a damaged file is never read as runs.
+        cache.save_pickle({"key": key, "loop": loop, "unfiltered": unfiltered}, path)
+        return loop, unfiltered
+
+    # None yet, stale or damaged (the digest): run them; unreadable otherwise:
+    # run them, with one warning.
+    return cache.cached(path, load, run)

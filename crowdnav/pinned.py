@@ -11,20 +11,27 @@ and says so in every label.
 
 from __future__ import annotations
 
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 
 import pandas as pd
+from joblib.externals.loky import ProcessPoolExecutor
 
-from crowdnav import experiment
+from crowdnav import cache
+from crowdnav.data import get_data_home
+from crowdnav.episodes import EpisodeSet
+from crowdnav.models import cnn_path, grid_policy_path
+from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
-__all__ = ["ROBOT_NAMES", "GridModels", "behavior_cnns", "grid_sacadrl", "is_pinned",
-           "pinned_behavior_cnn", "pinned_robots"]
+__all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
+           "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
+           "retrained_grid_sacadrl", "start_behavior_cnns"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
     """The pinned Behavior-CNN of a protocol, its sha256 checked."""
-    from crowdnav.predictors import BehaviorCNN  # torch
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
 
     name = "behavior_cnn_" + protocol.replace(" ", "_")
     model = BehaviorCNN.load(manifest.verify_file(name, models_dir))
@@ -45,10 +52,9 @@ def behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = Fals
                   digest: str = "", n_jobs: int = 1, retrain: bool = False):
     """Notebook 03's Behavior-CNN per protocol: pinned, or (``retrain``) trained
     again at ``params``' budget in the background
-    (:func:`crowdnav.experiment.start_behavior_cnns`).  Either way the result
-    comes from ``.result()``."""
+    (:func:`start_behavior_cnns`).  Either way the result comes from ``.result()``."""
     if retrain:
-        return experiment.start_behavior_cnns(windows, params, seed, smoke, digest, n_jobs)
+        return start_behavior_cnns(windows, params, seed, smoke, digest, n_jobs)
     return _Loaded({name: pinned_behavior_cnn(name) for name in windows})
 
 
@@ -60,6 +66,81 @@ class _Loaded:
 
     def result(self) -> dict:
         return dict(self._models)
+
+
+class CNNTraining:
+    """Behavior-CNNs training in worker processes (:func:`start_behavior_cnns`);
+    :meth:`result` waits for them, saves them and returns every protocol's."""
+
+    def __init__(self, order, loaded: dict, futures: dict, executor, smoke: bool):
+        self._order, self._models, self._futures = list(order), dict(loaded), futures
+        self._executor, self._smoke = executor, smoke
+
+    def result(self) -> dict:
+        for name, future in self._futures.items():
+            model = future.result()
+            model.save(cnn_path(name, self._smoke))
+            self._models[name] = model
+        self._futures = {}
+        if self._executor is not None:
+            self._executor.shutdown()
+            self._executor = None
+        return {name: self._models[name] for name in self._order}
+
+
+def start_behavior_cnns(windows: dict, params: dict, seed: int = 0, smoke: bool = False,
+                        digest: str = "", n_jobs: int = 1) -> CNNTraining:
+    """Notebook 03's Behavior-CNN for each protocol, from the model cache when it is there.
+
+    A network trained before on the same number of windows of the same
+    annotations with the same parameters is loaded; the others are trained
+    (:meth:`~crowdnav.predictors.BehaviorCNN.fit_windows`, one thread each)
+    in ``n_jobs`` worker processes and left to run: the caller goes on
+    (notebook 03 fits its forests meanwhile) and collects the networks with
+    :meth:`CNNTraining.result`, which saves them.  With ``n_jobs`` 1 they are
+    trained here, before it returns.
+
+    Parameters
+    ----------
+    windows : dict
+        ``{protocol: {"train": Windows, "val": Windows, ...}}``.
+    params : dict
+        :class:`~crowdnav.predictors.BehaviorCNN` parameters (``seed`` apart).
+    seed, smoke, digest, n_jobs
+        ``digest``: the annotations' (``Trajectories.digest``).
+    """
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
+
+    loaded, todo = {}, []
+    for name, parts in windows.items():
+        wanted = {"n_windows": len(parts["train"]), "annotation_digest": digest,
+                  "params": BehaviorCNN(seed=seed, **params)._params}
+        # Stale metadata retrains quietly; an unreadable file with one warning naming it.
+        model = cache.cached(cnn_path(name, smoke),
+                             lambda p, w=wanted: BehaviorCNN.load(p, expect=w), lambda: None)
+        if model is None:
+            todo.append(name)
+        else:
+            loaded[name] = model
+    args = {name: (params, seed, windows[name]["train"], windows[name]["val"], digest)
+            for name in todo}
+    jobs = min(int(n_jobs), len(todo))
+    if jobs <= 1:
+        fitted = {name: Future() for name in args}
+        for name, a in args.items():
+            fitted[name].set_result(_fit_cnn(*a))
+        return CNNTraining(windows, loaded, fitted, None, smoke)
+    # A pool of its own, not joblib's reusable one, which a later joblib call
+    # could resize under the running trainings.
+    executor = ProcessPoolExecutor(max_workers=jobs)
+    futures = {name: executor.submit(_fit_cnn, *a) for name, a in args.items()}
+    return CNNTraining(windows, loaded, futures, executor, smoke)
+
+
+def _fit_cnn(params, seed, train, val, digest):
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
+
+    return BehaviorCNN(seed=seed, **params).fit_windows(train, val, digest=digest)
 
 
 @dataclass
@@ -108,7 +189,7 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
     """Every pinned seed of an RL robot (``kind`` as in the MANIFEST), its sha256
     checked: the policy trained to its stopping rule and (``snapshots``) the
     one at the paper's budget of 1000 episodes."""
-    from crowdnav.training.ppo import ROBOTS
+    from crowdnav.training.ppo import ROBOTS  # torch: seconds to import
 
     display, prefix = ROBOT_NAMES[kind], kind.replace("-", "_")
     entries = manifest.read_manifest(models_dir)
@@ -148,11 +229,11 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
 def grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=None,
                  retrain: bool = False) -> GridModels:
     """Notebook 04's Grid-SA-CADRL policies: pinned, or (``retrain``) trained
-    again at the run's budgets (:func:`crowdnav.experiment.grid_sacadrl`)."""
+    again at the run's budgets (:func:`retrained_grid_sacadrl`)."""
     if not retrain:
         return pinned_robots("grid-sacadrl")
-    policies, log, _ = experiment.grid_sacadrl(scene, smoke, seed, data_home)
-    first, last = experiment.GRID_SACADRL_BUDGETS[bool(smoke)]
+    policies, log, _ = retrained_grid_sacadrl(scene, smoke, seed, data_home)
+    first, last = GRID_SACADRL_BUDGETS[bool(smoke)]
     scale = "smoke" if smoke else "this run's"
     labels = {n: f"Grid-SA-CADRL, {n} episodes (retrained, {scale} budget), seed {seed}"
               for n in (first, last)}
@@ -162,3 +243,69 @@ def grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=None,
                        f"Grid-SA-CADRL, {first} episodes, retrained (1 seed)": [labels[first]]},
                       {seed: log}, {seed: {"episodes": last, "reason": f"{scale} budget",
                                            "converged": False}}, first, "retrained")
+
+
+GRID_SACADRL_BUDGETS = {False: (1000, 4000), True: (4, 8)}
+"""Training episodes of the two retrained Grid-SA-CADRL rows, full and smoke:
+the paper's budget (1000) and a longer run."""
+
+
+def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=None,
+                           progress: bool = False):
+    """Grid-SA-CADRL as notebook 04 retrains it, taken from the model cache when it is there.
+
+    Trained with :func:`crowdnav.policies.grid_cadrl.train_grid_sacadrl` on
+    1000 episodes that start in the time split's training window (seed
+    ``seed + 1``), scored every 250 episodes on 100 validation episodes of
+    the validation window (seed ``seed + 2``), with snapshots at both
+    budgets of :data:`GRID_SACADRL_BUDGETS`.  Weights saved with the same
+    training metadata are loaded instead; a second process waits for a
+    training in progress (``crowdnav reproduce`` starts this one early,
+    beside notebooks 01-03) and then loads its weights (:func:`crowdnav.cache.cached`).
+
+    Returns
+    -------
+    policies : dict of int to GridSACADRLPolicy
+        By training episodes.
+    log : pandas.DataFrame
+        The training log (see ``train_grid_sacadrl``).
+    validation : EpisodeSet
+    """
+    import crowdnav.policies.grid_cadrl as grid_cadrl  # torch: seconds to import
+
+    budgets = GRID_SACADRL_BUDGETS[bool(smoke)]
+    split = time_split(data_home)
+    training = EpisodeSet.generate(scene, 1000, seed=seed + 1, window=split.window("train"))
+    validation = EpisodeSet.generate(scene, 12 if smoke else 100, seed=seed + 2,
+                                     window=split.window("val"))
+    weights = grid_policy_path(smoke)
+    wanted = {"seed": seed, "episodes_seed": seed + 1, "validation_seed": seed + 2,
+              "format": grid_cadrl.MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)"}
+
+    def saved(log_path):
+        # A corrupt snapshot (a save cut short by an older version) is retrained
+        # with one warning naming it, never fatal on every later run.
+        policies = {n: cache.load_or_rebuild(
+            grid_cadrl.snapshot_path(weights, n),
+            lambda p, n=n: grid_cadrl.GridSACADRLPolicy.load(p, expect={**wanted,
+                                                                        "n_episodes": n}),
+            lambda: None, (FileNotFoundError, ValueError)) for n in budgets}
+        if None in policies.values():
+            raise ValueError("a snapshot is missing or stale")
+        return policies, pd.read_csv(log_path)
+
+    def train():
+        # Smoke: short rollouts, so that PPO updates within its few episodes.
+        settings = grid_cadrl.PPOSettings(n_steps=32 if smoke else 256)
+        policies, log = grid_cadrl.train_grid_sacadrl(
+            scene, training, get_data_home(data_home) / "cadrl_ros" / "network_01900000",
+            settings=settings, n_episodes=budgets[1], validation=validation, snapshots=[budgets[0]],
+            validate_every=2 if smoke else 250, seed=seed, progress=progress)
+        for n, policy in policies.items():
+            policy.save(grid_cadrl.snapshot_path(weights, n))
+        policies[budgets[1]].save(weights)  # the one notebook 05 loads
+        # The log last: its presence says the weights beside it are complete.
+        cache.write_text(weights.with_suffix(".csv"), log.to_csv(index=False))
+        return policies, log
+
+    return (*cache.cached(weights.with_suffix(".csv"), saved, train), validation)

@@ -22,7 +22,7 @@ import numpy as np
 
 from crowdnav import grid
 from crowdnav.collisions import COLLISION_TYPES, Collisions, classify
-from crowdnav.data import Trajectories
+from crowdnav.data import Trajectories, load_grand_central
 from crowdnav.episodes import Episode, EpisodeSet
 from crowdnav.features import scene_history
 from crowdnav.planning.reference import distances_to
@@ -33,12 +33,12 @@ __all__ = [
     "Collisions",
     "Episode",
     "EpisodeSet",
-    "EpisodeSet",
     "Scene",
     "Simulator",
     "State",
     "check_action",
     "classify_collisions",
+    "load_scene",
     "run_episode",
 ]
 
@@ -148,6 +148,11 @@ class Scene:
             interpolated=np.empty(0, bool), n_steps=self.n_steps,
             digest=self.trajectories.digest)
         return Scene(nobody, self.walkable)
+
+
+def load_scene(data_home=None) -> Scene:
+    """Everyone in the Grand Central recording, gap-filled, on the default walkable mask."""
+    return Scene(load_grand_central(data_home, min_length=1))
 
 
 class State(NamedTuple):

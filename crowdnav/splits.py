@@ -23,7 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PARTS", "RandomSplit", "TimeSplit", "dense_span", "load_split"]
+from crowdnav.data import load_grand_central
+
+__all__ = ["PARTS", "RandomSplit", "TimeSplit", "dense_span", "load_split", "time_split"]
 
 PARTS = ("train", "val", "test")
 
@@ -203,3 +205,9 @@ def load_split(path: os.PathLike | str) -> RandomSplit | TimeSplit:
     if kind == "time":
         return TimeSplit(**fields)
     raise ValueError(f"{path}: not a saved split (kind {kind!r})")
+
+
+def time_split(data_home=None) -> TimeSplit:
+    """The time split of the Grand Central recording (its annotated positions)."""
+    annotated = load_grand_central(data_home, min_length=1, fill_gaps="none")
+    return TimeSplit.from_recording(annotated)

@@ -8,7 +8,12 @@ import torch
 
 from crowdnav import grid
 from crowdnav.policies.cadrl import load_ga3c_network
-from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy, train_grid_sacadrl
+from crowdnav.policies.grid_cadrl import (
+    GridNetwork,
+    GridSACADRLPolicy,
+    PPOSettings,
+    train_grid_sacadrl,
+)
 from crowdnav.sim import EpisodeSet, Scene
 
 
@@ -52,8 +57,9 @@ def test_blocked_direction_falls_back_to_the_other_neighbour(small):
 
 def test_ppo_training_is_seeded_logged_and_saved(small, tmp_path):
     scene, episodes, prefix = small
-    kwargs = dict(n_episodes=4, validation=episodes.head(2), snapshots=[2], validate_every=2,
-                  seed=5, n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=12)
+    settings = PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=12)
+    kwargs = dict(settings=settings, n_episodes=4, validation=episodes.head(2), snapshots=[2],
+                  validate_every=2, seed=5)
     a, log = train_grid_sacadrl(scene, episodes, prefix, **kwargs)
     b, _ = train_grid_sacadrl(scene, episodes, prefix, **kwargs)
     assert sorted(a) == [2, 4]
@@ -76,6 +82,7 @@ def test_training_leaves_no_log_folder_behind(small, tmp_path, monkeypatch):
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))  # where SB3 would put SB3-<time>
-    train_grid_sacadrl(scene, episodes, prefix, n_episodes=2, seed=1, n_envs=2, n_steps=8,
-                       batch_size=8, n_epochs=1, step_cap=8)
+    train_grid_sacadrl(scene, episodes, prefix, PPOSettings(n_envs=2, n_steps=8, batch_size=8,
+                                                            n_epochs=1, step_cap=8),
+                       n_episodes=2, seed=1)
     assert list(scratch.iterdir()) == []

@@ -21,10 +21,9 @@ HEAVY = {"torch", "stable_baselines3", "gymnasium", "distributed", "dask", "pape
 importing an extension by name (``importlib``)."""
 
 NOT_YET_AT_THE_TOP = {
-    "cli.py", "data.py", "experiment.py", "fetch.py", "grid.py", "metrics.py", "pinned.py",
-    "plotting.py", "reproduce.py", "training/behavior_cnn.py", "training/ppo.py",
-    "policies/cadrl.py", "policies/dstar_lite.py", "policies/grid_cadrl.py", "policies/sb3.py",
-    "predictors/__init__.py", "predictors/baseline.py", "predictors/behavior_cnn.py",
+    "cli.py", "data.py", "fetch.py", "grid.py", "metrics.py", "plotting.py", "reproduce.py",
+    "policies/cadrl.py", "policies/dstar_lite.py", "predictors/baseline.py",
+    "predictors/behavior_cnn.py",
     "predictors/perfect.py", "predictors/precomputed.py", "predictors/random_forest.py",
 }
 """Files that still import light modules inside functions (to be emptied)."""
@@ -122,14 +121,41 @@ def test_the_cycle_finder_finds_a_circle():
     assert _cycle({"a": {"b"}, "b": set()}) is None
 
 
+HEAVY_AT_THE_TOP = {"torch", "stable_baselines3", "gymnasium"}
+"""A crowdnav module that imports one of these at its top (itself, or through
+another crowdnav module that does) is heavy too: importing it costs seconds."""
+
+
+def _heavy_modules() -> set:
+    modules = {name: path for name, path, _ in _modules()}
+    top = {name: {t for t, inside in _imports(ast.parse(path.read_text(encoding="utf-8")),
+                                               name, path.name == "__init__.py") if not inside}
+           for name, path in modules.items()}
+    heavy = {name for name, targets in top.items()
+             if any(t.split(".")[0] in HEAVY_AT_THE_TOP for t in targets)}
+    while True:
+        more = {name for name, targets in top.items() if targets & heavy} - heavy
+        if not more:
+            return heavy
+        heavy |= more
+
+
+def _light(target: str, heavy: set) -> bool:
+    """Whether ``target`` (a module, or a name ``from`` one) is light to import."""
+    return (target.split(".")[0] not in HEAVY and target not in heavy
+            and target.rpartition(".")[0] not in heavy)
+
+
 def test_functions_import_only_heavy_optional_dependencies():
     _, inner = _graph()
+    heavy = _heavy_modules()
     light = sorted({(rel, target) for rel, target in inner
-                    if target.split(".")[0] not in HEAVY and rel not in NOT_YET_AT_THE_TOP})
+                    if _light(target, heavy) and rel not in NOT_YET_AT_THE_TOP})
     assert not light, f"imports inside functions (move them to the top): {light}"
 
 
 def test_the_known_list_names_only_files_that_still_need_it():
     _, inner = _graph()
-    still = {rel for rel, target in inner if target.split(".")[0] not in HEAVY}
+    heavy = _heavy_modules()
+    still = {rel for rel, target in inner if _light(target, heavy)}
     assert not NOT_YET_AT_THE_TOP - still, "clean now: remove from NOT_YET_AT_THE_TOP"

@@ -168,7 +168,7 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
 
 def test_authors_loops_are_run_once_and_rerun_when_their_inputs_change(home, tmp_path,
                                                                       monkeypatch):
-    from crowdnav import experiment
+    from crowdnav import cache
 
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path))
     runs = []
@@ -183,15 +183,15 @@ def test_authors_loops_are_run_once_and_rerun_when_their_inputs_change(home, tmp
 
     monkeypatch.setattr(ladder, "loop_records", loop_records)
     monkeypatch.setattr(ladder, "unfiltered_records", unfiltered_records)
-    first = experiment.authors_loops(smoke=True, data_home=home)
-    again = experiment.authors_loops(smoke=True, data_home=home)
+    first = ladder.authors_loops(smoke=True, data_home=home)
+    again = ladder.authors_loops(smoke=True, data_home=home)
     assert runs == ["loop", "unfiltered"]
     assert again[0][(0, "Perfect")].equals(first[0][(0, "Perfect")])
     assert again[1]["Perfect"]["steps"].tolist() == [4]
-    experiment.authors_loops(smoke=True, seed=1, data_home=home)
+    ladder.authors_loops(smoke=True, seed=1, data_home=home)
     assert len(runs) == 4  # another seed
-    monkeypatch.setattr(experiment, "source_digest", lambda: "changed code")
-    experiment.authors_loops(smoke=True, seed=1, data_home=home)
+    monkeypatch.setattr(cache, "source_digest", lambda: "changed code")
+    ladder.authors_loops(smoke=True, seed=1, data_home=home)
     assert len(runs) == 6  # the same seed, but other code
 
 

@@ -201,19 +201,19 @@ def test_a_grown_forest_is_the_fresh_fit_and_tuning_returns_it(scene):
 
 def test_behavior_cnns_trained_in_the_background_are_those_trained_here(scene, tmp_path,
                                                                          monkeypatch):
-    from crowdnav import experiment
+    from crowdnav import models, pinned
 
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "models"))
     windows = make_windows(scene)
     parts = {"a": {"train": windows, "val": windows}, "b": {"train": windows, "val": windows}}
     params = {"filters": 4, "epochs": 1}
-    training = experiment.start_behavior_cnns(parts, params, seed=1, n_jobs=2)
+    training = pinned.start_behavior_cnns(parts, params, seed=1, n_jobs=2)
     here = BehaviorCNN(seed=1, **params).fit_windows(windows, windows)
     got = training.result()
     assert list(got) == ["a", "b"]
     _, past = scene_history(scene, 20)
     for model in got.values():
         np.testing.assert_array_equal(model.predict(past, step=20), here.predict(past, step=20))
-    assert experiment.cnn_path("a").exists()  # saved, so the next run loads them
-    again = experiment.behavior_cnns(parts, params, seed=1, n_jobs=2)
+    assert models.cnn_path("a").exists()  # saved, so the next run loads them
+    again = pinned.start_behavior_cnns(parts, params, seed=1, n_jobs=2).result()
     assert again["b"].metadata == got["b"].metadata

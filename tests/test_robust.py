@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
-from crowdnav import authors, cache, cli, experiment, fetch, grid, reproduce
+from crowdnav import authors, cache, cli, experiment, fetch, grid, models, pinned, reproduce
 from crowdnav.data import DataError, Trajectories, load_grand_central
 from crowdnav.predictors import Baseline, Perfect, Predictor
 from crowdnav.predictors.base import ForecastError, check_forecast, check_occupancy
@@ -308,7 +308,7 @@ def test_grid_sacadrl_weights_of_an_older_format_are_refused(real_data_home, tmp
 
 def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
         grand_central, real_data_home, tmp_path, monkeypatch):
-    """``experiment.grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
+    """``pinned.retrained_grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
     the model cache: one warning naming it, one training, then loads."""
     from crowdnav.policies import grid_cadrl  # torch: imported only by the tests that need it
     from crowdnav.policies.cadrl import GA3CNetwork
@@ -330,16 +330,17 @@ def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
 
     monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
     scene = Scene(grand_central)
-    experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
-    weights = experiment.grid_policy_path(smoke=True)
+    pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    weights = models.grid_policy_path(smoke=True)
     snapshot = grid_cadrl.snapshot_path(weights, 8)
     snapshot.write_bytes(b"")  # a save cut short by an older version
     with pytest.warns(cache.CacheWarning, match=f"{snapshot.name} is unreadable"):
-        policies, log, _ = experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+        policies, log, _ = pinned.retrained_grid_sacadrl(scene, smoke=True,
+                                                         data_home=real_data_home)
     assert trained == [8, 8] and sorted(policies) == [4, 8]
     with warnings.catch_warnings():
         warnings.simplefilter("error", cache.CacheWarning)
-        experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+        pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
     assert trained == [8, 8]  # loaded, not trained again
     assert not [p for p in (tmp_path / "models").iterdir() if ".tmp" in p.name]
 

@@ -27,11 +27,14 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import torch
 from torch import nn
+from tqdm.auto import tqdm
 
 from crowdnav import cache, grid
 from crowdnav.env import REWARD_WEIGHTS
+from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import sb3
 from crowdnav.policies.base import Policy, action_towards
 from crowdnav.policies.cadrl import (
@@ -170,20 +173,17 @@ class GridSACADRLPolicy(Policy):
 
     # ------------------------------------------------------------------ saving
     def save(self, path) -> Path:
-        return cache.save_torch({"metadata": self.metadata,
-                                 "state_dict": self.network.state_dict()}, path)
+        return cache.save_model(path, self.metadata, torch.save,
+                                state_dict=self.network.state_dict())
 
     @classmethod
     def load(cls, path, expect: dict | None = None):
         """Weights written by :meth:`save`; ``expect`` lists metadata that must match
-        (else ``ValueError``, so stale weights are retrained, not reused)."""
-        saved = torch.load(path, weights_only=False)
-        meta = saved.get("metadata", {}) if isinstance(saved, dict) else {}
-        # Weights of another format load into today's network but are not the
-        # policy this name reports: refused.
-        for key, value in {"format": MODEL_FORMAT, **(expect or {})}.items():
-            if meta.get(key) != value:
-                raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
+        (else ``ValueError``, so stale weights are retrained, not reused).  Weights
+        of another format load into today's network but are not the policy this
+        name reports: refused too."""
+        saved, meta = cache.load_model(path, cache.load_torch,
+                                       {"format": MODEL_FORMAT, **(expect or {})})
         network = GridNetwork(GA3CNetwork())
         network.load_state_dict(saved["state_dict"])
         policy = cls(network.eval())
@@ -276,8 +276,6 @@ def snapshot_path(path, n_episodes: int) -> Path:
 
 def validate(policy, scene, episodes, step_cap: int = 100) -> dict:
     """The greedy policy's summary (:func:`crowdnav.evaluate.summarise`) on ``episodes``."""
-    from crowdnav.evaluate import evaluate, summarise
-
     return summarise(evaluate(policy, scene, episodes, n_jobs=1, step_cap=step_cap))
 
 
@@ -285,24 +283,33 @@ def validate(policy, scene, episodes, step_cap: int = 100) -> dict:
 class PPOSettings:
     """Grid-SA-CADRL's PPO schedule, reward and environment, declared once.
 
-    ``n_steps`` is per environment; ``reward`` holds
-    :data:`crowdnav.env.REWARD_WEIGHTS`-style pairs (a tuple, so the
-    settings stay hashable and serve as a cache key).  :meth:`metadata` is
-    what saved weights record of them.
+    Frozen and hashable (``reward`` is a tuple of pairs), so the settings
+    serve as a cache key; :meth:`metadata` is what saved weights record of
+    them.  :meth:`with_reward` overrides some of the reward's weights.
     """
 
     n_envs: int = 4
+    """Copies of the environment stepped side by side in one process."""
     n_steps: int = 256
+    """PPO's rollout length, per environment."""
     lr: float = 1e-4
     gamma: float = 0.97
+    """Discount per step."""
     lam: float = 0.95
+    """GAE's lambda."""
     entropy: float = 0.01
+    """Weight of the entropy bonus."""
     clip: float = 0.1
     n_epochs: int = 4
+    """Passes over each rollout."""
     batch_size: int = 256
+    """Mini-batch size (at most the rollout: :attr:`rollout_batch`)."""
     shaping: float = 0.05
+    """Weight of the progress term (:class:`GoalRelativeEnv`)."""
     step_cap: int = 100
+    """Steps before an episode times out."""
     reward: tuple = tuple(sorted(REWARD_WEIGHTS.items()))
+    """:data:`crowdnav.env.REWARD_WEIGHTS`-style ``(name, weight)`` pairs."""
 
     @property
     def rollout_batch(self) -> int:
@@ -311,10 +318,21 @@ class PPOSettings:
         return min(int(self.batch_size), int(self.n_envs) * int(self.n_steps))
 
     def metadata(self) -> dict:
+        """The settings as saved weights record them: the mini-batch actually
+        used, the reward as a dict."""
         meta = dataclasses.asdict(self)
         meta["reward"] = dict(self.reward)
         meta["batch_size"] = self.rollout_batch
         return meta
+
+    def with_reward(self, **weights) -> PPOSettings:
+        """These settings with some of the reward's weights replaced."""
+        unknown = set(weights) - set(dict(self.reward))
+        if unknown:
+            raise ValueError(f"unknown reward terms {sorted(unknown)}; known: "
+                             f"{sorted(dict(self.reward))}")
+        return dataclasses.replace(
+            self, reward=tuple(sorted({**dict(self.reward), **weights}.items())))
 
 
 def make_ppo(scene, episodes, checkpoint_prefix, settings: PPOSettings, seed: int):
@@ -332,13 +350,9 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings: PPOSettings, seed: in
     return model
 
 
-def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 1000,
-                       validation=None, snapshots=(), validate_every: int = 250,
-                       seed: int = 0, n_envs: int = 4, n_steps: int = 256, lr: float = 1e-4,
-                       gamma: float = 0.97, lam: float = 0.95, entropy: float = 0.01,
-                       clip: float = 0.1, n_epochs: int = 4, batch_size: int = 256,
-                       shaping: float = 0.05, reward=None, step_cap: int = 100,
-                       progress: bool = False):
+def train_grid_sacadrl(scene, episodes, checkpoint_prefix, settings: PPOSettings = PPOSettings(),
+                       n_episodes: int = 1000, validation=None, snapshots=(),
+                       validate_every: int = 250, seed: int = 0, progress: bool = False):
     """Train Grid-SA-CADRL with stable-baselines3's PPO over a vectorised CrowdNavEnv.
 
     The paper trains its grid variant from the SA-CADRL checkpoint for 1000
@@ -359,6 +373,10 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
         Training episodes.
     checkpoint_prefix : path-like
         The cadrl_ros checkpoint the body starts from.
+    settings : PPOSettings
+        PPO's schedule, the reward and the environment; saved weights record
+        them (:meth:`PPOSettings.metadata`).  The default reward makes a
+        collision the robot causes cost as much as fifty steps of delay.
     n_episodes : int
         Finished training episodes (over all environments) before stopping.
     validation : crowdnav.sim.EpisodeSet, optional
@@ -366,14 +384,8 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
     snapshots : iterable of int
         Episode counts at which to keep a copy of the greedy policy too (e.g.
         1000, the paper's budget, on the way to a longer run).
-    reward : dict, optional
-        Overrides of :data:`crowdnav.env.REWARD_WEIGHTS`; the default makes
-        a collision the robot causes cost as much as fifty steps of delay.
-    shaping : float
-        Weight of the progress term (:class:`GoalRelativeEnv`).
-    seed, n_envs, n_steps, lr, gamma, lam, entropy, clip, n_epochs, batch_size, step_cap
-        The schedule; PPO's ``n_steps`` is per environment.  The same seed
-        gives the same weights on the CPU.
+    seed : int
+        The same seed gives the same weights on the CPU.
 
     Returns
     -------
@@ -385,16 +397,11 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
         swaps``, plus the training episodes' mean ``caused`` and ``suffered``
         collisions since the previous row.
     """
-    import pandas as pd
+    # Heavy and optional: only training needs stable-baselines3.
     from stable_baselines3.common.callbacks import BaseCallback
 
-
-    settings = PPOSettings(n_envs=n_envs, n_steps=n_steps, lr=lr, gamma=gamma, lam=lam,
-                           entropy=entropy, clip=clip, n_epochs=n_epochs,
-                           batch_size=batch_size, shaping=shaping, step_cap=step_cap,
-                           reward=tuple(sorted({**REWARD_WEIGHTS, **(reward or {})}.items())))
-    batch_size = settings.rollout_batch
-    weights = dict(settings.reward)
+    schedule = settings.metadata()
+    reward = schedule.pop("reward")
     snapshots = sorted({int(n) for n in snapshots if 0 < int(n) < n_episodes} | {n_episodes})
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one core: the machine is shared, and it is deterministic
@@ -402,13 +409,12 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
     try:
         model = make_ppo(scene, episodes, checkpoint_prefix, settings, seed)
         log, policies = [], {}
+        # In the order the weights have always recorded them (the pinned ones too).
         meta = {"format": MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)", "seed": seed,
-                "n_envs": n_envs, "n_steps": n_steps, "lr": lr, "gamma": gamma, "lam": lam,
-                "entropy": entropy, "clip": clip, "n_epochs": n_epochs,
-                "batch_size": batch_size, "shaping": shaping, "step_cap": step_cap,
+                **schedule,
                 # The observation the weights were trained on (cadrl_ros's radii).
                 "radius": ROBOT_RADIUS, "pedestrian_radius": PEDESTRIAN_RADIUS,
-                "reward": weights, "episodes_seed": episodes.seed,
+                "reward": reward, "episodes_seed": episodes.seed,
                 "episodes_window": list(episodes.window or ()),
                 "validation_seed": None if validation is None else validation.seed}
 
@@ -418,13 +424,11 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
                    "seconds": time.perf_counter() - start,
                    "caused per episode": caused, "suffered per episode": suffered}
             if validation is not None:
-                s = validate(GridSACADRLPolicy(network), scene, validation, step_cap)
+                s = validate(GridSACADRLPolicy(network), scene, validation, settings.step_cap)
                 row.update({k: s[k] for k in ("delay (%)", "success rate", "timeouts", "SR",
                                               "SP", "MRP", "held", "swaps")})
             log.append(row)
             if progress:
-                from tqdm.auto import tqdm
-
                 tqdm.write(", ".join(f"{k} {v:.4g}" for k, v in row.items()))
             return network
 
@@ -435,8 +439,6 @@ def train_grid_sacadrl(scene, episodes, checkpoint_prefix, n_episodes: int = 100
                 self.next_log = 0
                 self.bar = None
                 if progress:
-                    from tqdm.auto import tqdm
-
                     self.bar = tqdm(total=n_episodes, desc="training Grid-SA-CADRL")
 
             def _on_step(self) -> bool:

@@ -27,7 +27,10 @@ cell's values.  :func:`encode` reports how many collided.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import torch
 from torch import nn
 
@@ -376,30 +379,21 @@ class BehaviorCNN(Predictor):
             torch.set_num_threads(threads)
         return out
 
-    def save(self, path):
-        from pathlib import Path
-
+    def save(self, path) -> Path:
         self._check_fitted()
-        path = Path(path)
-        cache.save_torch({
-            "metadata": self.metadata, "state_dict": self.network.state_dict(),
-            "history": None if self.history is None else self.history.to_dict("list")}, path)
-        return path
+        return cache.save_model(
+            path, self.metadata, torch.save, state_dict=self.network.state_dict(),
+            history=None if self.history is None else self.history.to_dict("list"))
 
     @classmethod
     def load(cls, path, expect: dict | None = None) -> BehaviorCNN:
         """Weights written by :meth:`save`; refused (``ValueError``) when their
         format or any ``expect``-ed metadata differ, so they are retrained."""
-        import pandas as pd
-
-        saved = torch.load(path, weights_only=False)
-        meta = saved.get("metadata", {})
+        saved, meta = cache.load_model(path, cache.load_torch)
         if meta.get("format") != MODEL_FORMAT:
             raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
                              f"{MODEL_FORMAT}; retrain it")
-        for key, value in (expect or {}).items():
-            if meta.get(key) != value:
-                raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
+        cache.check_metadata(path, meta, expect)
         model = cls(**meta["params"])
         model.network.load_state_dict(saved["state_dict"])
         model.network.eval()

@@ -11,9 +11,11 @@ import os
 import time
 from pathlib import Path
 
+import joblib
 import numpy as np
+import sklearn
 
-from crowdnav.cache import atomic_write
+from crowdnav import cache
 from crowdnav.features import FEATURE_NAMES, N_FUTURE, check_past, features, make_windows
 from crowdnav.predictors.base import Predictor
 
@@ -130,12 +132,7 @@ class RandomForest(Predictor):
     def save(self, path: os.PathLike | str) -> Path:
         """Write the fitted model and its metadata with joblib."""
         self._check_fitted()
-        import joblib
-
-        path = Path(path)
-        with atomic_write(path, suffix=path.suffix) as tmp:  # never a half-written model
-            joblib.dump({"metadata": self.metadata, "model": self._model}, tmp, compress=3)
-        return path
+        return cache.save_model(path, self.metadata, _dump, model=self._model)
 
     @classmethod
     def load(cls, path: os.PathLike | str, n_jobs: int = 1,
@@ -156,17 +153,13 @@ class RandomForest(Predictor):
         FileNotFoundError
             When there is no file.
         """
-        import joblib
-        import sklearn
-
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no random forest at {path}; notebook 03 fits and saves it")
         try:
-            saved = joblib.load(path)
+            saved, meta = cache.load_model(path, joblib.load)
         except Exception as err:
             raise ValueError(f"{path}: not a readable crowdnav model ({err})") from err
-        meta = saved.get("metadata", {}) if isinstance(saved, dict) else {}
         if meta.get("format") != MODEL_FORMAT:
             raise ValueError(
                 f"{path}: model format {meta.get('format')!r}, this crowdnav reads "
@@ -177,13 +170,15 @@ class RandomForest(Predictor):
                 f"{path}: written with scikit-learn {meta.get('sklearn')}, this is "
                 f"{sklearn.__version__}; retrain it (trees do not survive version changes)"
             )
-        for key, value in (expect or {}).items():
-            if meta.get(key) != value:
-                raise ValueError(f"{path}: {key} is {meta.get(key)!r}, expected {value!r}")
+        cache.check_metadata(path, meta, expect)
         p = meta["params"]
         model = cls(p["n_estimators"], p["min_samples_leaf"], p["max_features"], p["seed"], n_jobs)
         model._model, model.metadata, model._fitted = saved["model"], meta, True
         return model
+
+
+def _dump(obj, file) -> None:
+    joblib.dump(obj, file, compress=3)
 
 
 def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool = False,

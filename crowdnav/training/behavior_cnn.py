@@ -92,7 +92,7 @@ CHECK_SCENES = 8
 
 def check_numbers(model, val) -> dict:
     """The masked loss of ``model`` on the first :data:`CHECK_SCENES` validation scenes."""
-    from crowdnav.predictors.behavior_cnn import _scenes
+    from crowdnav.predictors.behavior_cnn import _scenes  # torch: seconds to import
 
     scenes = _scenes(val.step)[:CHECK_SCENES]
     steps = [int(val.step[s[0]]) for s in scenes]
@@ -108,7 +108,7 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
     dict
         Its MANIFEST entry.
     """
-    from crowdnav.predictors import BehaviorCNN  # torch, loaded only for training
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
 
     out_dir = Path(out_dir or manifest.default_models_dir())
     train, val, digest = protocol_windows(config.protocol, data_home, config.seed)

@@ -24,23 +24,22 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import joblib
 import numpy as np
 import pandas as pd
+import torch
+from tqdm.auto import tqdm
 
-from crowdnav import cache, data, experiment
+from crowdnav import cache, data, parallel
 from crowdnav.evaluate import bootstrap, evaluate, summarise
 from crowdnav.policies import sb3
-from crowdnav.sim import EpisodeSet
+from crowdnav.policies.grid_cadrl import PPOSettings
+from crowdnav.sim import EpisodeSet, Simulator, load_scene
+from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
 __all__ = ["ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
            "train_seed", "train_seeds", "training_pool", "validation_episodes"]
-
-
-def _ppo_defaults():
-    from crowdnav.policies.grid_cadrl import PPOSettings
-
-    return PPOSettings()
 
 
 @dataclass(frozen=True)
@@ -53,7 +52,7 @@ class Robot:
 
     @property
     def code(self):
-        import importlib
+        import importlib  # the robot's module by name, imported when it is trained
 
         return importlib.import_module(self.module)
 
@@ -68,39 +67,30 @@ cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
 
 @dataclass(frozen=True)
 class PPOTraining:
-    """Everything that decides one seed's Grid-SA-CADRL training (also its cache key).
-
-    Attributes
-    ----------
-    seed : int
-        PPO's seed (sampling, mini-batches, which training episode each
-        environment draws).  The network starts from the cadrl_ros
-        checkpoint whatever the seed.
-    ppo : PPOSettings
-        The schedule and reward (:class:`~crowdnav.policies.grid_cadrl.PPOSettings`).
-    n_pool, pool_seed
-        The training episodes the environments draw from: generated in the
-        time split's training window, the same for every seed.
-    n_validation, validation_seed
-        The fixed validation set, in the validation window.
-    validate_every, min_episodes, max_episodes, max_hours
-        The stopping rule's step and floor, and the caps.
-    paper_budget : int
-        The paper's 1000 training episodes: that snapshot is kept too.
-    """
+    """Everything that decides one seed's RL training (also its cache key, :meth:`key`)."""
 
     seed: int = 0
+    """PPO's seed (sampling, mini-batches, which training episode each environment
+    draws).  The network starts from the same weights whatever the seed."""
     robot: str = "grid-sacadrl"
-    ppo: object = field(default_factory=_ppo_defaults)
+    """One of :data:`ROBOTS`."""
+    ppo: PPOSettings = field(default_factory=PPOSettings)
+    """The schedule and reward (:class:`~crowdnav.policies.grid_cadrl.PPOSettings`)."""
     n_pool: int = 4000
     pool_seed: int = 1
+    """The training episodes the environments draw from: generated in the time
+    split's training window, the same for every seed."""
     n_validation: int = 300
     validation_seed: int = 2
+    """The fixed validation set, in the validation window."""
     validate_every: int = 1000
     min_episodes: int = 8000
+    """The stopping rule's step and floor (:func:`converged`)."""
     max_episodes: int = 60000
     max_hours: float = 2.0
+    """The caps (processor time): a run stopped by one is reported as not converged."""
     paper_budget: int = 1000
+    """The paper's 1000 training episodes: that snapshot is kept too."""
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -148,7 +138,7 @@ def converged(log: pd.DataFrame, min_episodes: int) -> bool:
 
 def training_pool(scene, config: PPOTraining, data_home=None) -> EpisodeSet:
     """The episodes the environments draw from, in the time split's training window."""
-    window = experiment.time_split(data_home).window("train")
+    window = time_split(data_home).window("train")
     return EpisodeSet.generate(scene, config.n_pool, seed=config.pool_seed, window=window)
 
 
@@ -158,7 +148,7 @@ def validation_episodes(scene, config: PPOTraining, data_home=None,
 
     The generator draws one episode after another from one stream, so the
     first ``n`` are the same whatever the set's size."""
-    window = experiment.time_split(data_home).window("val")
+    window = time_split(data_home).window("val")
     return EpisodeSet.generate(scene, config.n_validation if n is None else n,
                                seed=config.validation_seed, window=window)
 
@@ -180,8 +170,6 @@ CHECK_EPISODES = 4
 
 def check_numbers(policy, scene, validation, step_cap: int) -> dict:
     """Outputs of ``policy`` on a small fixed sample, for the MANIFEST's check."""
-    from crowdnav.sim import Simulator
-
     sample = validation.head(CHECK_EPISODES)
     records = evaluate(policy, scene, sample, n_jobs=1, step_cap=step_cap)
     logits = []
@@ -201,7 +189,7 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
-                            progress: bool = True, position: int = 0) -> dict:
+               progress: bool = True, position: int = 0) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
 
     Returns
@@ -210,14 +198,13 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
         ``{name: MANIFEST entry}`` for the converged weights and the
         paper-budget snapshot.
     """
-    import torch
+    # Heavy and optional: only training needs stable-baselines3.
     from stable_baselines3.common.callbacks import BaseCallback
-    from tqdm.auto import tqdm
 
     robot = ROBOTS[config.robot].code
 
     out_dir = Path(out_dir or manifest.default_models_dir())
-    scene = experiment.load_scene(data_home)
+    scene = load_scene(data_home)
     commit = manifest.current_commit()  # the code that trains, not the code at the end
     pool = training_pool(scene, config, data_home)
     validation = validation_episodes(scene, config, data_home)
@@ -352,8 +339,6 @@ def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> P
     trained checkpoint, so it takes PPO's usual learning rate (3e-4) where
     Grid-SA-CADRL, fine-tuning cadrl_ros's weights, takes 1e-4.
     """
-    from crowdnav.policies.grid_cadrl import PPOSettings
-
     ppo = PPOSettings(lr=3e-4) if robot == "ego-grid" else PPOSettings()
     return PPOTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
@@ -379,10 +364,6 @@ def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int
     as for evaluation: :func:`crowdnav.parallel.use`).  Each worker's model
     cache keeps its checkpoints, so the same command resumes there.
     """
-    import joblib
-
-    from crowdnav import parallel
-
     out_dir = Path(out_dir or manifest.default_models_dir())
     caps = {} if max_hours is None else {"max_hours": max_hours}
     configs = [default_config(robot, int(s), **settings, **caps) for s in seeds]
