@@ -279,8 +279,13 @@ def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=
     validation = EpisodeSet.generate(scene, 12 if smoke else 100, seed=seed + 2,
                                      window=split.window("val"))
     weights = grid_policy_path(smoke)
+    # Smoke: short rollouts, so that PPO updates within its few episodes.
+    settings = grid_cadrl.PPOSettings(n_steps=32 if smoke else 256)
+    # The settings are part of the key: weights trained on another schedule or
+    # reward are retrained, not reused.
     wanted = {"seed": seed, "episodes_seed": seed + 1, "validation_seed": seed + 2,
-              "format": grid_cadrl.MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)"}
+              "format": grid_cadrl.MODEL_FORMAT, "algorithm": "PPO (stable-baselines3)",
+              **settings.metadata()}
 
     def saved(log_path):
         # A corrupt snapshot (a save cut short by an older version) is retrained
@@ -295,8 +300,6 @@ def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=
         return policies, pd.read_csv(log_path)
 
     def train():
-        # Smoke: short rollouts, so that PPO updates within its few episodes.
-        settings = grid_cadrl.PPOSettings(n_steps=32 if smoke else 256)
         policies, log = grid_cadrl.train_grid_sacadrl(
             scene, training, get_data_home(data_home) / "cadrl_ros" / "network_01900000",
             settings=settings, n_episodes=budgets[1], validation=validation, snapshots=[budgets[0]],

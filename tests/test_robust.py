@@ -325,7 +325,8 @@ def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
             policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
                                     "validation_seed": seed + 2,
                                     "format": grid_cadrl.MODEL_FORMAT,
-                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n}
+                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n,
+                                    **kwargs["settings"].metadata()}
         return policies, pd.DataFrame({"episodes": [n_episodes], "success": [0.5]})
 
     monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
