@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
-from crowdnav import authors, cache, cli, experiment, fetch, grid, reproduce
+from crowdnav import authors, cache, cli, experiment, fetch, grid, models, pinned, reproduce
 from crowdnav.data import DataError, Trajectories, load_grand_central
 from crowdnav.predictors import Baseline, Perfect, Predictor
 from crowdnav.predictors.base import ForecastError, check_forecast, check_occupancy
@@ -309,7 +309,7 @@ def test_grid_sacadrl_weights_of_an_older_format_are_refused(real_data_home, tmp
 
 def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
         grand_central, real_data_home, tmp_path, monkeypatch):
-    """``experiment.grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
+    """``pinned.retrained_grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
     the model cache: one warning naming it, one training, then loads."""
     from crowdnav.policies import grid_cadrl  # torch: imported only by the tests that need it
     from crowdnav.policies.cadrl import GA3CNetwork
@@ -326,21 +326,23 @@ def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
             policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
                                     "validation_seed": seed + 2,
                                     "format": grid_cadrl.MODEL_FORMAT,
-                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n}
+                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n,
+                                    **kwargs["settings"].metadata()}
         return policies, pd.DataFrame({"episodes": [n_episodes], "success": [0.5]})
 
     monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
     scene = Scene(grand_central)
-    experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
-    weights = experiment.grid_policy_path(smoke=True)
+    pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    weights = models.grid_policy_path(smoke=True)
     snapshot = grid_cadrl.snapshot_path(weights, 8)
     snapshot.write_bytes(b"")  # a save cut short by an older version
     with pytest.warns(cache.CacheWarning, match=f"{snapshot.name} is unreadable"):
-        policies, log, _ = experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+        policies, log, _ = pinned.retrained_grid_sacadrl(scene, smoke=True,
+                                                         data_home=real_data_home)
     assert trained == [8, 8] and sorted(policies) == [4, 8]
     with warnings.catch_warnings():
         warnings.simplefilter("error", cache.CacheWarning)
-        experiment.grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+        pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
     assert trained == [8, 8]  # loaded, not trained again
     assert not [p for p in (tmp_path / "models").iterdir() if ".tmp" in p.name]
 
@@ -498,14 +500,15 @@ def test_gen_paths_of_another_dtype_is_refused(dtype, tmp_path):
     home = paper_home(tmp_path, gen_paths=np.array([GOOD], dtype=dtype))
     with pytest.raises(DataError, match=f"gen_paths.npy: expected integer rows .*{dtype.__name__}"):
         EpisodeSet.from_authors(home)
-    with pytest.raises(DataError, match=f"gen_paths.npy: expected int64, got {dtype.__name__}"):
+    with pytest.raises(DataError,
+                       match=f"gen_paths.npy: expected integer rows .int64., got {dtype.__name__}"):
         authors.episodes(home)
 
 
 def test_results_holding_nan_are_refused(tmp_path):
     results = np.ones((14, 975))
     results[3, 7] = np.nan
-    with pytest.raises(DataError, match="results.npy: expected int64, got float64"):
+    with pytest.raises(DataError, match="results.npy: expected integer rows .int64., got float64"):
         authors.published(paper_home(tmp_path, results=results))
     results = np.ones((14, 975), np.int64)
     results[3, 7] = -5
@@ -618,9 +621,9 @@ def test_extra_with_notebooks_that_take_none_is_said_and_html_stays_in_the_outpu
 
 
 def test_generating_many_episodes_shows_progress(monkeypatch, capsys):
-    from crowdnav import sim
+    from crowdnav import episodes
 
-    monkeypatch.setattr(sim, "_QUIET_BELOW", 3)
+    monkeypatch.setattr(episodes, "_QUIET_BELOW", 3)
     EpisodeSet.generate(empty_scene(), 5, seed=0, window=(0, 50), progress=True)
     assert "drawing episodes" in capsys.readouterr().err
     EpisodeSet.generate(empty_scene(), 2, seed=0, window=(0, 50), progress=True)
