@@ -138,7 +138,14 @@ class Scene:
         """
         t = self.trajectories
         ids = t.ped_id[t.row_trajectory]
-        order = np.lexsort((ids, t.step))
+        if len(t.ped_id) < 2 or (np.diff(t.ped_id) > 0).all():
+            # Rows come trajectory by trajectory, ids increasing: a stable sort by
+            # step alone orders them by (step, id), and on 16 bits numpy sorts by
+            # radix (a tenth of lexsort's time here).
+            key = t.step.astype(np.uint16) if self.n_steps <= 1 << 16 else t.step
+            order = np.argsort(key, kind="stable")
+        else:
+            order = np.lexsort((ids, t.step))
         bounds = np.searchsorted(t.step[order], np.arange(self.n_steps + 1))
         cells = np.ascontiguousarray(self._cells[order])
         flat = cells[:, 0] * grid.N_COLS + cells[:, 1]

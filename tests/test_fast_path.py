@@ -96,6 +96,15 @@ def test_a_vectorised_table_is_the_predictor_asked_at_each_step(setting, name):
     assert sum(table.occupancy(step=t).sum() for t in steps) > 1000
 
 
+def test_perfect_table_borrowing_the_scenes_taken_cells_is_its_own_pass(setting):
+    scene, perfect = setting[:2]
+    # The scene replays the fitted recording, so its table of taken cells is lent;
+    # without the scene the rows are rasterised by the table itself.
+    for steps in (sample_steps(scene), np.arange(scene.n_steps)):
+        np.testing.assert_array_equal(perfect.occupancy_table(scene, steps),
+                                      perfect.occupancy_table(None, steps))
+
+
 def test_a_subclass_that_redefines_predict_is_asked_step_by_step(setting):
     scene = setting[0]
     faster = FasterThanConstant()

@@ -92,8 +92,10 @@ def check_occupancy(predictor, step, occupied) -> np.ndarray:
     ForecastError
         Naming the predictor and the step.
     """
-    at = f"predictor {_who(predictor)!r} at step {_steps(step)}"
     shape = (N_FUTURE, *grid.SHAPE)
+    if type(occupied) is np.ndarray and occupied.dtype == bool and occupied.shape == shape:
+        return occupied  # the common answer, checked in one line: the planner asks every step
+    at = f"predictor {_who(predictor)!r} at step {_steps(step)}"
     if not isinstance(occupied, np.ndarray):
         try:
             occupied = np.asarray(occupied)

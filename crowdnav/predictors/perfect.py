@@ -73,7 +73,8 @@ class Perfect(Predictor):
         one who first appears at ``t+k`` its cell.  That depends on ``t+k``
         alone, so every transition of the recording is rasterised once and
         the forecast at ``t`` is the transitions ``t+1 .. t+5`` side by side.
-        ``scene`` is not read: the future is the fitted recording's.
+        The future is the fitted recording's: ``scene`` lends its table of taken
+        cells when it replays that recording.
         """
         if type(self).occupancy is not Perfect.occupancy:
             return None  # a subclass forecasts otherwise
@@ -87,23 +88,30 @@ class Perfect(Predictor):
         t = self._trajectories
         lo, hi = int(steps[0]) + 1, int(steps[-1]) + N_FUTURE + 1  # transitions lo .. hi-1
         n_cells = grid.N_ROWS * grid.N_COLS
-        marks = np.zeros((hi - lo) * n_cells, dtype=bool)
-        rows = np.flatnonzero((t.step >= lo) & (t.step < hi))
-        arrives = t.step[rows] == t.first_step[t.row_trajectory[rows]]
+        # Every pedestrian marks its own cell at each step: an arrival its first
+        # cell, a walk the cell its segment ends in (someone who stays, a segment
+        # of one cell, that cell too).  That is the scene's table of taken cells
+        # when the scene replays the fitted recording (the simulator builds it
+        # anyway).  Only a jump of two cells or more marks more: the cells in
+        # between.
+        marks = np.zeros((hi - lo, n_cells), dtype=bool)
+        if scene is not None and getattr(scene, "trajectories", None) is t:
+            marks[:max(0, min(hi, t.n_steps) - lo)] = scene._taken[lo:hi]
+        else:
+            rows = np.flatnonzero((t.step >= lo) & (t.step < hi))
+            marks[t.step[rows] - lo, t.cells[rows, 0] * grid.N_COLS + t.cells[rows, 1]] = True
         cells = t.cells
         # Gap-filled (fit checks it): the row before a non-first row is the same
         # pedestrian one step earlier.
-        walks = rows[~arrives]
-        seg, path = grid.rasterise_segments(cells[walks - 1], cells[walks])
+        moved = np.maximum(np.abs(np.diff(cells[:, 0])), np.abs(np.diff(cells[:, 1])))
+        jumps = 1 + np.flatnonzero((moved > 1) & (t.row_trajectory[1:] == t.row_trajectory[:-1]))
+        jumps = jumps[(t.step[jumps] >= lo) & (t.step[jumps] < hi)]
+        seg, path = grid.rasterise_segments(cells[jumps - 1], cells[jumps])
         if len(seg):
-            first = np.r_[True, seg[1:] != seg[:-1]]
-            single = np.bincount(seg, minlength=len(walks)) == 1
-            keep = ~first | single[seg]
-            where = (t.step[walks][seg[keep]] - lo) * n_cells
-            marks[where + path[keep, 0] * grid.N_COLS + path[keep, 1]] = True
-        new = rows[arrives]
-        marks[(t.step[new] - lo) * n_cells + cells[new, 0] * grid.N_COLS + cells[new, 1]] = True
-        packed = np.packbits(marks.reshape(hi - lo, n_cells), axis=1)  # 288 bytes a layer
+            inside = np.r_[False, seg[1:] == seg[:-1]]  # not the cell left (the end is marked)
+            marks[t.step[jumps][seg[inside]] - lo, path[inside, 0] * grid.N_COLS
+                  + path[inside, 1]] = True
+        packed = np.packbits(marks, axis=1)  # 288 bytes a layer
         layers = (steps - steps[0])[:, None] + np.arange(N_FUTURE)
         return packed[layers].reshape(len(steps), PACKED_BYTES)
 
