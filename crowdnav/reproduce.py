@@ -233,6 +233,8 @@ def run(
     if not retrain:
         _check_pinned(todo)
     background = []
+    if not retrain and any(p.name.startswith("03") for p in todo):
+        background.append(_start_forests(seed, smoke, n_jobs, build / "forests.log", log))
     if retrain and any(p.name.startswith("04") for p in todo):
         background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
@@ -293,6 +295,22 @@ def _start_training(seed: int, smoke: bool, log_file: Path, log):
     log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
     return _start_background(code, log_file, "notebook 04 trained the policy itself",
                              niceness=10)
+
+
+def _start_forests(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
+    """Start fitting notebook 03's random forests in a background process
+    (:func:`crowdnav.forests.fit_all`, with the recorded search's parameters).
+
+    They need only the data, and fitting them is most of notebook 03's
+    processor time: started now, they run beside notebooks 01-02 and the
+    first cells of 03, and notebook 03 waits for each (a lock) and loads it.
+    At the default niceness, ahead of the authors' loop: notebooks 03-05
+    need the forests first.
+    """
+    code = ("from crowdnav import forests; "
+            f"forests.fit_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
+    log(f"fitting the random forests for notebook 03 in the background (log: {log_file})")
+    return _start_background(code, log_file, "notebook 03 fitted them itself")
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
