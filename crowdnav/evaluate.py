@@ -195,7 +195,8 @@ def saved_records(path, episodes):
 
 
 def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jobs: int = 1,
-                seed: int = 0, step_cap: int = DEFAULT_STEP_CAP) -> dict:
+                seed: int = 0, step_cap: int = DEFAULT_STEP_CAP, kept: dict | None = None,
+                smoke: bool = False) -> dict:
     """:func:`evaluate` for each policy, except those with valid saved records.
 
     Parameters
@@ -205,6 +206,12 @@ def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jo
         For some policy names, a CSV of their records on these episodes
         (:func:`saved_records`); the evaluation runs only where it is
         missing or of other episodes.
+    kept : dict of str to str, optional
+        For some policy names, the group under which :func:`crowdnav.prerun.records`
+        keeps their records in the model cache (``crowdnav reproduce`` evaluates
+        the deep-RL robots there in the background); the others are evaluated.
+    smoke : bool
+        Which scale's kept records (with ``kept``).
 
     Returns
     -------
@@ -215,6 +222,11 @@ def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jo
     out = {}
     for name, policy in policies.items():
         records = saved_records(saved[name], episodes) if name in saved else None
+        if records is None and name in (kept or {}):
+            from crowdnav import prerun  # it evaluates through this module
+
+            records = prerun.records(kept[name], name, policy, scene, episodes, smoke, n_jobs,
+                                     seed, step_cap)
         if records is None:
             records = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap,
                                seed=seed)

@@ -235,6 +235,8 @@ def run(
     background = []
     if not retrain and any(p.name.startswith("03") for p in todo):
         background.append(_start_forests(seed, smoke, n_jobs, build / "forests.log", log))
+    if not retrain and any(p.name[:2] in ("04", "05") for p in todo):
+        background.append(_start_prerun(seed, smoke, n_jobs, build / "rl_records.log", log))
     if retrain and any(p.name.startswith("04") for p in todo):
         background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
@@ -311,6 +313,21 @@ def _start_forests(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
             f"forests.fit_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
     log(f"fitting the random forests for notebook 03 in the background (log: {log_file})")
     return _start_background(code, log_file, "notebook 03 fitted them itself")
+
+
+def _start_prerun(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
+    """Start notebooks 04 and 05's runs of the pinned deep-RL robots in a background
+    process (:func:`crowdnav.prerun.run_all`), which the notebooks then take.
+
+    They read only the data and ``models/``, and take most of notebook 04's
+    processor time: at niceness 5 they use what notebooks 01-03 and the
+    forests leave idle, ahead of the authors' loop, which notebook 05 needs last.
+    """
+    code = ("from crowdnav import prerun; "
+            f"prerun.run_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
+    log(f"running the deep-RL robots for notebooks 04 and 05 in the background (log: {log_file})")
+    return _start_background(code, log_file, "notebooks 04 and 05 ran them themselves",
+                             niceness=5)
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):

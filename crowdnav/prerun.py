@@ -1,0 +1,145 @@
+"""The deep-RL robots' evaluations of notebooks 04 and 05, run in the background from the
+run's start.
+
+GA3C-CADRL, the pinned Grid-SA-CADRL and ego-grid seeds, and GA3C-CADRL's control-loop
+ablation are most of notebooks 04 and 05's processor time, and they need nothing a
+notebook makes: the data, the pinned models of ``models/`` and cadrl_ros's checkpoint.
+``crowdnav reproduce`` runs them (:func:`run_all`) in a background process beside notebooks
+01-03, which leave a core idle while they wait for a forest or load data; each notebook
+then takes its records (:func:`records`), waiting (a lock per record) for one under way,
+or evaluates it itself when it is not there.
+
+A record is kept in the model cache under what makes it: the episodes, the scene (with
+or without its pedestrians), the seed, the step cap, crowdnav's source, the pinned
+models' MANIFEST and the data.  Anything else is evaluated again.  The records are
+:func:`crowdnav.evaluate.evaluate`'s, whichever process ran them (it gives the same
+records for any number of workers).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+import numpy as np
+
+from crowdnav import data, experiment, pinned
+from crowdnav.cache import load_or_rebuild, load_pickle, save_pickle
+from crowdnav.evaluate import evaluate
+from crowdnav.sim import DEFAULT_STEP_CAP
+from crowdnav.training import manifest
+
+__all__ = ["FORMAT", "ablation_configs", "records", "run_all", "sizes"]
+
+FORMAT = 1
+"""Saved records' format."""
+
+
+def sizes(smoke: bool) -> dict:
+    """Notebooks 04 and 05's episode counts: held-out, the authors' (0: all 975), and the
+    first of the authors' episodes in GA3C-CADRL's ablation."""
+    return {"held-out": 12 if smoke else 1000, "authors": experiment.AUTHORS_LOOP_SIZES[smoke][0],
+            "ablation": 4 if smoke else 300}
+
+
+def ablation_configs() -> dict:
+    """Notebook 04's GA3C-CADRL control loops: each change of :data:`ABLATION` in turn,
+    then the defaults with 1 and 10 decisions per step."""
+    from crowdnav.policies.cadrl import ABLATION
+
+    configs = dict(ABLATION)
+    configs.update({f"defaults, {m} decisions per step": {"decisions_per_step": m}
+                    for m in (1, 10)})
+    return configs
+
+
+def _digest(*parts) -> str:
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(np.ascontiguousarray(part).tobytes() if isinstance(part, np.ndarray)
+                 else repr(part).encode())
+    return h.hexdigest()
+
+
+def _key(group: str, name: str, scene, episodes, seed: int, step_cap: int) -> dict:
+    return {"format": FORMAT, "group": group, "name": name,
+            "episodes": _digest(episodes.start_step, episodes.start, episodes.goal,
+                                episodes.optimal_steps),
+            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step),
+                             scene.walkable),
+            "seed": int(seed), "step_cap": int(step_cap), "code": experiment._source_digest(),
+            "models": hashlib.sha256((manifest.default_models_dir() / manifest.MANIFEST)
+                                     .read_bytes()).hexdigest()}
+
+
+def _path(group: str, name: str, smoke: bool):
+    slug = re.sub(r"[^A-Za-z0-9]+", "_", f"{group} {name}").strip("_")[:120]
+    return data.models_dir() / "records" / f"{slug}{'_smoke' if smoke else ''}.pkl"
+
+
+def records(group: str, name: str, policy, scene, episodes, smoke: bool = False,
+            n_jobs: int = 1, seed: int = 0, step_cap: int = DEFAULT_STEP_CAP,
+            keep: bool = True):
+    """:func:`~crowdnav.evaluate.evaluate` of ``policy``, kept in the model cache as
+    ``group``/``name``: loaded when it was evaluated there on the same episodes, scene,
+    seed, code, pinned models and data, else evaluated and saved.
+
+    A lock on the record makes a second caller (a notebook while the background
+    job evaluates it) wait, then load.  With ``keep`` False (a policy trained in
+    this run, which the pinned models do not name) it is only evaluated.
+    """
+    if not keep:
+        return evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
+    path = _path(group, name, smoke)
+    key = _key(group, name, scene, episodes, seed, step_cap)
+
+    def load(p):
+        saved = load_pickle(p)
+        if not isinstance(saved, dict) or saved.get("key") != key:
+            raise ValueError("evaluated on other episodes, code, models or data")
+        return saved["records"]
+
+    def run():
+        out = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
+        save_pickle({"key": key, "records": out}, path)
+        return out
+
+    with experiment._exclusive(path.with_suffix(".lock")):
+        return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
+
+
+def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
+    """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, in the
+    notebooks' order, into the model cache (:func:`records`)."""
+    from crowdnav.data import get_data_home
+    from crowdnav.policies import DStarLitePolicy
+    from crowdnav.policies.cadrl import ABLATION, SACADRLPolicy, load_ga3c_network
+    from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy
+
+    n = sizes(smoke)
+    scene = experiment.load_scene(data_home)
+    held_out = experiment.held_out_episodes(scene, n["held-out"], seed=seed, data_home=data_home)
+    authors = experiment.episodes_by_name("authors", scene, n["authors"], seed, data_home)
+    prefix = get_data_home(data_home) / "cadrl_ros" / "network_01900000"
+    ga3c = load_ga3c_network(prefix)
+    grid = pinned.pinned_robots("grid-sacadrl")
+    ego = pinned.pinned_robots("ego-grid", snapshots=False) if pinned.is_pinned("ego-grid") \
+        else None
+    robots = {"SA-CADRL (GA3C-CADRL checkpoint)": SACADRLPolicy(ga3c),
+              "Grid-SA-CADRL, untrained": GridSACADRLPolicy(
+                  GridNetwork(load_ga3c_network(prefix)).eval()),
+              **grid.policies}
+    empty = {"D* Lite": DStarLitePolicy(None),
+             "GA3C-CADRL, control loop before": SACADRLPolicy(ga3c, **ABLATION[0][1]), **robots}
+    ego_policies = ego.policies if ego else {}
+    work = [("04 empty", name, policy, scene.without_pedestrians(), held_out)
+            for name, policy in empty.items()]
+    work += [("04 held-out", name, policy, scene, held_out)
+             for name, policy in {**robots, **ego_policies}.items()]
+    work += [("04 ablation", label, SACADRLPolicy(ga3c, **kwargs), scene,
+              authors.head(n["ablation"])) for label, kwargs in ablation_configs().items()]
+    work += [("05 authors", name, policy, scene, authors)
+             for name, policy in {"GA3C-CADRL": SACADRLPolicy(ga3c), **grid.policies,
+                                  **ego_policies}.items()]
+    for group, name, policy, where, episodes in work:
+        records(group, name, policy, where, episodes, smoke, n_jobs, seed)
