@@ -26,10 +26,11 @@ import numpy as np
 from crowdnav import data, experiment, pinned
 from crowdnav.cache import load_or_rebuild, load_pickle, save_pickle
 from crowdnav.evaluate import evaluate
+from crowdnav.predictors.precomputed import steps_for
 from crowdnav.sim import DEFAULT_STEP_CAP
 from crowdnav.training import manifest
 
-__all__ = ["FORMAT", "ablation_configs", "records", "run_all", "sizes"]
+__all__ = ["FORMAT", "ablation_configs", "forecasts", "records", "run_all", "sizes"]
 
 FORMAT = 1
 """Saved records' format."""
@@ -108,6 +109,34 @@ def records(group: str, name: str, policy, scene, episodes, smoke: bool = False,
         return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
 
 
+def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
+    """:func:`~crowdnav.predictors.precompute` of a pinned ``predictor`` over ``steps``,
+    kept in the model cache as ``name`` like :func:`records` (the Behavior-CNN's table
+    of each of notebook 05's episode sets: most of that notebook's forecasting)."""
+    from crowdnav.predictors import precompute
+
+    path = _path("05 forecasts", name, smoke)
+    key = {"format": FORMAT, "name": name, "steps": _digest(np.asarray(steps)),
+           "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
+           "code": experiment._source_digest(),
+           "models": hashlib.sha256((manifest.default_models_dir() / manifest.MANIFEST)
+                                    .read_bytes()).hexdigest()}
+
+    def load(p):
+        saved = load_pickle(p)
+        if not isinstance(saved, dict) or saved.get("key") != key:
+            raise ValueError("forecast for other steps, code, models or data")
+        return saved["table"]
+
+    def run():
+        table = precompute(predictor, scene, steps)
+        save_pickle({"key": key, "table": table}, path)
+        return table
+
+    with experiment._exclusive(path.with_suffix(".lock")):
+        return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
+
+
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
     """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, in the
     notebooks' order, into the model cache (:func:`records`)."""
@@ -141,5 +170,11 @@ def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None)
     work += [("05 authors", name, policy, scene, authors)
              for name, policy in {"GA3C-CADRL": SACADRLPolicy(ga3c), **grid.policies,
                                   **ego_policies}.items()]
+    # Notebook 05 forecasts with the pinned Behavior-CNN first: its table is needed before
+    # the robots' records.
+    cnn = pinned.pinned_behavior_cnn("time split")
+    for set_name, episodes in {"held-out": held_out, "authors' 975": authors}.items():
+        forecasts(f"BehaviorCNN {set_name}", cnn, scene, steps_for(episodes, scene,
+                                                                   DEFAULT_STEP_CAP), smoke)
     for group, name, policy, where, episodes in work:
         records(group, name, policy, where, episodes, smoke, n_jobs, seed)
