@@ -68,8 +68,9 @@ def run(log: Path, arguments) -> float:
         env = {**os.environ, "IPYTHONDIR": home, "CROWDNAV_CELL_LOG": str(log.absolute())}
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import sys; from crowdnav.cli import main; sys.exit(main())",
-                        "reproduce", *arguments], env=env, check=True)
+        command = "import sys; from crowdnav.cli import main; sys.exit(main())"
+        subprocess.run([sys.executable, "-c", command, "reproduce", *arguments], env=env,
+                       check=True)
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

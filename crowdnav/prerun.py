@@ -4,10 +4,10 @@ run's start.
 GA3C-CADRL, the pinned Grid-SA-CADRL and ego-grid seeds, and GA3C-CADRL's control-loop
 ablation are most of notebooks 04 and 05's processor time, and they need nothing a
 notebook makes: the data, the pinned models of ``models/`` and cadrl_ros's checkpoint.
-``crowdnav reproduce`` runs them (:func:`run_all`) in a background process beside notebooks
-01-03, which leave a core idle while they wait for a forest or load data; each notebook
-then takes its records (:func:`records`), waiting (a lock per record) for one under way,
-or evaluates it itself when it is not there.
+``crowdnav reproduce`` runs them (:func:`run_all`, last first) in a background process
+from the run's start; each notebook then takes its records (:func:`records`) first to
+last, waiting (a lock per record) for one under way, or evaluating it itself when the
+job has not reached it.
 
 A record is kept in the model cache under what makes it: the episodes, the scene (with
 or without its pedestrians), the seed, the step cap, crowdnav's source, the pinned
@@ -138,8 +138,8 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
 
 
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
-    """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, in the
-    notebooks' order, into the model cache (:func:`records`)."""
+    """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, and 05's
+    Behavior-CNN forecasts, into the model cache (:func:`records`, :func:`forecasts`)."""
     from crowdnav.data import get_data_home
     from crowdnav.policies import DStarLitePolicy
     from crowdnav.policies.cadrl import ABLATION, SACADRLPolicy, load_ga3c_network
@@ -170,11 +170,12 @@ def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None)
     work += [("05 authors", name, policy, scene, authors)
              for name, policy in {"GA3C-CADRL": SACADRLPolicy(ga3c), **grid.policies,
                                   **ego_policies}.items()]
-    # Notebook 05 forecasts with the pinned Behavior-CNN first: its table is needed before
-    # the robots' records.
-    cnn = pinned.pinned_behavior_cnn("time split")
-    for set_name, episodes in {"held-out": held_out, "authors' 975": authors}.items():
-        forecasts(f"BehaviorCNN {set_name}", cnn, scene, steps_for(episodes, scene,
-                                                                   DEFAULT_STEP_CAP), smoke)
-    for group, name, policy, where, episodes in work:
+    # Last first: notebook 04 takes them first to last, evaluating itself any this job
+    # has not reached, so the two meet once and neither waits for the other before.
+    for group, name, policy, where, episodes in reversed(work):
         records(group, name, policy, where, episodes, smoke, n_jobs, seed)
+        if group == "05 authors" and name == "GA3C-CADRL":  # notebook 05 forecasts first
+            cnn = pinned.pinned_behavior_cnn("time split")
+            for set_name, among in {"held-out": held_out, "authors' 975": authors}.items():
+                forecasts(f"BehaviorCNN {set_name}", cnn, scene,
+                          steps_for(among, scene, DEFAULT_STEP_CAP), smoke)

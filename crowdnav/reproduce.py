@@ -319,15 +319,15 @@ def _start_prerun(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
     """Start notebooks 04 and 05's runs of the pinned deep-RL robots in a background
     process (:func:`crowdnav.prerun.run_all`), which the notebooks then take.
 
-    They read only the data and ``models/``, and take most of notebook 04's
-    processor time: at niceness 5 they use what notebooks 01-03 and the
-    forests leave idle, ahead of the authors' loop, which notebook 05 needs last.
+    They read only the data and ``models/``, and are most of notebook 04's
+    processor time.  At the default niceness: a notebook that waits for one
+    of them must not wait behind other work on the machine (the authors'
+    loop, which notebook 05 needs last, stays at the lowest priority).
     """
     code = ("from crowdnav import prerun; "
             f"prerun.run_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
     log(f"running the deep-RL robots for notebooks 04 and 05 in the background (log: {log_file})")
-    return _start_background(code, log_file, "notebooks 04 and 05 ran them themselves",
-                             niceness=5)
+    return _start_background(code, log_file, "notebooks 04 and 05 ran them themselves")
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
