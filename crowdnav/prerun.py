@@ -32,7 +32,7 @@ from crowdnav.training import manifest
 
 __all__ = ["FORMAT", "ablation_configs", "forecasts", "records", "run_all", "sizes"]
 
-FORMAT = 1
+FORMAT = 2
 """Saved records' format."""
 
 
@@ -69,8 +69,7 @@ def _key(group: str, name: str, scene, episodes, seed: int, step_cap: int) -> di
             "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step),
                              scene.walkable),
             "seed": int(seed), "step_cap": int(step_cap), "code": experiment._source_digest(),
-            "models": hashlib.sha256((manifest.default_models_dir() / manifest.MANIFEST)
-                                     .read_bytes()).hexdigest()}
+            "models": _models_digest()}
 
 
 def _path(group: str, name: str, smoke: bool):
@@ -91,19 +90,29 @@ def records(group: str, name: str, policy, scene, episodes, smoke: bool = False,
     """
     if not keep:
         return evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
-    path = _path(group, name, smoke)
     key = _key(group, name, scene, episodes, seed, step_cap)
+    return _kept(_path(group, name, smoke), key, lambda: evaluate(
+        policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed))
 
+
+def _models_digest() -> str:
+    return hashlib.sha256((manifest.default_models_dir() / manifest.MANIFEST)
+                          .read_bytes()).hexdigest()
+
+
+def _kept(path, key: dict, make):
+    """``make()``, saved at ``path`` with ``key`` under a lock; loaded instead when
+    ``path`` holds what was made under the same key."""
     def load(p):
         saved = load_pickle(p)
         if not isinstance(saved, dict) or saved.get("key") != key:
-            raise ValueError("evaluated on other episodes, code, models or data")
-        return saved["records"]
+            raise ValueError("made of other episodes, steps, code, models or data")
+        return saved["value"]
 
     def run():
-        out = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
-        save_pickle({"key": key, "records": out}, path)
-        return out
+        value = make()
+        save_pickle({"key": key, "value": value}, path)
+        return value
 
     with experiment._exclusive(path.with_suffix(".lock")):
         return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
@@ -115,26 +124,11 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
     of each of notebook 05's episode sets: most of that notebook's forecasting)."""
     from crowdnav.predictors import precompute
 
-    path = _path("05 forecasts", name, smoke)
     key = {"format": FORMAT, "name": name, "steps": _digest(np.asarray(steps)),
            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
-           "code": experiment._source_digest(),
-           "models": hashlib.sha256((manifest.default_models_dir() / manifest.MANIFEST)
-                                    .read_bytes()).hexdigest()}
-
-    def load(p):
-        saved = load_pickle(p)
-        if not isinstance(saved, dict) or saved.get("key") != key:
-            raise ValueError("forecast for other steps, code, models or data")
-        return saved["table"]
-
-    def run():
-        table = precompute(predictor, scene, steps)
-        save_pickle({"key": key, "table": table}, path)
-        return table
-
-    with experiment._exclusive(path.with_suffix(".lock")):
-        return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
+           "code": experiment._source_digest(), "models": _models_digest()}
+    return _kept(_path("05 forecasts", name, smoke), key,
+                 lambda: precompute(predictor, scene, steps))
 
 
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
