@@ -147,7 +147,7 @@ class Scene:
         else:
             order = np.lexsort((ids, t.step))
         bounds = np.searchsorted(t.step[order], np.arange(self.n_steps + 1))
-        cells = np.ascontiguousarray(self._cells[order])
+        cells = np.take(self._cells, order, axis=0)  # a third of indexing's time for rows
         flat = cells[:, 0] * grid.N_COLS + cells[:, 1]
         tables = (bounds, np.ascontiguousarray(ids[order]), cells, flat)
         for table in tables:
