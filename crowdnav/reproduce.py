@@ -233,6 +233,10 @@ def run(
     if not retrain:
         _check_pinned(todo)
     background = []
+    if not retrain and any(p.name.startswith("03") for p in todo):
+        background.append(_start_forests(seed, smoke, n_jobs, build / "forests.log", log))
+    if not retrain and any(p.name[:2] in ("04", "05") for p in todo):
+        background.append(_start_prerun(seed, smoke, n_jobs, build / "rl_records.log", log))
     if retrain and any(p.name.startswith("04") for p in todo):
         background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
     if any(p.name.startswith("05") for p in todo) and hasattr(os, "nice"):
@@ -293,6 +297,37 @@ def _start_training(seed: int, smoke: bool, log_file: Path, log):
     log(f"training Grid-SA-CADRL in the background for notebook 04 (log: {log_file})")
     return _start_background(code, log_file, "notebook 04 trained the policy itself",
                              niceness=10)
+
+
+def _start_forests(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
+    """Start fitting notebook 03's random forests in a background process
+    (:func:`crowdnav.forests.fit_all`, with the recorded search's parameters).
+
+    They need only the data, and fitting them is most of notebook 03's
+    processor time: started now, they run beside notebooks 01-02 and the
+    first cells of 03, and notebook 03 waits for each (a lock) and loads it.
+    At the default niceness, ahead of the authors' loop: notebooks 03-05
+    need the forests first.
+    """
+    code = ("from crowdnav import forests; "
+            f"forests.fit_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
+    log(f"fitting the random forests for notebook 03 in the background (log: {log_file})")
+    return _start_background(code, log_file, "notebook 03 fitted them itself")
+
+
+def _start_prerun(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
+    """Start notebooks 04 and 05's runs of the pinned deep-RL robots in a background
+    process (:func:`crowdnav.prerun.run_all`), which the notebooks then take.
+
+    They read only the data and ``models/``, and are most of notebook 04's
+    processor time.  At the default niceness: a notebook that waits for one
+    of them must not wait behind other work on the machine (the authors'
+    loop, which notebook 05 needs last, stays at the lowest priority).
+    """
+    code = ("from crowdnav import prerun; "
+            f"prerun.run_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
+    log(f"running the deep-RL robots for notebooks 04 and 05 in the background (log: {log_file})")
+    return _start_background(code, log_file, "notebooks 04 and 05 ran them themselves")
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
