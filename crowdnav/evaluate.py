@@ -31,7 +31,7 @@ from crowdnav import parallel, stats
 from crowdnav.predictors.precomputed import episode_steps, tabled
 from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
 
-__all__ = ["bootstrap", "evaluate", "forecasts_once", "run_reusing", "saved_records",
+__all__ = ["bootstrap", "evaluate", "forecasts_once", "saved_records",
            "summarise", "summary_line"]
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
@@ -179,46 +179,6 @@ def saved_records(path, episodes):
             and (records["start_step"].to_numpy() == episodes.start_step).all()
             and (records["optimal_steps"].to_numpy() == episodes.optimal_steps).all())
     return records if same else None
-
-
-def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jobs: int = 1,
-                seed: int = 0, step_cap: int = DEFAULT_STEP_CAP, kept: dict | None = None,
-                smoke: bool = False) -> dict:
-    """:func:`evaluate` for each policy, except those with valid saved records.
-
-    Parameters
-    ----------
-    policies : dict of str to Policy
-    saved : dict of str to path, optional
-        For some policy names, a CSV of their records on these episodes
-        (:func:`saved_records`); the evaluation runs only where it is
-        missing or of other episodes.
-    kept : dict of str to str, optional
-        For some policy names, the group under which :func:`crowdnav.prerun.records`
-        keeps their records in the model cache (``crowdnav reproduce`` evaluates
-        the deep-RL robots there in the background); the others are evaluated.
-    smoke : bool
-        Which scale's kept records (with ``kept``).
-
-    Returns
-    -------
-    dict of str to pandas.DataFrame
-        The records of every policy, in the order given.
-    """
-    saved = saved or {}
-    out = {}
-    for name, policy in policies.items():
-        records = saved_records(saved[name], episodes) if name in saved else None
-        if records is None and name in (kept or {}):
-            from crowdnav import prerun  # it evaluates through this module
-
-            records = prerun.records(kept[name], name, policy, scene, episodes, smoke, n_jobs,
-                                     seed, step_cap)
-        if records is None:
-            records = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap,
-                               seed=seed)
-        out[name] = records
-    return out
 
 
 def summarise(records) -> dict:

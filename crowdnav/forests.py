@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from crowdnav import data, experiment, features, splits
+from crowdnav import cache, data, experiment, features, splits
 from crowdnav.cache import write_text
 from crowdnav.predictors.random_forest import RandomForest, tune
 
@@ -154,8 +154,8 @@ def fitted_forest(name: str, train, params: dict, smoke: bool = False, seed: int
     """
     path = experiment.forest_path(name, smoke)
     wanted = {"n_windows": len(train), "annotation_digest": digest,
-              "params": RandomForest(seed=seed, **params)._params}
-    with experiment._exclusive(path.with_suffix(".lock")):
+              "params": RandomForest(seed=seed, **params).model_params()}
+    with cache.lock(path.with_suffix(".lock")):
         try:
             return RandomForest.load(path, n_jobs=n_jobs, expect=wanted)
         except (FileNotFoundError, ValueError):

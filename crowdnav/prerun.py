@@ -23,9 +23,12 @@ import re
 
 import numpy as np
 
-from crowdnav import data, experiment, pinned
+from crowdnav import cache, data, experiment, pinned
 from crowdnav.cache import load_or_rebuild, load_pickle, save_pickle
-from crowdnav.evaluate import evaluate
+from crowdnav.data import get_data_home
+from crowdnav.evaluate import evaluate, saved_records
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.predictors import precompute
 from crowdnav.predictors.precomputed import steps_for
 from crowdnav.sim import DEFAULT_STEP_CAP
 from crowdnav.training import manifest
@@ -46,7 +49,7 @@ def sizes(smoke: bool) -> dict:
 def ablation_configs() -> dict:
     """Notebook 04's GA3C-CADRL control loops: each change of :data:`ABLATION` in turn,
     then the defaults with 1 and 10 decisions per step."""
-    from crowdnav.policies.cadrl import ABLATION
+    from crowdnav.policies.cadrl import ABLATION  # torch: seconds to import
 
     configs = dict(ABLATION)
     configs.update({f"defaults, {m} decisions per step": {"decisions_per_step": m}
@@ -68,7 +71,7 @@ def _key(group: str, name: str, scene, episodes, seed: int, step_cap: int) -> di
                                 episodes.optimal_steps),
             "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step),
                              scene.walkable),
-            "seed": int(seed), "step_cap": int(step_cap), "code": experiment._source_digest(),
+            "seed": int(seed), "step_cap": int(step_cap), "code": cache.source_digest(),
             "models": _models_digest()}
 
 
@@ -114,7 +117,7 @@ def _kept(path, key: dict, make):
         save_pickle({"key": key, "value": value}, path)
         return value
 
-    with experiment._exclusive(path.with_suffix(".lock")):
+    with cache.lock(path.with_suffix(".lock")):
         return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
 
 
@@ -122,11 +125,9 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
     """:func:`~crowdnav.predictors.precompute` of a pinned ``predictor`` over ``steps``,
     kept in the model cache as ``name`` like :func:`records` (the Behavior-CNN's table
     of each of notebook 05's episode sets: most of that notebook's forecasting)."""
-    from crowdnav.predictors import precompute
-
     key = {"format": FORMAT, "name": name, "steps": _digest(np.asarray(steps)),
            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
-           "code": experiment._source_digest(), "models": _models_digest()}
+           "code": cache.source_digest(), "models": _models_digest()}
     return _kept(_path("05 forecasts", name, smoke), key,
                  lambda: precompute(predictor, scene, steps))
 
@@ -134,8 +135,7 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
     """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, and 05's
     Behavior-CNN forecasts, into the model cache (:func:`records`, :func:`forecasts`)."""
-    from crowdnav.data import get_data_home
-    from crowdnav.policies import DStarLitePolicy
+    # torch (seconds to import): only the job that runs the networks needs it.
     from crowdnav.policies.cadrl import ABLATION, SACADRLPolicy, load_ga3c_network
     from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy
 
@@ -173,3 +173,40 @@ def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None)
             for set_name, among in {"held-out": held_out, "authors' 975": authors}.items():
                 forecasts(f"BehaviorCNN {set_name}", cnn, scene,
                           steps_for(among, scene, DEFAULT_STEP_CAP), smoke)
+
+
+def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jobs: int = 1,
+                seed: int = 0, step_cap: int = DEFAULT_STEP_CAP, kept: dict | None = None,
+                smoke: bool = False) -> dict:
+    """:func:`evaluate` for each policy, except those with valid saved records.
+
+    Parameters
+    ----------
+    policies : dict of str to Policy
+    saved : dict of str to path, optional
+        For some policy names, a CSV of their records on these episodes
+        (:func:`saved_records`); the evaluation runs only where it is
+        missing or of other episodes.
+    kept : dict of str to str, optional
+        For some policy names, the group under which :func:`records`
+        keeps their records in the model cache (``crowdnav reproduce`` evaluates
+        the deep-RL robots there in the background); the others are evaluated.
+    smoke : bool
+        Which scale's kept records (with ``kept``).
+
+    Returns
+    -------
+    dict of str to pandas.DataFrame
+        The records of every policy, in the order given.
+    """
+    saved = saved or {}
+    out = {}
+    for name, policy in policies.items():
+        got = saved_records(saved[name], episodes) if name in saved else None
+        if got is None and name in (kept or {}):
+            got = records(kept[name], name, policy, scene, episodes, smoke, n_jobs, seed,
+                          step_cap)
+        if got is None:
+            got = evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
+        out[name] = got
+    return out

@@ -52,4 +52,4 @@ def test_a_forest_fitted_once_is_loaded_after(real_data_home):
     assert again.metadata["fit_seconds"] == first.metadata["fit_seconds"]  # loaded, not refitted
     other = forests.fitted_forest("test", train, {**params, "min_samples_leaf": 1}, smoke=True,
                                   digest=trajectories.digest)
-    assert other._params["min_samples_leaf"] == 1
+    assert other.get_params()["min_samples_leaf"] == 1

@@ -200,7 +200,8 @@ def test_frozen_records(setting, case, set_name, which, horizon):
 
 
 def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path):
-    from crowdnav.evaluate import run_reusing, saved_records
+    from crowdnav.evaluate import saved_records
+    from crowdnav.prerun import run_reusing
 
     scene, sets, _, perfect, _ = setting
     episodes = sets["held-out"].head(4)
