@@ -5,7 +5,7 @@ import pytest
 
 from crowdnav import grid
 from crowdnav.data import load_grand_central
-from crowdnav.features import make_windows, scene_history
+from crowdnav.features import features, make_windows, scene_history
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import (
     Baseline,
@@ -158,6 +158,20 @@ def test_random_forest_beats_constant_position_on_validation(real_data_home):
     val = make_windows(split.select(t, "val")).sample(5000, 1)
     model = RandomForest(n_estimators=10, n_jobs=2).fit_windows(train)
     assert metrics.skill_score(val.future, model.predict(val.past), val.current) > 0.5
+
+
+def test_random_forest_predictions_are_the_one_thread_ones_for_any_n_jobs(scene):
+    # scikit-learn's threaded predict adds the trees in the order their threads
+    # finish, which moved the last digit of a committed error table between runs.
+    model = RandomForest(n_estimators=7, min_samples_leaf=2).fit(scene)
+    _, past = scene_history(scene, 20)
+    one = model.predict(past)
+    model._model.n_jobs = 1
+    sklearn_one = past[:, -1:, :] + model._model.predict(features(past)).reshape(one.shape)
+    assert np.array_equal(one, sklearn_one)
+    for n_jobs in (2, 3, 16):
+        model.n_jobs = n_jobs
+        assert np.array_equal(model.predict(past), one), n_jobs
 
 
 def test_perfect_occupancy_includes_people_who_enter_within_the_horizon(scene):

@@ -11,6 +11,7 @@ import copy
 import itertools
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import joblib
@@ -124,9 +125,8 @@ class RandomForest(Predictor):
         past = check_past(past)
         if len(past) == 0:
             return np.empty((0, N_FUTURE, 2))
-        self._model.n_jobs = self.n_jobs
-        offsets = self._model.predict(features(past)).reshape(len(past), N_FUTURE, 2)
-        return past[:, -1:, :] + offsets
+        offsets = _mean_of_trees(self._model, features(past), self.n_jobs)
+        return past[:, -1:, :] + offsets.reshape(len(past), N_FUTURE, 2)
 
     def save(self, path: os.PathLike | str) -> Path:
         """Write the fitted model and its metadata with joblib."""
@@ -178,6 +178,28 @@ class RandomForest(Predictor):
 
 def _dump(obj, file) -> None:
     joblib.dump(obj, file, compress=3)
+
+
+def _mean_of_trees(forest, x, n_jobs: int) -> np.ndarray:
+    """``forest.predict(x)``, the trees' predictions added in the trees' order.
+
+    scikit-learn's ``predict`` with ``n_jobs > 1`` adds each tree's prediction
+    as its thread finishes, so the order of the additions, and with it the last
+    bits of the mean, change from run to run.  Here ``n_jobs`` trees at a time
+    predict side by side (a tree's prediction releases the GIL), and their
+    predictions are added in order: the result is the one-thread result, for
+    any ``n_jobs``.
+    """
+    x = forest._validate_X_predict(x)  # float32, as the trees read it
+    trees = forest.estimators_
+    total = np.zeros((len(x), forest.n_outputs_))
+    workers = max(1, min(int(n_jobs), len(trees)))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for first in range(0, len(trees), workers):
+            block = trees[first:first + workers]
+            for prediction in pool.map(lambda t: t.predict(x, check_input=False), block):
+                total += prediction.reshape(len(x), -1)
+    return total / len(trees)
 
 
 def tune(train, val, grid: dict, seed: int = 0, n_jobs: int = 1, progress: bool = False,
