@@ -13,7 +13,7 @@ import csv
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -23,10 +23,23 @@ from crowdnav.cache import atomic_write
 from crowdnav.data import DataError, get_data_home
 from crowdnav.planning.reference import distances_to
 
-if TYPE_CHECKING:  # for the annotations only: the scene is sim's, which imports this module
-    from crowdnav.sim import Scene
-
 __all__ = ["Episode", "EpisodeSet", "gen_paths", "paper_array", "paper_path"]
+
+
+class SceneLike(Protocol):
+    """What an episode set reads of the scene it is generated in or checked against.
+
+    :class:`crowdnav.sim.Scene` is one; written here as an interface so that this
+    module, which ``crowdnav.sim`` imports, does not import it back.
+    """
+
+    n_steps: int
+    walkable: np.ndarray
+
+    def occupied(self, t: int) -> np.ndarray: ...
+
+    def optimal_steps(self, start, goal, walkable=None) -> float: ...
+
 
 _QUIET_BELOW = 2000
 """Episodes :meth:`EpisodeSet.generate` draws without a progress bar (a few seconds)."""
@@ -126,7 +139,7 @@ class EpisodeSet:
         return (f"EpisodeSet({len(self)} episodes, source={self.source!r}, seed={self.seed}, "
                 f"window={self.window}, open_grid={self.open_grid})")
 
-    def walkable_for(self, scene: Scene) -> np.ndarray:
+    def walkable_for(self, scene: SceneLike) -> np.ndarray:
         return np.ones(grid.SHAPE, bool) if self.open_grid else scene.walkable
 
     def head(self, n: int) -> EpisodeSet:
@@ -136,7 +149,7 @@ class EpisodeSet:
                           self.source, self.notes)
 
     @classmethod
-    def generate(cls, scene: Scene, n: int, seed: int, window: tuple[int, int],
+    def generate(cls, scene: SceneLike, n: int, seed: int, window: tuple[int, int],
                  min_distance: int = 10, progress: bool = False) -> EpisodeSet:
         """Draw ``n`` episodes from a seed (docs/design.md, "Episodes").
 
@@ -174,7 +187,7 @@ class EpisodeSet:
                    (first, stop), False, "generated", {"min_distance": min_distance})
 
     @classmethod
-    def from_authors(cls, data_home=None, scene: Scene | None = None) -> EpisodeSet:
+    def from_authors(cls, data_home=None, scene: SceneLike | None = None) -> EpisodeSet:
         """The paper authors' 975 episodes (``paper-episodes/gen_paths.npy``).
 
         Their optimal steps equal the Chebyshev distance for every episode:
@@ -219,7 +232,7 @@ class EpisodeSet:
         return path
 
     @classmethod
-    def load(cls, path: os.PathLike | str, scene: Scene | None = None) -> EpisodeSet:
+    def load(cls, path: os.PathLike | str, scene: SceneLike | None = None) -> EpisodeSet:
         """Read an episode file written by :meth:`save`.
 
         The two header lines are required (a file without its column line
@@ -343,7 +356,7 @@ def _check_paths(rows, path, where: str, scene, open_grid: bool, lines=None, fir
                f"({int(shortest[i])} steps) on {grid_name}; the delay would come out too low")
 
 
-def _check_rows(rows, path, where: str, scene: Scene | None = None, first_line: int = 0,
+def _check_rows(rows, path, where: str, scene: SceneLike | None = None, first_line: int = 0,
                 lines=None):
     """Refuse episode rows the simulator cannot run, naming the file and row
     (``where`` is formatted with ``i``, the row index, and ``line``: the

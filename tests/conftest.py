@@ -56,6 +56,16 @@ def real_data_home() -> Path:
     pytest.skip(message)
 
 
+@pytest.fixture
+def kernel_env(monkeypatch):
+    """``reproduce.run`` sets these for its kernels; restore them afterwards."""
+    for name in ("PYTHONPATH", "CROWDNAV_DATA", "CROWDNAV_FIGURES"):
+        if name in os.environ:
+            monkeypatch.setenv(name, os.environ[name])
+        else:
+            monkeypatch.delenv(name, raising=False)
+
+
 @pytest.fixture(scope="session")
 def grand_central(real_data_home):
     from crowdnav.data import load_grand_central

@@ -30,16 +30,6 @@ def refused(argv, capsys):
     return err.splitlines()[-1]
 
 
-@pytest.fixture
-def kernel_env(monkeypatch):
-    """``reproduce.run`` sets these for its kernels; restore them afterwards."""
-    for name in ("PYTHONPATH", "CROWDNAV_DATA", "CROWDNAV_FIGURES"):
-        if name in os.environ:
-            monkeypatch.setenv(name, os.environ[name])
-        else:
-            monkeypatch.delenv(name, raising=False)
-
-
 # ---------------------------------------------------------------- options
 
 def test_negative_n_is_refused(capsys):

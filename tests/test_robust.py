@@ -70,15 +70,6 @@ def module(folder, name, code):
     return name
 
 
-@pytest.fixture
-def kernel_env(monkeypatch):
-    for name in ("PYTHONPATH", "CROWDNAV_DATA", "CROWDNAV_FIGURES"):
-        if name in os.environ:
-            monkeypatch.setenv(name, os.environ[name])
-        else:
-            monkeypatch.delenv(name, raising=False)
-
-
 # ---------------------------------------------------------------- 1. broken predictors
 
 class Returning(Predictor):
