@@ -17,14 +17,9 @@ from crowdnav.sim import Simulator
 __all__ = ["DStarLitePolicy", "replanning_trace"]
 
 _CELLS = grid.N_ROWS * grid.N_COLS
-# Chebyshev distance from the centre of a grid twice the size: the rings
-# around any robot cell are one slice of it, with no arithmetic per step.
-_RING = np.maximum(*np.abs(np.indices((2 * grid.N_ROWS - 1, 2 * grid.N_COLS - 1))
-                            - np.array([grid.N_ROWS - 1, grid.N_COLS - 1])[:, None, None]))
-# Per cell of the big grid: where to read its occupancy in a flattened
-# (5, 36, 64) forecast (the layer of its ring), before adding the cell number.
-_LAYER = (np.clip(_RING, 1, 5) - 1) * _CELLS
-_FLAT = np.arange(_CELLS).reshape(grid.SHAPE)
+_OFF_GRID = _CELLS
+"""The cell number that pads :func:`_reach_table`'s rows: one past the grid, never
+walkable (the policy's walkable table carries a False there)."""
 
 
 class DStarLitePolicy(Policy):
@@ -68,7 +63,9 @@ class DStarLitePolicy(Policy):
         if self.predictor is not None:  # a stochastic predictor draws from this episode
             self.predictor.reset(self.rng)
         self.planner = DStarLite(self.walkable, episode.start, episode.goal)
-        self._walkable_flat = self.walkable.reshape(-1)
+        # One False past the grid: the padding of _reach_table's rows reads it.
+        self._walkable_flat = np.append(self.walkable.reshape(-1), False)
+        self._reach_cells, self._reach_read = _reach_table(self.horizon)
         self._blocked_flat: list[int] = []  # sorted flat cell numbers
         self._at = tuple(int(v) for v in episode.start)
         self.expansions_per_step: list[int] = []
@@ -102,7 +99,8 @@ class DStarLitePolicy(Policy):
             ids = past = None
         occupied = check_occupancy(self.predictor, state.t,
                                    self.predictor.occupancy(past, ped_id=ids, step=state.t))
-        cells, read = _reach(tuple(state.robot), self.horizon)
+        robot = state.robot[0] * grid.N_COLS + state.robot[1]
+        cells, read = self._reach_cells[robot], self._reach_read[robot]
         # Each cell reads the forecast k = (its king moves from the robot) steps ahead.
         return cells[occupied.reshape(-1)[read] & self._walkable_flat[cells]]
 
@@ -134,16 +132,27 @@ class DStarLitePolicy(Policy):
 _NONE = np.empty(0, dtype=np.int64)
 
 
-@functools.lru_cache(maxsize=5 * _CELLS)
-def _reach(robot: tuple[int, int], horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """The cells ``1 .. horizon`` king moves from ``robot`` (sorted flat numbers),
-    and where each reads its layer in a flattened ``(5, 36, 64)`` forecast."""
-    r, c = robot
-    window = (slice(grid.N_ROWS - 1 - r, 2 * grid.N_ROWS - 1 - r),
-              slice(grid.N_COLS - 1 - c, 2 * grid.N_COLS - 1 - c))
-    ring = _RING[window].reshape(-1)
-    cells = np.flatnonzero((ring >= 1) & (ring <= horizon))
-    read = _LAYER[window].reshape(-1)[cells] + cells
+@functools.lru_cache(maxsize=5)
+def _reach_table(horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """For every robot cell (a row per flat cell number): the cells ``1 .. horizon``
+    king moves away, and where each reads its layer in a flattened ``(5, 36, 64)``
+    forecast.
+
+    Built for the whole grid in one vectorised pass (per robot cell, it cost a
+    first evaluation 0.03 s).  Rows have one column per offset, in row-major
+    order, so a row's cells are sorted; offsets that leave the grid hold
+    :data:`_OFF_GRID` (and read position 0), which the policy's walkable table
+    marks as not walkable.
+    """
+    span = np.arange(-horizon, horizon + 1)
+    dr, dc = (d.reshape(-1) for d in np.meshgrid(span, span, indexing="ij"))
+    ring = np.maximum(np.abs(dr), np.abs(dc))
+    dr, dc, ring = dr[ring > 0], dc[ring > 0], ring[ring > 0]
+    r, c = np.divmod(np.arange(_CELLS), grid.N_COLS)
+    rr, cc = r[:, None] + dr, c[:, None] + dc
+    inside = (rr >= 0) & (rr < grid.N_ROWS) & (cc >= 0) & (cc < grid.N_COLS)
+    cells = np.where(inside, rr * grid.N_COLS + cc, _OFF_GRID)
+    read = np.where(inside, (ring - 1) * _CELLS + cells, 0)
     for table in (cells, read):
         table.setflags(write=False)
     return cells, read
