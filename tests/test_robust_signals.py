@@ -1,8 +1,9 @@
 """``crowdnav reproduce --smoke`` stopped with SIGTERM (as ``timeout`` or a CI
 runner stops it) leaves no process of it running: not its kernels, not the
 Grid-SA-CADRL training or the authors' loop it starts in the background, not
-their workers.  About 30 s: the run is stopped 20 s in, from a clean model
-cache so that both background jobs are at work."""
+their workers.  About 15 s: the run is stopped a few seconds after its first
+kernel has started, from a clean model cache so that both background jobs are
+at work."""
 
 import inspect
 import os
@@ -37,7 +38,7 @@ def tagged(tag: str) -> list[str]:
     return found
 
 
-def test_sigterm_after_20_s_leaves_no_process_of_the_run(real_data_home, tmp_path):
+def test_sigterm_mid_run_leaves_no_process_of_the_run(real_data_home, tmp_path):
     tag = f"CROWDNAV_SIGTERM_TEST={uuid.uuid4().hex}"
     env = {**os.environ, "CROWDNAV_DATA": str(real_data_home),
            "CROWDNAV_CACHE": str(tmp_path / "cache"), tag.split("=")[0]: tag.split("=")[1]}
@@ -50,7 +51,15 @@ def test_sigterm_after_20_s_leaves_no_process_of_the_run(real_data_home, tmp_pat
          "--output", str(tmp_path / "out"), "--figures", str(tmp_path / "fig")],
         env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(20)
+        # Mid-run: a notebook's kernel is up beside the run and its two background
+        # jobs, and all have been at work for a few seconds.
+        deadline = time.time() + 90
+        while time.time() < deadline and run.poll() is None:
+            started = tagged(tag)
+            if len(started) >= 4 and any("ipykernel" in p for p in started):
+                break
+            time.sleep(0.2)
+        time.sleep(3)
         assert run.poll() is None, run.communicate()
         started = tagged(tag)
         run.send_signal(signal.SIGTERM)
