@@ -322,6 +322,19 @@ def is_paper_scale(n_episodes: int) -> bool:
     return int(n_episodes) >= PAPER_EPISODES
 
 
+def _in_words(value) -> str:
+    """A banner's value as a reader writes it: ``[1, 5, 20]`` as ``1, 5 or 20``,
+    ``{"filters": 64}`` as ``filters 64``."""
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_in_words(v)}" for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        words = [_in_words(v) for v in value]
+        return " or ".join([", ".join(words[:-1]), words[-1]] if len(words) > 1 else words)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return _n(value, 6)
+    return str(value)
+
+
 def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
     """The line an executed notebook opens with: which scale it ran at.
 
@@ -330,11 +343,11 @@ def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
     smoke : bool
         The notebook's ``smoke`` parameter.
     sizes : dict, optional
-        ``{what: how many}`` this run used (episodes, windows, resamples, ...),
-        shown as they are.
+        ``{what: how many}`` this run used (episodes, windows, resamples, ...);
+        a list reads as its choices (``20 or 40``), a dict as ``name value``
+        pairs (a search grid), so that no Python repr reaches the reader.
     """
-    used = "; ".join(f"{k}: {_n(v, 6) if isinstance(v, (int, float)) else v}"
-                     for k, v in (sizes or {}).items())
+    used = "; ".join(f"{k}: {_in_words(v)}" for k, v in (sizes or {}).items())
     used = f" This run: {used}." if used else ""
     if smoke:
         return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`), the "

@@ -165,3 +165,11 @@ def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
     assert "Full run" in findings.scale_banner(False)
     assert findings.budget_label("Grid-SA-CADRL", 4) == "Grid-SA-CADRL, 4 episodes"
     assert findings.budget_label("Grid-SA-CADRL", 1000).endswith("(the paper's budget)")
+
+
+def test_the_banner_writes_a_search_grid_in_words_not_as_a_repr():
+    banner = findings.scale_banner(False, {"forest search": {"n_estimators": [20, 40],
+                                                             "min_samples_leaf": [1, 5, 20]},
+                                           "episodes": 1000})
+    assert "n_estimators 20 or 40, min_samples_leaf 1, 5 or 20; episodes: 1000." in banner
+    assert "{" not in banner and "[" not in banner
