@@ -146,7 +146,7 @@ class Scene:
 
         An empty scene separates what a policy loses to its own control loop
         (sub-goals, wall handling, the continuous-to-grid mapping of the
-        paper's Fig. 6) from what it loses to the crowd: every policy should
+        paper's Fig. 7) from what it loses to the crowd: every policy should
         reach every goal, and the grid policies in the optimal steps.
         """
         nobody = Trajectories(

@@ -1,5 +1,5 @@
-"""Explanatory diagrams of the paper's figures: the collision types (Fig. 7),
-D* Lite's state, the networks (Figs. 4-5), continuous moves on the grid (Fig. 6)."""
+"""Explanatory diagrams of the paper's figures: the collision types (Fig. 8),
+D* Lite's state, the networks (Figs. 4-6), continuous moves on the grid (Fig. 7)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ __all__ = [
 
 
 def collision_diagram(ax, robot_before, robot_after, ped_before, ped_after, title: str = ""):
-    """One panel of the paper's Fig. 7: robot (red) and pedestrian (blue) at
+    """One panel of the paper's Fig. 8: robot (red) and pedestrian (blue) at
     ``t`` (hollow) and ``t+1`` (filled) on a small patch of grid cells."""
     cells = np.array([robot_before, robot_after] + [c for c in (ped_before, ped_after) if c])
     r0, c0 = cells.min(axis=0) - 1
@@ -62,7 +62,7 @@ COLLISION_CASES = {
 
 
 def collision_types(cases: dict | None = None):
-    """The paper's Fig. 7 with crowdnav's two additions: one panel per
+    """The paper's Fig. 8 with crowdnav's two additions: one panel per
     collision type, each titled by what :func:`crowdnav.sim.classify_collisions`
     returns for it, so that the figure cannot drift from the simulator.
 
@@ -147,7 +147,7 @@ def dstar_state(ax, state: dict, walkable, start, goal, path=(), blocked=(), cha
 
 
 def network_diagram(ax, layers, title: str = ""):
-    """Draw a feed-forward network as a column of labelled boxes (paper, Figs. 4-5).
+    """Draw a feed-forward network as a column of labelled boxes (paper, Figs. 4-6).
 
     Parameters
     ----------
@@ -179,7 +179,7 @@ def network_diagram(ax, layers, title: str = ""):
 
 
 def continuous_to_grid(ax, positions, cells, title: str = ""):
-    """The paper's Fig. 6: a continuous path (cell units, ``(x, y)``) and the
+    """The paper's Fig. 7: a continuous path (cell units, ``(x, y)``) and the
     grid cells it is mapped to; a step that stays inside its cell is marked
     as a stationary step."""
     positions = np.asarray(positions)

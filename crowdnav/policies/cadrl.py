@@ -1,4 +1,4 @@
-"""GA3C-CADRL driving the robot on the grid (paper, section IV-B, Fig. 6).
+"""GA3C-CADRL driving the robot on the grid (paper, section IV-B, Fig. 7).
 
 :class:`SACADRLPolicy` runs the cadrl_ros network of
 :mod:`crowdnav.policies.ga3c` (the paper's "pre-trained SA-CADRL network",
@@ -83,7 +83,7 @@ def _next_cells(to_goal, walkable, goal, tie_break: str = "goal"):
 
 
 class SACADRLPolicy(Policy):
-    """The cadrl_ros network driving the robot on the grid (paper, section IV-B, Fig. 6).
+    """The cadrl_ros network driving the robot on the grid (paper, section IV-B, Fig. 7).
 
     The paper calls it "SA-CADRL (checkpoint)"; the checkpoint is GA3C-CADRL
     (Everett et al. 2018).  The robot keeps a continuous position and
@@ -94,7 +94,7 @@ class SACADRLPolicy(Policy):
     robot ``1 / decisions_per_step`` of that speed, with the pedestrians
     extrapolated along their last step within the grid step.  The step is
     mapped to the cell it ends in -- a step that stays inside the cell is a
-    stationary step (Fig. 6).
+    stationary step (Fig. 7).
 
     The network cannot see walls.  A decision that would end in a
     non-walkable cell slides along the wall (the move's component parallel
@@ -375,7 +375,7 @@ def geometric_floor(episodes, walkable) -> np.ndarray:
     """The fewest steps a robot moving at most one cell-unit per step needs for each episode.
 
     The paper maps SA-CADRL's continuous moves to cells with its preferred
-    speed set to one cell per step (section IV-B, Fig. 6), but measures delay
+    speed set to one cell per step (section IV-B, Fig. 7), but measures delay
     against king-move optima, where a diagonal costs one step: a Euclidean
     mover needs at least the length of the shortest any-angle path on the
     walkable cells from the start cell's centre into the goal cell.  That

@@ -1,5 +1,5 @@
 """Grid-SA-CADRL: the GA3C-CADRL body with a 9-move grid head, trained by PPO
-(paper, section IV-B-2, Fig. 5's variant).
+(paper, section IV-B-2, Fig. 6).
 
 The LSTM(64) and the three 256-unit layers start from the cadrl_ros
 checkpoint; the value head is the checkpoint's; a new policy head maps the
