@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from crowdnav import paper
+from crowdnav.authors.robots import PAPER_ROBOTS
 from crowdnav.plotting import format_number
 
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
@@ -172,16 +173,23 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
         lines.append("The paper's rows are not compared at this scale: a few episodes are not "
                      "comparable with its 1000.")
     per_1000 = oracle["MRP"].astype(float) * 1000 / n_episodes
-    for row in ("RFR", "Behavior-CNN"):
+    # The paper's RFR and Behavior-CNN rows were noisy oracles themselves (the
+    # authors' bully robots), run under the authors' protocol, not this one.
+    bullies = {r.paper_row: r.keep for r in PAPER_ROBOTS.values() if r.kind == "bully"}
+    for row, keep in bullies.items():
         paper_mrp = paper.TABLE_I[row]["MRP"]
         enough = oracle[per_1000 <= paper_mrp]
         needs.append((f"p = {_n(enough['p'].iloc[0])}" if len(enough) else "more than any p "
-                      "of the sweep") + f" for the paper's {row} row (MRP {paper_mrp})")
+                      "of the sweep") + f" to cause no more than the paper's {row} row (MRP "
+                     f"{paper_mrp}, the authors' oracle of p = {_n(keep)})")
     scaled = "" if n_episodes == 1000 else (f"; the oracle's counts over {plural(n_episodes)} "
                                             "scaled to 1000")
     if paper_scale:
-        lines.append(f"To collide as rarely as the paper's learned rows (MRP over 1000 episodes"
-                     f"{scaled}), the oracle needs {' and '.join(needs)}.")
+        lines.append(f"The paper's {' and '.join(bullies)} rows are noisy oracles too, run under "
+                     "the authors' protocol (their 975 episodes, obstacles in the robot's "
+                     "8-neighbourhood one step ahead, their collision count). Under this "
+                     "notebook's (the held-out episodes, horizon 5, crowdnav's collision rule; "
+                     f"MRP over 1000 episodes{scaled}) the oracle needs {' and '.join(needs)}.")
     for name in left_out:
         if name in real.index:
             r = real.loc[name]

@@ -61,7 +61,9 @@ def test_quality_compares_at_equal_hit_rate():
     assert "from 1000 at p = 0.2 to 0 at p = 1 (falling at every step of p)" in text
     # At the forest's hit rate (0.6) the oracle causes 500 MRP with 3.6% delay.
     assert "oracle causes about 500 MRP; they cause 586, with 2 times its delay" in text
-    assert "p = 1 for the paper's RFR row" in text
+    assert "p = 1 to cause no more than the paper's RFR row" in text
+    # The paper's rows were the authors' oracles under their protocol, not learned models.
+    assert "the authors' oracle of p = 0.732" in text and "learned" not in text
     assert "Baseline is left out of the figure: it warns about 93%" in text
     uneven = findings.quality_vs_navigation(quality([1000.0, 1200.0, 0.0]), 1000)
     assert "overall, not at every step" in uneven
@@ -71,7 +73,7 @@ def test_quality_scales_the_oracle_to_the_papers_1000_episodes():
     # 12 episodes with 2 MRP are 167 per 1000: more than the paper's 67 for RFR.
     text = findings.quality_vs_navigation(quality([14.0, 2.0, 0.0]), 12)
     assert "the oracle's counts over 12 episodes scaled to 1000" in text
-    assert "p = 1 for the paper's RFR row" in text
+    assert "p = 1 to cause no more than the paper's RFR row" in text
 
 
 def test_horizon_says_which_way_each_statistic_moves():

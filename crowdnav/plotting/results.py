@@ -85,7 +85,7 @@ def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)")):
             ax.errorbar(row["hit rate"], row[stat],
                         yerr=[[row[stat] - row[f"{stat} low"]], [row[f"{stat} high"] - row[stat]]],
                         fmt="s", color=color, ms=6, capsize=2, label=name)
-        ax.set(xlabel="next-step hit rate (share of occupied cells forecast)", ylabel=stat)
+        ax.set(xlabel="occupancy hit rate (share of next-step occupied cells marked)", ylabel=stat)
         if stat != "delay (%)":
             ax.set_yscale("symlog", linthresh=10)
     axes[0].legend(fontsize=8)

@@ -8,7 +8,7 @@ of a predictor that misses ``1 - p`` of the next cells.  It is what the
 authors' navigation code ran in place of a learned predictor (their "bully"
 robot in ``virtual_robot_framework.ipynb`` of avgaydashenko/cuddly-robot-part-2,
 commit 7feede48, replayed by :mod:`crowdnav.authors`); notebook 05 sweeps ``p``
-and places the real predictors on the same axis by their next-cell hit rate.
+and places the real predictors on the same axis by their occupancy hit rate.
 
 It forecasts cells, not positions, so it is a
 :class:`~crowdnav.predictors.base.Forecaster` and not a
