@@ -416,12 +416,17 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     """Notebook 02, "What we found", from its window counts and its feature
     summary (``DataFrame.describe().T`` of the 31 features, indexed by name)."""
     speed = summary.loc["s_mean"]
+    median = float(speed["50%"])
+    typical = ("about one cell per step" if 0.75 <= median <= 1.25 else
+               "well under a cell per step" if median < 0.75 else "more than a cell per step")
     lines = [
         f"{_n(n_windows, 7)} windows from {_n(n_trajectories, 6)} trajectories, a median of "
         f"{_n(windows_per_ped, 4)} per pedestrian.",
-        f"The mean step length is {_n(speed['mean'])} cells per step; half the windows move "
-        f"less than {_n(speed['50%'])} cells per step, so a step on the grid is often no move "
-        "at all.",
+        f"The mean step length is {_n(speed['mean'])} cells per step and the median "
+        f"{_n(median)}: a typical window moves {typical} (the paper sized its grid by the "
+        "mean step). A step shorter than a cell can still cross into the next one: "
+        "how often a pedestrian stays in their cell is notebook 01's table of cells moved, not "
+        "this one.",
         f"A quarter of the windows move less than {_n(speed['25%'])} cells per step and a "
         f"quarter more than {_n(speed['75%'])}: the {len(summary)} features see walkers and "
         "people standing alike, from the same five past positions.",

@@ -159,6 +159,8 @@ def test_prediction_and_feature_findings_are_bullets_from_the_tables():
     summary = pd.read_csv(FIGURES / "02_feature_summary.csv", index_col=0)
     lines = _bullets(findings.features_found(12273, 20, 309112, summary))
     assert "309112 windows" in lines[0]
+    # The median step is a little under a cell: about one cell per step, not "no move".
+    assert "about one cell per step" in lines[1] and "no move" not in lines[1]
 
 
 def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
