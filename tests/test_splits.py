@@ -55,6 +55,16 @@ def test_real_time_split_test_window_holds_a_crowd(real_data_home):
     assert annotated.count_per_step()[first:stop].mean() > 100
 
 
+def test_the_authors_episodes_lie_in_the_time_splits_training_window(real_data_home):
+    # Notebook 05 calls the learned rows of its "authors' 975" block in-sample for this.
+    from crowdnav import authors
+
+    first, stop = splits.time_split(real_data_home).window("train")
+    steps = authors.episodes(real_data_home)["start_step"]
+    assert first <= steps.min() and steps.max() < stop
+    assert (steps.min(), steps.max(), first, stop) == (2, 1998, 0, 3526)  # as notebook 05 says
+
+
 def test_save_and_load_round_trip(tmp_path):
     t = Fake(np.zeros(20, int), np.ones(20, int))
     r = splits.RandomSplit.from_trajectories(t, seed=1)
