@@ -443,24 +443,31 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
     ``replanning``: mean expansions per step, rows ``D* Lite (incremental)``
     and ``A* (from scratch)``.
     """
-    rows = held_out.drop(index=[n for n in held_out.index if n.startswith("none")])
-    rows = rows.astype(float)
+    blind = [n for n in held_out.index if n.startswith("none")]
+    rows = held_out.drop(index=blind).astype(float)
     caused = (rows["SP"] + rows["MRP"]).sort_values()
     delay = rows["delay (%)"].sort_values()
     mean = replanning["mean expansions per step"].astype(float)
     ratio = mean.loc["A* (from scratch)"] / max(mean.loc["D* Lite (incremental)"], 1e-9)
     n = int(rows["episodes"].iloc[0])
     lines = [
-        f"Over {plural(n)}, the fewest collisions the robot causes (SP + MRP) come with "
-        f"{caused.index[0]} ({_n(caused.iloc[0])}), the most with {caused.index[-1]} "
-        f"({_n(caused.iloc[-1])}).",
+        f"Over {plural(n)}, among the predictors, the fewest collisions the robot causes "
+        f"(SP + MRP; swaps are counted apart) come with {caused.index[0]} "
+        f"({_n(caused.iloc[0])}), the most with {caused.index[-1]} ({_n(caused.iloc[-1])}).",
         f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
         f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        *[_blind_line(held_out.loc[name].astype(float)) for name in blind],
         _perfect_leaves(rows),
         f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
         "the same path costs.",
     ]
     return bullets(lines)
+
+
+def _blind_line(row: pd.Series) -> str:
+    return (f"Ignoring the pedestrians, the robot has {_n(row['delay (%)'])}% delay "
+            f"and causes {_n(row['SP'] + row['MRP'])} "
+            "collisions, the count each predictor above starts from.")
 
 
 def _perfect_leaves(rows: pd.DataFrame) -> str:

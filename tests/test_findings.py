@@ -138,7 +138,9 @@ def test_planning_findings_name_the_extremes_whatever_the_order():
     swapped = held.copy()
     swapped.loc["Perfect", "MRP"] = 10_000
     assert "most with Perfect" in findings.planning_found(swapped, replanning)
-    assert "times fewer cells" in lines[3]
+    blind = held.loc[[n for n in held.index if n.startswith("none")][0]]
+    assert f"causes {blind['SP'] + blind['MRP']:.0f} collisions" in lines[2]  # apart, not "most"
+    assert "times fewer cells" in lines[4]
 
 
 def test_results_findings_count_the_rungs_that_move():
