@@ -266,6 +266,25 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
     return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
 
 
+def _training(labels) -> str:
+    """The training the seeds' rows rest on, read from their labels
+    (:func:`crowdnav.pinned.pinned_robots`: ``"<robot>, <training>, seed <k>"``):
+    ``", converged at 9001-15001 episodes"``, ``", 2 of 3 converged"``, or the
+    label's own words (the paper's budget, a retrained run); empty when the labels
+    do not say."""
+    parts = [lab.split(", ") for lab in labels]
+    middles = [", ".join(p[1:-1]) for p in parts if len(p) > 2 and p[-1].startswith("seed ")]
+    if len(middles) != len(labels):
+        return ""
+    converged = [re.fullmatch(r"converged at (\d+) episodes", m) for m in middles]
+    if all(converged):
+        episodes = [float(m[1]) for m in converged]
+        return f", converged at {_span(episodes, lambda v: f'{v:.0f}')} episodes"
+    if any(m.startswith(("converged", "NOT converged")) for m in middles):
+        return f", {sum(m is not None for m in converged)} of {len(middles)} converged"
+    return ", " + "; ".join(dict.fromkeys(middles))
+
+
 def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: float):
     """Seed rows with fewer MRP than ``forest`` at no more than ``max_delay``
     percent delay: the verdict in words, and the seeds' MRP and delay spans."""
@@ -274,7 +293,7 @@ def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: f
             and table.loc[lab, "delay (%)"] <= max_delay]
     verdict = ("every seed" if len(held) == len(labels) else "no seed" if not held
                else f"{len(held)} of {len(labels)} seeds")
-    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}"
+    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}{_training(labels)}"
     return (verdict, seeds, _span(table.loc[labels, "MRP"].astype(float)),
             _span(table.loc[labels, "delay (%)"].astype(float)))
 

@@ -167,3 +167,18 @@ def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
     assert "Full run" in findings.scale_banner(False)
     assert findings.budget_label("Grid-SA-CADRL", 4) == "Grid-SA-CADRL, 4 episodes"
     assert findings.budget_label("Grid-SA-CADRL", 1000).endswith("(the paper's budget)")
+
+
+def test_rl_verdicts_say_which_training_they_rest_on():
+    labels = [f"Grid-SA-CADRL, converged at {n} episodes, seed {k}"
+              for k, n in enumerate((15001, 9001))]
+    budget = [f"Grid-SA-CADRL, 1000 episodes (the paper's budget), seed {k}" for k in range(2)]
+    rl = pd.DataFrame({"MRP": [900, 950, 1500, 1600], "delay (%)": [20.0, 22.0, 30.0, 35.0]},
+                      index=labels + budget)
+    forest = pd.Series({"MRP": 586, "delay (%)": 8.5})
+    assert "(2 seeds, converged at 9001-15001 episodes)" in findings.grid_claim(rl, labels, forest)
+    paper = findings.grid_claim(rl, budget, forest)
+    assert "(2 seeds, 1000 episodes (the paper's budget))" in paper
+    mixed = [labels[0], "Grid-SA-CADRL, NOT converged at 60000 episodes, seed 1"]
+    rl.index = mixed + budget
+    assert "(2 seeds, 1 of 2 converged)" in findings.rl_goal(rl, mixed, forest, "Grid-SA-CADRL")
