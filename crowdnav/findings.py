@@ -532,7 +532,27 @@ def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
         lines.append(f"On the ladder, {len(moved)} of {len(rungs) - 1} changes move some "
                      f"robot's collisions beyond the previous rung's bootstrap interval"
                      + (f": rungs {named}." if moved else "."))
-    return bullets(lines)
+    return bullets(lines + _grid_claims(table_one))
+
+
+_IN_SAMPLE = {"authors' 975": " (in-sample: they lie in the models' training window)"}
+
+
+def _grid_claims(table_one: pd.DataFrame) -> list[str]:
+    """:func:`grid_claim` on each episode set of Table I that has Grid-SA-CADRL
+    and D* Lite + RandomForest rows, judged on the seeds trained longest."""
+    lines = []
+    for set_name in dict.fromkeys(table_one.index.get_level_values(0)):
+        block = table_one.loc[set_name]
+        grid = [m for m in block.index if m.startswith("Grid-SA-CADRL")]
+        if not grid or "D* Lite + RandomForest" not in block.index:
+            continue
+        numbers = block[["MRP", "delay (%)"]].astype(float)
+        # The longest-trained rows decide; the paper's budget's rows stand in Table I.
+        labels = [m for m in grid if "the paper's budget" not in m] or grid
+        claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
+        lines.append(f"On the {set_name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
+    return lines
 
 
 def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:

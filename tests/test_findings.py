@@ -150,6 +150,10 @@ def test_results_findings_count_the_rungs_that_move():
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
     flat = ladder.assign(**{"collisions low": -1e9, "collisions high": 1e9})
     assert "0 of 10 changes" in findings.results_found(table, flat)
+    claims = [line for line in lines if "The paper's claim" in line]
+    assert any(line.startswith("* On the held-out episodes: Grid-SA-CADRL (3 seeds, converged")
+               for line in claims)
+    assert any("authors' 975 episodes (in-sample" in line for line in claims)
 
 
 def test_prediction_and_feature_findings_are_bullets_from_the_tables():
