@@ -298,6 +298,14 @@ def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: f
             _span(table.loc[labels, "delay (%)"].astype(float)))
 
 
+def _too_few(table: pd.DataFrame, labels) -> str:
+    """A verdict's caveat when its rows count fewer episodes than Table I (a smoke run)."""
+    if "episodes" not in table.columns:
+        return ""
+    n = int(table.loc[list(labels), "episodes"].astype(float).min())
+    return "" if is_paper_scale(n) else f", on {plural(n)}: too few to decide it"
+
+
 def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
     """Notebook 04 and 05: does Grid-SA-CADRL make fewer MRP collisions than
     D* Lite + RandomForest at no more than ``max_delay`` percent delay (the
@@ -310,7 +318,7 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
             f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) holds for "
-            f"{verdict} here.")
+            f"{verdict} here{_too_few(rl, labels)}.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -324,7 +332,7 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
                                                  float(forest["delay (%)"]))
     return (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against D* Lite + RandomForest's "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The goal (fewer MRP "
-            f"collisions at no more delay) is reached by {verdict}.")
+            f"collisions at no more delay) is reached by {verdict}{_too_few(table, labels)}.")
 
 
 # --------------------------------------------------------------------------
@@ -497,8 +505,9 @@ def _perfect_leaves(rows: pd.DataFrame) -> str:
     if not left:
         return "With perfect prediction the robot has no SR and no swaps in these episodes."
     parts = " and ".join(f"{_n(v)} {k}" for k, v in left.items())
+    how = {"SR": "walking into a waiting robot", "swaps": "trading places with it"}
     return (f"Even perfect prediction leaves {parts}: blocking the cells people will occupy "
-            "does not stop them walking into a waiting robot, or trading places with it.")
+            f"does not stop them {', or '.join(how[k] for k in left)}.")
 
 
 def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
@@ -547,7 +556,7 @@ def _grid_claims(table_one: pd.DataFrame) -> list[str]:
         grid = [m for m in block.index if m.startswith("Grid-SA-CADRL")]
         if not grid or "D* Lite + RandomForest" not in block.index:
             continue
-        numbers = block[["MRP", "delay (%)"]].astype(float)
+        numbers = block[[c for c in ("MRP", "delay (%)", "episodes") if c in block]].astype(float)
         # The longest-trained rows decide; the paper's budget's rows stand in Table I.
         labels = [m for m in grid if "the paper's budget" not in m] or grid
         claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])

@@ -186,3 +186,18 @@ def test_rl_verdicts_say_which_training_they_rest_on():
     mixed = [labels[0], "Grid-SA-CADRL, NOT converged at 60000 episodes, seed 1"]
     rl.index = mixed + budget
     assert "(2 seeds, 1 of 2 converged)" in findings.rl_goal(rl, mixed, forest, "Grid-SA-CADRL")
+
+
+def test_a_verdict_on_a_few_episodes_says_they_are_too_few():
+    labels = ["Grid-SA-CADRL, converged at 9001 episodes, seed 0"]
+    forest = pd.Series({"MRP": 5, "delay (%)": 8.5})
+    few = pd.DataFrame({"MRP": [3], "delay (%)": [2.0], "episodes": [12]}, index=labels)
+    assert "holds for every seed here, on 12 episodes: too few to decide it." in \
+        findings.grid_claim(few, labels, forest)
+    assert "too few" not in findings.grid_claim(few.assign(episodes=1000), labels, forest)
+
+
+def test_perfect_prediction_names_only_what_it_leaves():
+    rows = pd.DataFrame({"SR": [0], "swaps": [3]}, index=["Perfect"])
+    text = findings._perfect_leaves(rows)
+    assert "3 swaps" in text and "trading places" in text and "waiting robot" not in text
