@@ -274,6 +274,25 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
     return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
 
 
+def _training(labels) -> str:
+    """The training the seeds' rows rest on, read from their labels
+    (:func:`crowdnav.pinned.pinned_robots`: ``"<robot>, <training>, seed <k>"``):
+    ``", converged at 9001-15001 episodes"``, ``", 2 of 3 converged"``, or the
+    label's own words (the paper's budget, a retrained run); empty when the labels
+    do not say."""
+    parts = [lab.split(", ") for lab in labels]
+    middles = [", ".join(p[1:-1]) for p in parts if len(p) > 2 and p[-1].startswith("seed ")]
+    if len(middles) != len(labels):
+        return ""
+    converged = [re.fullmatch(r"converged at (\d+) episodes", m) for m in middles]
+    if all(converged):
+        episodes = [float(m[1]) for m in converged]
+        return f", converged at {_span(episodes, lambda v: f'{v:.0f}')} episodes"
+    if any(m.startswith(("converged", "NOT converged")) for m in middles):
+        return f", {sum(m is not None for m in converged)} of {len(middles)} converged"
+    return ", " + "; ".join(dict.fromkeys(middles))
+
+
 def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: float):
     """Seed rows with fewer MRP than ``forest`` at no more than ``max_delay``
     percent delay: the verdict in words, and the seeds' MRP and delay spans."""
@@ -282,9 +301,17 @@ def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: f
             and table.loc[lab, "delay (%)"] <= max_delay]
     verdict = ("every seed" if len(held) == len(labels) else "no seed" if not held
                else f"{len(held)} of {len(labels)} seeds")
-    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}"
+    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}{_training(labels)}"
     return (verdict, seeds, _span(table.loc[labels, "MRP"].astype(float)),
             _span(table.loc[labels, "delay (%)"].astype(float)))
+
+
+def _too_few(table: pd.DataFrame, labels) -> str:
+    """A verdict's caveat when its rows count fewer episodes than Table I (a smoke run)."""
+    if "episodes" not in table.columns:
+        return ""
+    n = int(table.loc[list(labels), "episodes"].astype(float).min())
+    return "" if is_paper_scale(n) else f", on {plural(n)}: too few to decide it"
 
 
 def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
@@ -299,7 +326,7 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
             f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) holds for "
-            f"{verdict} here.")
+            f"{verdict} here{_too_few(rl, labels)}.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -313,7 +340,7 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
                                                  float(forest["delay (%)"]))
     return (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against D* Lite + RandomForest's "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The goal (fewer MRP "
-            f"collisions at no more delay) is reached by {verdict}.")
+            f"collisions at no more delay) is reached by {verdict}{_too_few(table, labels)}.")
 
 
 # --------------------------------------------------------------------------
@@ -469,24 +496,31 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
     ``replanning``: mean expansions per step, rows ``D* Lite (incremental)``
     and ``A* (from scratch)``.
     """
-    rows = held_out.drop(index=[n for n in held_out.index if n.startswith("none")])
-    rows = rows.astype(float)
+    blind = [n for n in held_out.index if n.startswith("none")]
+    rows = held_out.drop(index=blind).astype(float)
     caused = (rows["SP"] + rows["MRP"]).sort_values()
     delay = rows["delay (%)"].sort_values()
     mean = replanning["mean expansions per step"].astype(float)
     ratio = mean.loc["A* (from scratch)"] / max(mean.loc["D* Lite (incremental)"], 1e-9)
     n = int(rows["episodes"].iloc[0])
     lines = [
-        f"Over {plural(n)}, the fewest collisions the robot causes (SP + MRP) come with "
-        f"{caused.index[0]} ({_n(caused.iloc[0])}), the most with {caused.index[-1]} "
-        f"({_n(caused.iloc[-1])}).",
+        f"Over {plural(n)}, among the predictors, the fewest collisions the robot causes "
+        f"(SP + MRP; swaps are counted apart) come with {caused.index[0]} "
+        f"({_n(caused.iloc[0])}), the most with {caused.index[-1]} ({_n(caused.iloc[-1])}).",
         f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
         f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        *[_blind_line(held_out.loc[name].astype(float)) for name in blind],
         _perfect_leaves(rows),
         f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
         "the same path costs.",
     ]
     return bullets(lines)
+
+
+def _blind_line(row: pd.Series) -> str:
+    return (f"Ignoring the pedestrians, the robot has {_n(row['delay (%)'])}% delay "
+            f"and causes {_n(row['SP'] + row['MRP'])} "
+            "collisions, the count each predictor above starts from.")
 
 
 def _perfect_leaves(rows: pd.DataFrame) -> str:
@@ -497,8 +531,9 @@ def _perfect_leaves(rows: pd.DataFrame) -> str:
     if not left:
         return "With perfect prediction the robot has no SR and no swaps in these episodes."
     parts = " and ".join(f"{_n(v)} {k}" for k, v in left.items())
+    how = {"SR": "walking into a waiting robot", "swaps": "trading places with it"}
     return (f"Even perfect prediction leaves {parts}: blocking the cells people will occupy "
-            "does not stop them walking into a waiting robot, or trading places with it.")
+            f"does not stop them {', or '.join(how[k] for k in left)}.")
 
 
 def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
@@ -532,7 +567,27 @@ def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
         lines.append(f"On the ladder, {len(moved)} of {len(rungs) - 1} changes move some "
                      f"robot's collisions beyond the previous rung's bootstrap interval"
                      + (f": rungs {named}." if moved else "."))
-    return bullets(lines)
+    return bullets(lines + _grid_claims(table_one))
+
+
+_IN_SAMPLE = {"authors' 975": " (in-sample: they lie in the models' training window)"}
+
+
+def _grid_claims(table_one: pd.DataFrame) -> list[str]:
+    """:func:`grid_claim` on each episode set of Table I that has Grid-SA-CADRL
+    and D* Lite + RandomForest rows, judged on the seeds trained longest."""
+    lines = []
+    for set_name in dict.fromkeys(table_one.index.get_level_values(0)):
+        block = table_one.loc[set_name]
+        grid = [m for m in block.index if m.startswith("Grid-SA-CADRL")]
+        if not grid or "D* Lite + RandomForest" not in block.index:
+            continue
+        numbers = block[[c for c in ("MRP", "delay (%)", "episodes") if c in block]].astype(float)
+        # The longest-trained rows decide; the paper's budget's rows stand in Table I.
+        labels = [m for m in grid if "the paper's budget" not in m] or grid
+        claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
+        lines.append(f"On the {set_name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
+    return lines
 
 
 def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:

@@ -140,7 +140,9 @@ def test_planning_findings_name_the_extremes_whatever_the_order():
     swapped = held.copy()
     swapped.loc["Perfect", "MRP"] = 10_000
     assert "most with Perfect" in findings.planning_found(swapped, replanning)
-    assert "times fewer cells" in lines[3]
+    blind = held.loc[[n for n in held.index if n.startswith("none")][0]]
+    assert f"causes {blind['SP'] + blind['MRP']:.0f} collisions" in lines[2]  # apart, not "most"
+    assert "times fewer cells" in lines[4]
 
 
 def test_results_findings_count_the_rungs_that_move():
@@ -150,6 +152,10 @@ def test_results_findings_count_the_rungs_that_move():
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
     flat = ladder.assign(**{"collisions low": -1e9, "collisions high": 1e9})
     assert "0 of 10 changes" in findings.results_found(table, flat)
+    claims = [line for line in lines if "The paper's claim" in line]
+    assert any(line.startswith("* On the held-out episodes: Grid-SA-CADRL (3 seeds, converged")
+               for line in claims)
+    assert any("authors' 975 episodes (in-sample" in line for line in claims)
 
 
 def test_prediction_and_feature_findings_are_bullets_from_the_tables():
@@ -177,3 +183,33 @@ def test_the_banner_writes_a_search_grid_in_words_not_as_a_repr():
                                            "episodes": 1000})
     assert "n_estimators 20 or 40, min_samples_leaf 1, 5 or 20; episodes: 1000." in banner
     assert "{" not in banner and "[" not in banner
+
+
+def test_rl_verdicts_say_which_training_they_rest_on():
+    labels = [f"Grid-SA-CADRL, converged at {n} episodes, seed {k}"
+              for k, n in enumerate((15001, 9001))]
+    budget = [f"Grid-SA-CADRL, 1000 episodes (the paper's budget), seed {k}" for k in range(2)]
+    rl = pd.DataFrame({"MRP": [900, 950, 1500, 1600], "delay (%)": [20.0, 22.0, 30.0, 35.0]},
+                      index=labels + budget)
+    forest = pd.Series({"MRP": 586, "delay (%)": 8.5})
+    assert "(2 seeds, converged at 9001-15001 episodes)" in findings.grid_claim(rl, labels, forest)
+    paper = findings.grid_claim(rl, budget, forest)
+    assert "(2 seeds, 1000 episodes (the paper's budget))" in paper
+    mixed = [labels[0], "Grid-SA-CADRL, NOT converged at 60000 episodes, seed 1"]
+    rl.index = mixed + budget
+    assert "(2 seeds, 1 of 2 converged)" in findings.rl_goal(rl, mixed, forest, "Grid-SA-CADRL")
+
+
+def test_a_verdict_on_a_few_episodes_says_they_are_too_few():
+    labels = ["Grid-SA-CADRL, converged at 9001 episodes, seed 0"]
+    forest = pd.Series({"MRP": 5, "delay (%)": 8.5})
+    few = pd.DataFrame({"MRP": [3], "delay (%)": [2.0], "episodes": [12]}, index=labels)
+    assert "holds for every seed here, on 12 episodes: too few to decide it." in \
+        findings.grid_claim(few, labels, forest)
+    assert "too few" not in findings.grid_claim(few.assign(episodes=1000), labels, forest)
+
+
+def test_perfect_prediction_names_only_what_it_leaves():
+    rows = pd.DataFrame({"SR": [0], "swaps": [3]}, index=["Perfect"])
+    text = findings._perfect_leaves(rows)
+    assert "3 swaps" in text and "trading places" in text and "waiting robot" not in text
