@@ -228,3 +228,38 @@ def test_the_975_episodes_are_the_generators_candidates_that_passed_its_planner_
     np.testing.assert_array_equal(candidates[kept >= 0].iloc[:, :6].to_numpy(), published)
     # The last candidate was the authors' last accepted episode.
     assert kept[-1] == 974
+
+
+def _drive_planner(cls, rng_seed: int):
+    """One planner through random cell changes, starts and replans: what each replan
+    returned, its path and k_m, or the cycle it raised."""
+    rng = np.random.default_rng(rng_seed)
+
+    def cell():
+        return tuple(int(v) for v in rng.integers(-2, 22, 2))
+
+    start, goal = cell(), cell()
+    planner = cls(start, goal, int(rng.choice([50, 300, 2000])))
+    planner.block_new([cell() for _ in range(30)])
+    out = []
+    for _ in range(12):
+        for _ in range(int(rng.integers(0, 6))):
+            planner.update_cell(cell(), float(rng.choice([-1, 0, 1, -1])))
+        try:
+            out.append((planner.replan(), list(planner.path), planner.k_m))
+        except authors.PathCycleError as err:
+            out.append(("cycle", str(err), list(planner.path)))
+        start = (start[0] + int(rng.integers(-1, 2)), start[1] + int(rng.integers(-1, 2)))
+        planner.update_start(start)
+    out.append([(planner.g((r, c)), planner.rhs((r, c))) for r in range(-3, 23)
+                for c in range(-3, 23)])
+    return out
+
+
+def test_the_compiled_planner_searches_and_extracts_as_the_readable_one():
+    from crowdnav.authors.dstar import AuthorsDStar
+    from crowdnav.authors.dstar_compiled import CompiledAuthorsDStar
+
+    for seed in range(60):
+        assert _drive_planner(CompiledAuthorsDStar, seed) == _drive_planner(AuthorsDStar, seed), \
+            seed

@@ -15,7 +15,7 @@ ROOT = Path(crowdnav.__file__).parent
 
 HEAVY = {"torch", "stable_baselines3", "gymnasium", "distributed", "dask", "papermill",
          "nbformat", "nbconvert", "nbclient", "jupyter_book", "sphinx", "PIL", "matplotlib",
-         "sklearn", "cloudpickle", "fcntl", "importlib", "IPython", "hypothesis"}
+         "sklearn", "cloudpickle", "fcntl", "importlib", "IPython", "hypothesis", "numba"}
 """Top-level packages a function may import: heavy (seconds to import), optional
 (not every run needs them), platform-dependent (``fcntl``), or the machinery of
 importing an extension by name (``importlib``)."""
@@ -116,7 +116,7 @@ def test_the_cycle_finder_finds_a_circle():
     assert _cycle({"a": {"b"}, "b": set()}) is None
 
 
-HEAVY_AT_THE_TOP = {"torch", "stable_baselines3", "gymnasium"}
+HEAVY_AT_THE_TOP = {"torch", "stable_baselines3", "gymnasium", "numba"}
 """A crowdnav module that imports one of these at its top (itself, or through
 another crowdnav module that does) is heavy too: importing it costs seconds."""
 

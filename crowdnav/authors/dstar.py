@@ -13,7 +13,10 @@ that :func:`crowdnav.authors.replay` regenerates their ``results.npy`` exactly:
 * a path extraction that breaks ties by the Euclidean distances to the goal
   and from the start, and that may cycle (:class:`PathCycleError`).
 
-crowdnav's own D* Lite (bounded, unit costs, no cap) is
+This is the version to read.  The authors' loop runs the same search compiled
+(:class:`crowdnav.authors.dstar_compiled.CompiledAuthorsDStar`, a tenth of the
+processor time); a test drives both through random changes and compares every
+result.  crowdnav's own D* Lite (bounded, unit costs, no cap) is
 :class:`crowdnav.planning.DStarLite`.
 """
 

@@ -5,8 +5,9 @@ collision when the robot's cell is occupied (once per step, at the top of
 the step), ask the planner for the next cell given this step's obstacles,
 move there or stay.  The planner is an adapter:
 
-* :class:`TheirPlanner`: the authors' D* Lite (:mod:`crowdnav.authors.dstar`)
-  as their code drives it -- previous obstacles set to cost 0, a fresh
+* :class:`TheirPlanner`: the authors' D* Lite (:mod:`crowdnav.authors.dstar`,
+  run compiled by :mod:`crowdnav.authors.dstar_compiled`) as their code drives it --
+  previous obstacles set to cost 0, a fresh
   planner when a replan fails; with it the loop regenerates ``results.npy``;
 * :class:`OwnPlanner`: crowdnav's :class:`crowdnav.planning.DStarLite` on a
   bounded grid, unblocked cells free again.
@@ -23,7 +24,6 @@ import math
 
 import numpy as np
 
-from crowdnav.authors.dstar import AuthorsDStar
 from crowdnav.authors.inputs import Crowd
 from crowdnav.collisions import classify
 from crowdnav.planning import DStarLite
@@ -52,7 +52,7 @@ class TheirPlanner:
         self.planner, self.previous, _ = self._fresh(tuple(start), t)
 
     def _fresh(self, cell, t: int):
-        planner = AuthorsDStar(cell, self.goal, self.max_expansions)
+        planner = _compiled_planner()(cell, self.goal, self.max_expansions)
         planner.block_new(self.static)
         blocked = self.obstacles(self.crowd, cell, t, rs=self.rs)
         for c in blocked:
@@ -72,6 +72,14 @@ class TheirPlanner:
         if not found:
             self.planner, self.previous, found = self._fresh(cell, t)
         return self.planner.path[1] if found else None
+
+
+def _compiled_planner():
+    # numba: about 1.5 s to import and to load the compiled search, paid only by a
+    # process that runs the authors' planner.
+    from crowdnav.authors.dstar_compiled import CompiledAuthorsDStar
+
+    return CompiledAuthorsDStar
 
 
 class OwnPlanner:
