@@ -42,17 +42,15 @@ def _target(name: str, suffix: str) -> Path:
     return folder / f"{name}{suffix}"
 
 
-def savefig(fig, name: str, formats=("png",)) -> list[Path]:
+def savefig(fig, name: str, formats=("png",)) -> None:
     """Write ``fig`` as ``<figures_dir>/<name>.<format>`` for each format.
 
     The files carry no creation date or software version, so that a rerun
-    that draws the same figure writes the same bytes.
-
-    Returns
-    -------
-    list of pathlib.Path
+    that draws the same figure writes the same bytes.  Returns nothing, like
+    matplotlib's own ``savefig``: a notebook cell that ends with it shows the
+    figure and no list of file names (nbval runs cells without the history
+    that a trailing ``;`` needs).
     """
-    paths = []
     for fmt in formats:
         path = _target(name, f".{fmt}")
         metadata = {"Software": None} if fmt == "png" else {"Creator": None}
@@ -60,8 +58,6 @@ def savefig(fig, name: str, formats=("png",)) -> list[Path]:
             metadata["Date"] = None
         with cache.atomic_write(path, suffix=f".{fmt}") as tmp:  # never a half-written figure
             fig.savefig(tmp, format=fmt, metadata=metadata)
-        paths.append(path)
-    return paths
 
 
 def save_table(df, name: str, digits: int = 4, index: bool = False) -> list[Path]:
