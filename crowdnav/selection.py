@@ -135,11 +135,13 @@ def unfiltered_records(robots=ROBOTS, data_home=None, n=None, n_jobs: int = 1, s
 
     Notes
     -----
-    Processor time on all 2,772 candidates: Baseline about 306 s, Perfect 19
-    s, the oracles 16 s each.  256 s of the Baseline's are spent in the 200
-    candidates that take over half a second each (181 of them end in a
-    cycle), where searches hit the expansion cap of the authors' D* Lite
-    (their grid is unbounded); they wait a few steps without a path each,
+    Processor time on all 2,772 candidates, with the compiled planner
+    (:mod:`crowdnav.authors.dstar_compiled`): Baseline about 43 s, Perfect 7
+    s, the oracles 7 s each (306, 19 and 16 s with the readable one).  Most
+    of the Baseline's is spent in the 200 candidates that took over half a
+    second each with the readable planner (181 of them end in a cycle), where
+    searches hit the expansion cap of the authors' D* Lite (their grid is
+    unbounded); they wait a few steps without a path each,
     none more than 9 in a row (see :func:`crowdnav.authors.run_episode`), so
     no cap on such waits would shorten them without changing a result.
     """
