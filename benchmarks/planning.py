@@ -11,8 +11,10 @@ Everything on one core (no joblib workers), in one run.  Three Markdown tables:
    (a fitted predictor; the evaluator builds the forecast table itself), with
    the table built by hand, on a table built before, and with the predictor
    asked at every step; against two plain Python loops -- the authors' own
-   robot and planner (``crowdnav.authors.replay_robot``, their "cuddly"
-   robot: perfect next-step obstacles in its 8-neighbourhood), and
+   robot and planner (``crowdnav.authors.replay_robot`` with their readable
+   D* Lite, ``planner=AuthorsDStar``, their "cuddly" robot: perfect
+   next-step obstacles in its 8-neighbourhood; the compiled planner the
+   authors' loop now runs is timed beside it), and
    ``plain_loop.py``, crowdnav's protocol written with dicts and sets and the
    same planner, whose records must equal the evaluator's.  Set-up (data
    tables, forecasts) is counted with each; the ratio to the authors' loop
@@ -29,6 +31,7 @@ and its load.
 import argparse
 import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -36,6 +39,7 @@ from pathlib import Path
 import pandas as pd
 
 from crowdnav import experiment
+from crowdnav.authors.dstar import AuthorsDStar
 from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.policies.dstar_lite import replanning_trace
@@ -65,6 +69,28 @@ def best_of(repeat, runs):
     return out, best
 
 
+FIRST_CALL = """
+import sys, time
+from crowdnav import experiment
+from crowdnav.evaluate import evaluate
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.predictors import Perfect
+scene = experiment.load_scene()
+episodes = experiment.episodes_by_name("authors", scene, int(sys.argv[1]), 0)
+start = time.perf_counter()
+evaluate(DStarLitePolicy(Perfect().fit(scene.trajectories), horizon=1), scene, episodes, n_jobs=1)
+print(time.perf_counter() - start)
+"""
+
+
+def first_call_seconds(n: int) -> float:
+    """The call's seconds in a fresh Python process (its imports and data loading not
+    counted): what a user's first evaluation costs."""
+    out = subprocess.run([sys.executable, "-c", FIRST_CALL, str(n)], capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def against_plain_loops(scene, n, repeat):
     from crowdnav import authors
 
@@ -74,9 +100,13 @@ def against_plain_loops(scene, n, repeat):
         return evaluate(DStarLitePolicy(Perfect().fit(scene.trajectories), horizon=1), scene,
                         episodes, n_jobs=1)
 
-    # First, as a fresh process meets it: the scene's step index, the planner's
-    # neighbour table and the recording's cells are built inside this call.
-    _, cold = timed(call)
+    # As a fresh process meets it: the scene's step index, the planner's neighbour
+    # table and the recording's cells are built inside the call. Best of ``repeat``
+    # fresh processes, as the runs below are best of ``repeat``.
+    colds = [first_call_seconds(n) for _ in range(repeat)]
+    cold = min(colds)
+    print("first calls in fresh processes (s):", " ".join(f"{c:.3f}" for c in colds))
+    _, in_this_process = timed(call)
     perfect = Perfect().fit(scene.trajectories)
     steps = steps_for(episodes, scene, DEFAULT_STEP_CAP)
     # Set-ups measured once each: the authors' crowd is cached after its first load.
@@ -92,13 +122,17 @@ def against_plain_loops(scene, n, repeat):
         "asked": lambda: evaluate(DStarLitePolicy(perfect, 1), scene, episodes,
                                   precompute=False),
         "plain": lambda: plain_loop.run(scene, episodes, walkable, people, ahead, 1),
+        # Their loop as plain Python (the readable planner): the reference of the ratios.
         "authors": lambda: authors.replay_robot("cuddly", 1.0, 0, episodes=range(n),
-                                                split=False),
+                                                split=False, planner=AuthorsDStar),
+        "compiled": lambda: authors.replay_robot("cuddly", 1.0, 0, episodes=range(n),
+                                                 split=False),
     }
     out, loop = best_of(repeat, runs)
     call = out["call"]
     same = (pd.DataFrame(out["plain"], columns=call.columns).equals(call)
-            and all(out[k].equals(call) for k in ("explicit", "lookup", "asked")))
+            and all(out[k].equals(call) for k in ("explicit", "lookup", "asked"))
+            and out["compiled"].equals(out["authors"]))
     rows = [  # label, run, set-up timed apart from the run
         ("crowdnav `evaluate(DStarLitePolicy(Perfect().fit(...), horizon=1), ...)` as called",
          "call", 0.0),
@@ -109,14 +143,16 @@ def against_plain_loops(scene, n, repeat):
          0.0),
         ("plain loop of crowdnav's protocol (`plain_loop.py`, same planner)", "plain",
          setup["table"] + setup["plain"]),
-        ("the authors' robot and D* Lite (`crowdnav.authors`, cuddly)", "authors",
+        ("the authors' robot and D* Lite, plain Python (`crowdnav.authors`, cuddly, "
+         "`planner=AuthorsDStar`)", "authors", setup["authors"]),
+        ("the same, their D* Lite compiled (`crowdnav.authors.dstar_compiled`)", "compiled",
          setup["authors"]),
     ]
     # Conservative: the authors' loop without the loading of its crowd.
     authors_run = loop["authors"]
     print(f"The first {n} of the authors' episodes, horizon 1, open grid, one core, best of "
           f"{repeat} interleaved runs; the records of every crowdnav row and of the plain "
-          f"loop of its protocol identical: {same}")
+          f"loop of its protocol identical, and the authors' two: {same}")
     print()
     print("| run | set-up apart (s) | run (s) | episodes/s, set-up included | "
           "x the authors' loop (its run alone) |")
@@ -129,8 +165,9 @@ def against_plain_loops(scene, n, repeat):
     print(f"The call as a user writes it runs {authors_run / loop['call']:.1f}x as many "
           "episodes per second as the authors' loop: the call with its set-up (the forecast "
           "table is built inside it), the authors' loop without the loading of its crowd. "
-          f"Its first call in the process took {cold:.2f} s ({n / cold:.0f} episodes/s, "
-          f"{authors_run / cold:.1f}x).")
+          f"Its first call in a fresh process took {cold:.2f} s (best of {repeat} processes; "
+          f"{n / cold:.0f} episodes/s, {authors_run / cold:.1f}x); in this process, "
+          f"{in_this_process:.2f} s.")
     return perfect
 
 

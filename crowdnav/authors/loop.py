@@ -43,16 +43,21 @@ class TheirPlanner:
     becomes free of cost, a static obstacle among them unblocked, as in
     their code), the start moves to the robot, this step's obstacles are
     blocked, and a replan that fails is retried on a fresh planner.
+
+    ``planner``: the planner class, :class:`~crowdnav.authors.dstar_compiled.CompiledAuthorsDStar`
+    by default; :class:`~crowdnav.authors.dstar.AuthorsDStar` (the readable one, the
+    same results) runs their loop as plain Python.
     """
 
     def __init__(self, crowd: Crowd, static, obstacles, rs, start, goal, t: int,
-                 max_expansions: int = 8000):
+                 max_expansions: int = 8000, planner=None):
         self.crowd, self.static, self.obstacles, self.rs = crowd, static, obstacles, rs
         self.goal, self.max_expansions = tuple(goal), int(max_expansions)
+        self.make = _compiled_planner() if planner is None else planner
         self.planner, self.previous, _ = self._fresh(tuple(start), t)
 
     def _fresh(self, cell, t: int):
-        planner = _compiled_planner()(cell, self.goal, self.max_expansions)
+        planner = self.make(cell, self.goal, self.max_expansions)
         planner.block_new(self.static)
         blocked = self.obstacles(self.crowd, cell, t, rs=self.rs)
         for c in blocked:
@@ -150,7 +155,7 @@ def drive(crowd: Crowd, planner, start_step: int, start, goal,
 
 def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
                 rs: np.random.RandomState, max_expansions: int = 8000,
-                step_cap: int | None = None) -> dict:
+                step_cap: int | None = None, planner=None) -> dict:
     """One episode of the authors' loop with their planner (:func:`drive` with
     :class:`TheirPlanner`).
 
@@ -172,6 +177,8 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
         See :func:`drive`.  A guard for candidates their generator discarded,
         where the robot may wait for ever; on their 975 episodes the goal is
         always reached.
+    planner : class, optional
+        See :class:`TheirPlanner`.
 
     Returns
     -------
@@ -191,9 +198,9 @@ def run_episode(crowd: Crowd, static, start_step: int, start, goal, obstacles,
     not long waits, and a guard stopping a robot after a wide margin above 3
     such steps would stop none of them.
     """
-    planner = TheirPlanner(crowd, static, obstacles, rs, start, goal, start_step,
-                           max_expansions)
-    return drive(crowd, planner, start_step, start, goal, step_cap)
+    adapter = TheirPlanner(crowd, static, obstacles, rs, start, goal, start_step,
+                           max_expansions, planner)
+    return drive(crowd, adapter, start_step, start, goal, step_cap)
 
 
 def split_collisions(crowd: Crowd, start_step: int, trajectory) -> dict:

@@ -29,7 +29,7 @@ __all__ = ["delay", "replay", "replay_robot", "summary", "timed_replay"]
 
 def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_home=None,
                  max_expansions: int = 8000, skip: int = 0, rs=None,
-                 split: bool = True, progress: bool = False) -> pd.DataFrame:
+                 split: bool = True, progress: bool = False, planner=None) -> pd.DataFrame:
     """Run one of the authors' robots over their episodes, in their protocol.
 
     Parameters
@@ -53,6 +53,10 @@ def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_h
     split : bool, default True
         Add the SR / SP / MRP / held / "at start" split and swaps.
     progress : bool, default False
+    planner : class, optional
+        Their D* Lite: compiled by default, or
+        :class:`~crowdnav.authors.dstar.AuthorsDStar`, the readable one (the
+        same records, as plain Python; ``benchmarks/planning.py`` times it).
 
     Returns
     -------
@@ -81,7 +85,8 @@ def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_h
     for i in tqdm(index, desc=f"{kind} {p:g}", leave=False, disable=not progress):
         e = table.iloc[i]
         result = run_episode(crowd, static, int(e.start_step), (e.start_row, e.start_col),
-                             (e.goal_row, e.goal_col), obstacles, rs, max_expansions)
+                             (e.goal_row, e.goal_col), obstacles, rs, max_expansions,
+                             planner=planner)
         row = {"steps": result["steps"], "collisions": result["collisions"],
                "optimal_steps": int(e.optimal_steps)}
         if split:
