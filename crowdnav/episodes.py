@@ -23,7 +23,7 @@ from crowdnav.cache import atomic_write
 from crowdnav.data import DataError, get_data_home
 from crowdnav.planning.reference import distances_to
 
-__all__ = ["Episode", "EpisodeSet", "gen_paths", "paper_array", "paper_path"]
+__all__ = ["EPISODE_COLUMNS", "Episode", "EpisodeSet", "gen_paths", "paper_array", "paper_path"]
 
 
 class SceneLike(Protocol):
@@ -226,7 +226,7 @@ class EpisodeSet:
                     f"open_grid={int(self.open_grid)}; source={self.source}; "
                     f"episodes={len(self)}\n")
             w = csv.writer(f)
-            w.writerow(_EPISODE_COLUMNS)
+            w.writerow(EPISODE_COLUMNS)
             w.writerows(np.column_stack([self.start_step, self.start, self.goal,
                                          self.optimal_steps]).tolist())
         return path
@@ -259,10 +259,10 @@ class EpisodeSet:
                             "line '# crowdnav episodes; seed=...', which EpisodeSet.save writes)",
                             path)
         meta = _episode_meta(path, lines[0])
-        if len(lines) < 2 or lines[1].strip() != ",".join(_EPISODE_COLUMNS):
+        if len(lines) < 2 or lines[1].strip() != ",".join(EPISODE_COLUMNS):
             got = lines[1] if len(lines) > 1 else "nothing"
             raise DataError(f"{path}, line 2: expected the column line "
-                            f"'{','.join(_EPISODE_COLUMNS)}', got {got[:80]!r}", path)
+                            f"'{','.join(EPISODE_COLUMNS)}', got {got[:80]!r}", path)
         values = []
         for line, row in enumerate(csv.reader(lines[2:]), start=3):
             if not row:
@@ -295,8 +295,8 @@ class EpisodeSet:
                    {"file": str(path)})
 
 
-_EPISODE_COLUMNS = ("start_step", "start_row", "start_col", "goal_row", "goal_col",
-                    "optimal_steps")
+EPISODE_COLUMNS = ("start_step", "start_row", "start_col", "goal_row", "goal_col",
+                   "optimal_steps")
 
 
 def _episode_meta(path, header: str) -> dict:

@@ -22,8 +22,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from crowdnav import cache, data, experiment, features, splits
+from crowdnav import cache, data, features, splits
 from crowdnav.cache import write_text
+from crowdnav.models import forest_path
 from crowdnav.predictors.random_forest import RandomForest, tune
 
 __all__ = ["SCALES", "TUNING_DIR", "best_params", "fit_all", "fitted_forest",
@@ -152,17 +153,17 @@ def fitted_forest(name: str, train, params: dict, smoke: bool = False, seed: int
     A lock on the model file makes a second caller (notebook 03 while the
     background job fits it) wait, then load.
     """
-    path = experiment.forest_path(name, smoke)
+    path = forest_path(name, smoke)
     wanted = {"n_windows": len(train), "annotation_digest": digest,
               "params": RandomForest(seed=seed, **params).model_params()}
-    with cache.lock(path.with_suffix(".lock")):
-        try:
-            return RandomForest.load(path, n_jobs=n_jobs, expect=wanted)
-        except (FileNotFoundError, ValueError):
-            fitted = RandomForest(seed=seed, n_jobs=n_jobs, **params).fit_windows(
-                train, digest=digest)
-            fitted.save(path)
-            return fitted
+
+    def fit():
+        fitted = RandomForest(seed=seed, n_jobs=n_jobs, **params).fit_windows(train,
+                                                                              digest=digest)
+        fitted.save(path)
+        return fitted
+
+    return cache.cached(path, lambda p: RandomForest.load(p, n_jobs=n_jobs, expect=wanted), fit)
 
 
 def fit_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:

@@ -384,7 +384,8 @@ def simulator_records(scene, episode_sets: dict, forecasts: dict, records: dict 
                   and PAPER_ROBOTS[robot].predictor is None):
                 out[(rung, robot)] = out[(rung - 1, robot)]
         todo = {robot: p for robot, p in policies.items() if (rung, robot) not in out}
-        ran = results.run(todo, scene, episode_sets[set_name], n_jobs=n_jobs, seed=seed)
+        ran = results.run(todo, scene, episode_sets[set_name], n_jobs=n_jobs, seed=seed,
+                          step_cap=protocol.step_cap)
         out.update({(rung, robot): recs for robot, recs in ran.items()})
     return out
 

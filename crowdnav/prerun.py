@@ -24,7 +24,7 @@ import re
 import numpy as np
 
 from crowdnav import cache, data, experiment, pinned
-from crowdnav.cache import load_or_rebuild, load_pickle, save_pickle
+from crowdnav.cache import load_pickle, save_pickle
 from crowdnav.data import get_data_home
 from crowdnav.evaluate import evaluate, saved_records
 from crowdnav.policies import DStarLitePolicy
@@ -117,8 +117,7 @@ def _kept(path, key: dict, make):
         save_pickle({"key": key, "value": value}, path)
         return value
 
-    with cache.lock(path.with_suffix(".lock")):
-        return load_or_rebuild(path, load, run, expected=(FileNotFoundError, ValueError))
+    return cache.cached(path, load, run)
 
 
 def forecasts(name: str, predictor, scene, steps, smoke: bool = False):

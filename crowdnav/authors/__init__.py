@@ -65,7 +65,7 @@ from crowdnav.authors.loop import (
     run_episode,
     split_collisions,
 )
-from crowdnav.authors.replay import delay, replay, replay_robot, summary, timed_replay
+from crowdnav.authors.replay import delay, replay, replay_robot, summary
 from crowdnav.authors.robots import (
     PAPER_ROBOTS,
     PaperRobot,
@@ -84,5 +84,5 @@ __all__ = [
     "bully_obstacles", "data_digest", "delay", "derive_obstacle_grid", "drive",
     "dummy_obstacles", "episodes", "forecast_obstacles", "generator_candidates", "load_crowd",
     "obstacle_grid", "obstacle_rule", "paper_values", "published", "replay", "replay_robot", "ring",
-    "run_episode", "split_collisions", "static_cells", "summary", "timed_replay",
+    "run_episode", "split_collisions", "static_cells", "summary",
 ]

@@ -14,9 +14,9 @@ that :func:`crowdnav.authors.replay` regenerates their ``results.npy`` exactly:
   and from the start, and that may cycle (:class:`PathCycleError`).
 
 This is the version to read.  The authors' loop runs the same search compiled
-(:class:`crowdnav.authors.dstar_compiled.CompiledAuthorsDStar`, a tenth of the
-processor time); a test drives both through random changes and compares every
-result.  crowdnav's own D* Lite (bounded, unit costs, no cap) is
+(:class:`crowdnav.authors.dstar_compiled.CompiledAuthorsDStar`, a fifth of the
+processor time or less); a test drives both through random changes and compares
+every result.  crowdnav's own D* Lite (bounded, unit costs, no cap) is
 :class:`crowdnav.planning.DStarLite`.
 """
 
@@ -161,45 +161,25 @@ class AuthorsDStar:
         return stored is not None and _close(entry.k1 + 1193 * entry.k2, stored)
 
     def _update_vertex(self, u):
-        # rhs, g, _close, _new_cell and _insert written out: this runs for every
-        # predecessor of every expanded cell, most of a replan's time.  The same
-        # values in the same order as the methods (the replay of results.npy is
-        # exact, tests/test_authors.py).
         info, goal = self.info, self.goal
-        here = info.get(u)
         if u != goal:
             best = INF
+            here = info.get(u)
             if here is None or here[2] >= 0:  # a blocked cell has no successors
                 r, c = u
                 cost = 1 if here is None else here[2]
-                gr, gc = goal
                 for (dr, dc), length in _STEPS:
                     s = (r + dr, c + dc)
                     there = info.get(s)
-                    if there is not None:
-                        value = there[0] + length * cost
-                    else:  # heuristic(s, goal), inlined
-                        hr, hc = s[0] - gr, s[1] - gc
-                        hr, hc = (-hr if hr < 0 else hr), (-hc if hc < 0 else hc)
-                        value = (_DIAGONAL_EXTRA * hc + hr if hr > hc
-                                 else _DIAGONAL_EXTRA * hr + hc) + length * cost
+                    value = (there[0] if there is not None else heuristic(s, goal)) \
+                        + length * cost
                     if value < best:
                         best = value
-            rhs = here[1] if here is not None else heuristic(u, goal)
-            if not ((rhs == INF and best == INF) or abs(rhs - best) < 1e-5):
-                if here is None:
-                    h = heuristic(u, goal)
-                    here = info[u] = [h, h, 1.0]
-                here[1] = best
-            rhs = here[1] if here is not None else heuristic(u, goal)
-        else:
-            rhs = 0.0
-        g = here[0] if here is not None else heuristic(u, goal)
-        if not ((g == INF and rhs == INF) or abs(g - rhs) < 1e-5):
-            val = g if g < rhs else rhs  # min(rhs, g)
-            entry = _Entry(val + heuristic(u, self.start) + self.k_m, val, u)
-            self.open_hash[u] = entry.k1 + 1193 * entry.k2
-            heapq.heappush(self.heap, entry)
+            if not _close(self.rhs(u), best):
+                self._new_cell(u)
+                info[u][1] = best
+        if not _close(self.g(u), self.rhs(u)):
+            self._insert(u)
 
     def update_cell(self, cell, cost: float):
         """Set a cell's cost (negative = blocked); start and goal are ignored."""
@@ -254,67 +234,39 @@ class AuthorsDStar:
         if not self.heap:
             return 1
         self._last_is_start = False
-        # The methods' bodies written out (g, rhs, _key, _valid, _set_g,
-        # _predecessors): the same values compared in the same order.
-        info, open_hash, heap, heappop = self.info, self.open_hash, self.heap, heapq.heappop
-        start, goal, k_m = self.start, self.goal, self.k_m
-        start_h = heuristic(start, start)
+        start = self.start
+        start_key = self._key(start)
         k = 0
-        while True:
-            here = info.get(start)
-            g_start = here[0] if here is not None else heuristic(start, goal)
-            rhs_start = 0.0 if start == goal else (
-                here[1] if here is not None else heuristic(start, goal))
-            val = g_start if g_start < rhs_start else rhs_start  # min(rhs, g)
-            start_key = _Entry(val + start_h + k_m, val, start)
-            inconsistent = rhs_start != g_start
-            if not ((heap and heap[0] < start_key) or inconsistent):
-                return 0
+        heap, heappop = self.heap, heapq.heappop
+        while (heap and heap[0] < start_key) or self.rhs(start) != self.g(start):
             if k > self.max_expansions:
                 return -1
             k += 1
+            inconsistent = self.rhs(start) != self.g(start)
             while True:
                 if not heap:
                     return 1
                 entry = heappop(heap)
-                stored = open_hash.get(entry.cell)
-                if stored is None:
-                    continue
-                x = entry.k1 + 1193 * entry.k2
-                if not ((x == INF and stored == INF) or abs(x - stored) < 1e-5):
+                if not self._valid(entry):
                     continue
                 if not entry < start_key and not inconsistent:
                     return 2
                 break
             u = entry.cell
-            del open_hash[u]
-            here = info.get(u)
-            h_goal = heuristic(u, goal) if here is None else 0.0  # read only when unknown
-            g_u = here[0] if here is not None else h_goal
-            rhs_u = 0.0 if u == goal else (here[1] if here is not None else h_goal)
-            val = g_u if g_u < rhs_u else rhs_u
-            key = _Entry(val + heuristic(u, start) + k_m, val, u)
-            if entry < key:
-                open_hash[u] = key.k1 + 1193 * key.k2
-                heapq.heappush(heap, key)
-                continue
-            if here is None:
-                here = info[u] = [h_goal, h_goal, 1.0]
-            r, c = u
-            neighbours = [(r + dr, c + dc) for dr, dc in _NEIGHBOURS]
-            if g_u > rhs_u:
-                here[0] = rhs_u
-                for v in neighbours:
-                    there = info.get(v)
-                    if there is None or there[2] >= 0:  # not blocked: a predecessor
-                        self._update_vertex(v)
+            del self.open_hash[u]
+            if entry < self._key(u):
+                self._insert(u)
+            elif self.g(u) > self.rhs(u):
+                self._set_g(u, self.rhs(u))
+                for v in self._predecessors(u):
+                    self._update_vertex(v)
             else:
-                here[0] = INF
-                for v in neighbours:
-                    there = info.get(v)
-                    if there is None or there[2] >= 0:
-                        self._update_vertex(v)
+                self._set_g(u, INF)
+                for v in self._predecessors(u):
+                    self._update_vertex(v)
                 self._update_vertex(u)
+            start_key = self._key(start)
+        return 0
 
     def replan(self) -> bool:
         """Search, then extract the path into :attr:`path`.

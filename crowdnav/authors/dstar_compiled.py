@@ -1,5 +1,5 @@
 """The authors' D* Lite compiled with numba: :class:`crowdnav.authors.dstar.AuthorsDStar`,
-step for step, at a tenth of its processor time.
+step for step, at a fifth of its processor time or less.
 
 Their planner is most of the processor time of a full ``crowdnav reproduce``: the authors'
 loop runs it on the 975 episodes at seven rungs and on the 2,772 candidates of their episode
@@ -52,13 +52,12 @@ def _key(cell) -> int:
     return ((r + _OFFSET) << 21) | (c + _OFFSET)
 
 
-def _cell(key: int) -> tuple[int, int]:
-    return (key >> 21) - _OFFSET, (key & _MASK) - _OFFSET
-
-
 @njit(cache=True)
 def _rc(key):
     return (key >> 21) - _OFFSET, (key & _MASK) - _OFFSET
+
+
+_cell = _rc.py_func  # the same decoding in Python, without a dispatch per cell
 
 
 @njit(cache=True)

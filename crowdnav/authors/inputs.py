@@ -24,7 +24,7 @@ import pandas as pd
 
 from crowdnav import grid
 from crowdnav.data import DataError, get_data_home, load_grand_central
-from crowdnav.episodes import gen_paths, paper_array
+from crowdnav.episodes import EPISODE_COLUMNS, gen_paths, paper_array
 
 __all__ = ["EPISODE_COLUMNS", "GENERATOR_TRIALS", "ROWS", "Crowd", "authors_cells",
            "data_digest", "derive_obstacle_grid", "episodes", "generator_candidates",
@@ -34,8 +34,6 @@ ROWS = ("cuddly", "dummy", "bully 0.2", "bully 0.4", "bully 0.8", "bully 0.9", "
 """The seven robots of ``results.npy``, in its row order (rows ``2k, 2k+1`` =
 steps, collisions of robot ``k``)."""
 
-EPISODE_COLUMNS = ["start_step", "start_row", "start_col", "goal_row", "goal_col",
-                   "optimal_steps"]
 STEP_PX = 30
 
 

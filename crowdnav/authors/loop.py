@@ -6,9 +6,9 @@ the step), ask the planner for the next cell given this step's obstacles,
 move there or stay.  The planner is an adapter:
 
 * :class:`TheirPlanner`: the authors' D* Lite (:mod:`crowdnav.authors.dstar`,
-  run compiled by :mod:`crowdnav.authors.dstar_compiled`) as their code drives it --
-  previous obstacles set to cost 0, a fresh
-  planner when a replan fails; with it the loop regenerates ``results.npy``;
+  run compiled by :mod:`crowdnav.authors.dstar_compiled`) as their code drives
+  it -- previous obstacles set to cost 0, a fresh planner when a replan fails;
+  with it the loop regenerates ``results.npy``;
 * :class:`OwnPlanner`: crowdnav's :class:`crowdnav.planning.DStarLite` on a
   bounded grid, unblocked cells free again.
 

@@ -12,7 +12,6 @@ V-B, eq. for D).
 from __future__ import annotations
 
 import functools
-import time
 
 import numpy as np
 import pandas as pd
@@ -24,7 +23,7 @@ from crowdnav.authors.loop import SPLIT, run_episode, split_collisions
 from crowdnav.authors.robots import obstacle_rule
 from crowdnav.data import get_data_home
 
-__all__ = ["delay", "replay", "replay_robot", "summary", "timed_replay"]
+__all__ = ["delay", "replay", "replay_robot", "summary"]
 
 
 def replay_robot(kind: str, p: float = 1.0, seed: int = 0, episodes=None, data_home=None,
@@ -196,11 +195,3 @@ def summary(records) -> dict:
     out = {"delay (%)": delay(records), "collisions": int(records["collisions"].sum())}
     out.update({k: int(records[k].sum()) for k in (*SPLIT, "swaps") if k in records})
     return out
-
-
-def timed_replay(row: str, data_home=None) -> tuple[pd.DataFrame, float]:
-    """:func:`replay` and the seconds it took (uncached rows it depends on
-    included)."""
-    t0 = time.perf_counter()
-    out = replay(row, data_home)
-    return out, time.perf_counter() - t0
