@@ -92,7 +92,7 @@ def test_every_figure_a_notebook_saves_is_on_its_page(site):
 
 def test_the_glossary_shows_its_figure_and_the_exercises_fold_their_solutions(site):
     glossary = [ref for tag, _, ref in _refs(site / "docs" / "glossary.html") if tag == "img"]
-    assert any("fig7_collision_types" in ref for ref in glossary)
+    assert any("fig8_collision_types" in ref for ref in glossary)
     exercises = (site / "docs" / "exercises.html").read_text()
     n = len(re.findall(r"^### \d\d\.\d$", (ROOT / "docs" / "exercises.md").read_text(), re.M))
     assert exercises.count('class="exercise admonition"') == n

@@ -29,8 +29,8 @@ def set_in_notebooks() -> dict[str, list[str]]:
 
 
 @pytest.mark.parametrize("notebook, names", list(set_in_notebooks().items()))
-def test_every_notebook_ends_with_two_or_three_exercises_that_have_solutions(notebook, names):
-    assert 2 <= len(names) <= 3, f"{notebook} sets {len(names)} exercises, not 2 or 3"
+def test_every_notebook_ends_with_two_to_four_exercises_that_have_solutions(notebook, names):
+    assert 2 <= len(names) <= 4, f"{notebook} sets {len(names)} exercises, not 2 to 4"
     missing = [n for n in names if n not in solutions()]
     assert not missing, f"{notebook} sets exercises {missing} with no solution in {EXERCISES}"
     assert all(n.startswith(notebook[:2]) for n in names)

@@ -86,7 +86,7 @@ def test_a_smoke_run_is_not_published(tmp_path):
 def test_the_written_files_are_read_from_the_real_notebooks():
     nb = json.loads((ROOT / "notebooks" / "04_planning.ipynb").read_text())
     files = publish.written_files(nb)
-    assert "fig7_collision_types.png" in files and "04_held_out_summary.csv" in files
+    assert "fig8_collision_types.png" in files and "04_held_out_summary.csv" in files
 
 
 def test_the_published_notebooks_agree_with_figures():

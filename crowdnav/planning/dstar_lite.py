@@ -56,6 +56,8 @@ class DStarLite:
     expansions : int
         Vertices expanded (popped and made consistent or underconsistent)
         since construction; compare runs by differences.
+    last_expanded : (int, int) or None
+        The cell expanded last by :meth:`compute`.
     """
 
     def __init__(self, walkable, start, goal):
@@ -85,6 +87,7 @@ class DStarLite:
         self._generation = 0
         self._last_descent: tuple[int, list[int]] = (-1, [])
         self.expansions = 0
+        self.last_expanded: tuple[int, int] | None = None
         self._rhs[self._goal] = 0.0
         self._push(self._goal, (self._h(self._start, self._goal), 0.0))
 
@@ -153,8 +156,19 @@ class DStarLite:
         return best
 
     # ------------------------------------------------------------------ API
-    def compute(self) -> None:
-        """ComputeShortestPath: repair the search until the start is consistent.
+    def compute(self, max_expansions: int | None = None) -> None:
+        """ComputeShortestPath (Koenig & Likhachev, Fig. 4): repair the search
+        until no queued key is below the start's and the start is not
+        underconsistent (``rhs(start) <= g(start)``, the optimised stopping test).
+
+        Parameters
+        ----------
+        max_expansions : int, optional
+            Stop after this many expansions, to be resumed by the next call
+            (the walk-through steps through a search one pop at a time; the
+            search state lives in the planner, so stopping and resuming does
+            the same pops as one call).  The last expanded cell is kept in
+            :attr:`last_expanded`.
 
         The queue handling, the key and the vertex update are written out
         in the loop (local names, no method calls): this loop is most of an
@@ -168,7 +182,9 @@ class DStarLite:
         start, goal, km = self._start, self._goal, self._km
         r0, c0 = rc[start]
         expansions = 0
-        while True:
+        limit = INF if max_expansions is None else max_expansions
+        last = -1
+        while expansions < limit:
             # The best live entry; stale ones (superseded keys) are dropped.
             while queue:
                 k1, k2, u = queue[0]
@@ -193,6 +209,7 @@ class DStarLite:
             pop(queue)
             del keys[u]
             expansions += 1
+            last = u
             if gu > ru:
                 g[u] = gu = ru
                 if not passable[u]:
@@ -222,6 +239,7 @@ class DStarLite:
         self.expansions += expansions
         if expansions:
             self._generation += 1
+            self.last_expanded = self._cell(last)
 
     def set_blocked(self, cells, blocked: bool) -> None:
         """Mark cells blocked (or free again); edges into and out of them change."""

@@ -17,6 +17,7 @@ from crowdnav.plotting.diagrams import (
     collision_diagram,
     collision_types,
     continuous_to_grid,
+    dstar_legend,
     dstar_state,
     network_diagram,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "draw_grid",
     "draw_mask",
     "draw_paths",
+    "dstar_legend",
     "dstar_state",
     "feature_panels",
     "figures_dir",

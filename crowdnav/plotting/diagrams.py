@@ -15,6 +15,7 @@ __all__ = [
     "collision_diagram",
     "collision_types",
     "continuous_to_grid",
+    "dstar_legend",
     "dstar_state",
     "network_diagram",
 ]
@@ -60,6 +61,15 @@ COLLISION_CASES = {
 }
 """One configuration per collision type of :func:`crowdnav.sim.classify_collisions`."""
 
+COLLISION_WORDS = {
+    "SR": "robot stays,\npedestrian steps in",
+    "SP": "robot steps onto\na standing pedestrian",
+    "MRP": "both move\ninto one cell",
+    "held": "both stay\nin one cell",
+    "swaps": "they trade cells\n(none shared at t+1)",
+}
+"""What happens in each panel of :func:`collision_types`, in words."""
+
 
 def collision_types(cases: dict | None = None):
     """The paper's Fig. 8 with crowdnav's two additions: one panel per
@@ -82,7 +92,10 @@ def collision_types(cases: dict | None = None):
         hits = sim.classify_collisions(rb, ra, np.array([1]), np.array([pb]), np.array([1]),
                                        np.array([pa]))
         found = [k for k, v in hits._asdict().items() if v] or ["nothing"]
-        collision_diagram(ax, rb, ra, pb, pa, title=f"{name}: counted as {', '.join(found)}")
+        # The situation in words; the simulator's verdict under it, so that the
+        # figure cannot drift from crowdnav.sim.
+        collision_diagram(ax, rb, ra, pb, pa, title=f"{COLLISION_WORDS.get(name, name)}\n"
+                                                    f"sim: {', '.join(found)}")
     handles = [Patch(fc=COLORS["robot"], alpha=0.8, label="robot at t+1"),
                Patch(fill=False, ec=COLORS["robot"], ls="--", lw=2, label="robot at t"),
                Patch(fc=COLORS["pedestrian"], alpha=0.8, label="pedestrian at t+1"),
@@ -94,10 +107,11 @@ def collision_types(cases: dict | None = None):
 
 
 def dstar_state(ax, state: dict, walkable, start, goal, path=(), blocked=(), changed=(),
-                title: str = ""):
+                title: str = "", robot=None):
     """One moment of a D* Lite search on a small grid: each cell shows ``g``
     (top) and ``rhs`` (bottom), the cells in the queue are shaded, the
-    blocked cells crossed, the repaired cells outlined and the path drawn.
+    blocked cells crossed, the repaired cells outlined and the path drawn
+    (:func:`dstar_legend` explains the marks).
 
     Parameters
     ----------
@@ -107,6 +121,8 @@ def dstar_state(ax, state: dict, walkable, start, goal, path=(), blocked=(), cha
     walkable : ndarray of bool
     start, goal : (int, int)
     path, blocked, changed : sequences of (int, int)
+    robot : (int, int), optional
+        Where the robot stands now, when it has left ``start`` (marked R).
     """
     walkable = np.asarray(walkable, bool)
     rows, cols = walkable.shape
@@ -133,6 +149,8 @@ def dstar_state(ax, state: dict, walkable, start, goal, path=(), blocked=(), cha
         ax.plot(p[:, 1], p[:, 0], "-", color=COLORS["pedestrian"], lw=2, alpha=0.6)
     ax.text(start[1] + 0.08, start[0] + 0.2, "S", color=COLORS["robot"], fontweight="bold")
     ax.text(goal[1] + 0.08, goal[0] + 0.2, "G", color=COLORS["goal"], fontweight="bold")
+    if robot is not None and tuple(robot) != tuple(start):
+        ax.text(robot[1] + 0.08, robot[0] + 0.2, "R", color=COLORS["robot"], fontweight="bold")
     for k in range(rows + 1):
         ax.plot([0, cols], [k, k], color="0.8", lw=0.6)
     for k in range(cols + 1):
@@ -144,6 +162,20 @@ def dstar_state(ax, state: dict, walkable, start, goal, path=(), blocked=(), cha
     ax.set_yticks(np.arange(rows) + 0.5, range(rows), fontsize=7)
     ax.set(xlabel="column", ylabel="row", title=title)
     return ax
+
+
+def dstar_legend(fig, ncol: int = 6):
+    """The legend of :func:`dstar_state` panels, under the figure."""
+    handles = [Patch(fc=COLORS["obstacle"], label="wall (not walkable)"),
+               Patch(fc=COLORS["prediction"], alpha=0.3, label="in the queue (g != rhs)"),
+               Line2D([], [], color=COLORS["robot"], marker="x", ls="", markersize=9, mew=2,
+                      label="blocked by a pedestrian"),
+               Patch(fill=False, ec=COLORS["goal"], lw=2, label="g changed in the repair"),
+               Line2D([], [], color=COLORS["pedestrian"], lw=2, alpha=0.6, label="path"),
+               Patch(fill=False, ec="none", label="in a cell: g (top), rhs (bottom)")]
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8,
+               bbox_to_anchor=(0.5, -0.02), frameon=False)
+    return fig
 
 
 def network_diagram(ax, layers, title: str = ""):
