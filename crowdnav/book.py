@@ -44,6 +44,9 @@ sphinx:
     nb_ipywidgets_js: {}
     html_js_files: []
     suppress_warnings: ["myst.header", "myst.xref_missing", "misc.highlighting_failure"]
+    # A mode from the start: with none, the theme logs an error on a first visit.
+    html_context:
+      default_mode: light
 html:
   use_repository_button: false
   use_issues_button: false
@@ -74,6 +77,21 @@ def exercises_myst(text: str) -> str:
 # matplotlib's animation player links Font Awesome 4 from a CDN; the theme ships
 # Font Awesome itself, which draws the same icon classes, so the link goes.
 _CDN_STYLESHEET = re.compile(r'<link rel="stylesheet"\s+href="https?://[^"]+"\s*/?>')
+
+
+# sphinx-thebe adds its inline configuration script twice to every page under
+# Jupyter Book 1 (the theme sets it up again), and the second `const` is a
+# SyntaxError in the browser's console; the first copy is kept.
+_THEBE_CONFIG = re.compile(r'[ \t]*<script>const THEBE_JS_URL = [^<]*</script>\n?')
+
+
+def _one_thebe_config(text: str) -> str:
+    """A built page with sphinx-thebe's configuration script once."""
+    seen = []
+    def keep_first(match):
+        seen.append(match)
+        return match.group(0) if len(seen) == 1 else ""
+    return _THEBE_CONFIG.sub(keep_first, text)
 
 
 def _offline(text: str) -> str:
@@ -172,6 +190,8 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
         if done.returncode != 0 or not (html / "index.html").is_file():
             tail = log.read_text().strip().splitlines()[-15:]
             raise ValueError("the book build failed:\n" + "\n".join(tail))
+        for page in html.rglob("*.html"):
+            page.write_text(_one_thebe_config(page.read_text()))
         # Replace the previous site only once the new one is complete.
         staged = output.with_name(f".{output.name}.new")
         shutil.rmtree(staged, ignore_errors=True)

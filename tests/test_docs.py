@@ -11,8 +11,11 @@ ROOT = Path(__file__).resolve().parents[1]
 TOP = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith("."))
 # A path inside the repository ("docs/design.md", "crowdnav/sim.py") or a
 # document named bare ("DESIGN.md", "README.md").
-PLACEHOLDERS = {"NAME", "NN", "X"}
-CITATION = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)*[\w.-]+\.(?:md|py|ipynb|cfg|toml|lock|sh))\b")
+PLACEHOLDERS = {"NAME", "NN", "X", "ROBOT_learning_rates"}
+# Figures and tables too ("figures/fig8_collision_types.png"): renamed files leave no
+# stale reference behind.
+CITATION = re.compile(
+    r"(?<![\w/.-])((?:[\w.-]+/)*[\w.-]+\.(?:md|py|ipynb|cfg|toml|lock|sh|png|csv))\b")
 
 
 def _texts():
@@ -30,6 +33,7 @@ def cited_but_missing(text: str) -> list[str]:
     """The repository files ``text`` cites that do not exist."""
     missing = []
     for name in CITATION.findall(text):
+        name = re.sub(r"^(\.\./)+", "", name)  # a document's relative link into the repository
         if Path(name).stem in PLACEHOLDERS:
             continue  # "figures/NAME.md": a pattern, not a file
         if "/" in name:
@@ -50,6 +54,9 @@ def test_the_check_catches_a_missing_document():
                                                                      "docs/nothing.md"]
     assert cited_but_missing("see docs/design.md, README.md and crowdnav/sim.py") == []
     assert cited_but_missing("their d_star/d_star.py; your my_methods.py") == []
+    assert cited_but_missing("![Fig. 8](../figures/fig7_collision_types.png)") == [
+        "figures/fig7_collision_types.png"]  # the name before the figures took the paper's
+    assert cited_but_missing("![Fig. 8](../figures/fig8_collision_types.png)") == []
 
 
 @pytest.mark.parametrize("path, text", list(_texts()), ids=lambda v: getattr(v, "name", ""))
