@@ -44,12 +44,20 @@ from crowdnav.plotting.scene import (
     feature_panels,
     show_frame,
 )
-from crowdnav.plotting.style import COLORS, STYLE, subplots, use_style
+from crowdnav.plotting.style import (
+    COLORS,
+    PREDICTOR_COLORS,
+    STYLE,
+    predictor_color,
+    subplots,
+    use_style,
+)
 from crowdnav.plotting.training import cnn_learning_curves, seed_learning_curves
 
 __all__ = [
     "COLLISION_CASES",
     "COLORS",
+    "PREDICTOR_COLORS",
     "STYLE",
     "animate_episode",
     "animation_html",
@@ -68,6 +76,7 @@ __all__ = [
     "horizon_lines",
     "ladder_lines",
     "network_diagram",
+    "predictor_color",
     "quality_vs_navigation",
     "results_bars",
     "save_table",

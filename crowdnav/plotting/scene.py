@@ -10,7 +10,7 @@ from matplotlib import animation
 
 from crowdnav import features, grid
 from crowdnav.data import DataError, get_data_home
-from crowdnav.plotting.style import COLORS, STYLE, subplots
+from crowdnav.plotting.style import COLORS, STYLE, predictor_color, subplots
 
 __all__ = [
     "animate_episode",
@@ -140,7 +140,7 @@ def draw_paths(ax, past, true, predicted: dict, colors: dict | None = None):
         ax.plot(*np.vstack([past[i, -1:], true[i]]).T, "-o", color="black", ms=2, lw=1.2,
                 label="recorded" if i == 0 else None)
     for name, pred in predicted.items():
-        color = colors.get(name) or next(cycle)
+        color = colors.get(name) or predictor_color(name) or next(cycle)
         line, marker = next(styles)
         for i in range(len(past)):
             ax.plot(*np.vstack([past[i, -1:], pred[i]]).T, linestyle=line, marker=marker,

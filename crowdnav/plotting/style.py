@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 
-__all__ = ["COLORS", "STYLE", "subplots", "use_style"]
+__all__ = ["COLORS", "PREDICTOR_COLORS", "STYLE", "predictor_color", "subplots", "use_style"]
 
 
 STYLE = {
@@ -34,6 +34,24 @@ COLORS = {
     "prediction": "#CC79A7",
     "obstacle": "#444444",
 }
+
+PREDICTOR_COLORS = {
+    "Perfect": "#000000",
+    "Baseline": "#999999",
+    "ConstantVelocity": "#E69F00",
+    "RandomForest": "#009E73",
+    "BehaviorCNN": "#CC79A7",
+}
+"""One colour per predictor in every figure, whatever else a figure draws
+(Okabe-Ito; grey for the constant-position Baseline)."""
+
+
+def predictor_color(name: str, default: str | None = None) -> str | None:
+    """The colour of predictor ``name`` (its first word decides: "Baseline (constant
+    position)" is Baseline's, "D* Lite + RandomForest" RandomForest's), else ``default``."""
+    words = name.removeprefix("D* Lite + ").split()
+    return PREDICTOR_COLORS.get(words[0], default) if words else default
+
 
 def use_style() -> None:
     """Apply :data:`STYLE` to matplotlib's rcParams (call once in a notebook)."""
