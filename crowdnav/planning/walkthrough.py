@@ -246,9 +246,7 @@ def story(w: dict) -> dict[str, str]:
         f"{_fmt(km['changed'])}: the heuristic distance it moved. Then a pedestrian closes the "
         f"gap ({', '.join(map(str, w['block']))}). The repair expands "
         f"{w['expansions']['repair']} cells, and the path from the robot grows from "
-        f"{_fmt(costs['before the change'])} to {_fmt(costs['repaired'])} steps "
-        f"({'the way round' if costs['repaired'] > costs['before the change'] else 'as short'}"
-        "): "
+        f"{_fmt(costs['before the change'])} to {_fmt(costs['repaired'])} steps: "
         f"the whole trip takes {_fmt(lengths[1])} steps instead of {_fmt(lengths[0])}.")
     top = stop["top key"]
     stop_text = (
