@@ -16,6 +16,7 @@ from crowdnav.evaluate import evaluate, summarise, summary_line
 from crowdnav.experiment import PREDICTORS
 from crowdnav.parallel import BACKENDS
 from crowdnav.policies import DStarLitePolicy, Policy
+from crowdnav.predictors.base import ExtensionError
 from crowdnav.training import behavior_cnn as cnn_training
 from crowdnav.training import manifest, ppo
 
@@ -161,7 +162,6 @@ def _evaluate(args) -> int:
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
     args.horizon = 5 if args.horizon is None else args.horizon
-    args.radius = 1 if args.radius is None else args.radius
     if not 1 <= args.horizon <= 5:
         raise UsageError(f"--horizon must be 1..5 (steps of prediction), got {args.horizon}")
     if args.n == 0 and args.episodes == "held-out":
@@ -240,10 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     data_help = "data home (default: $CROWDNAV_DATA, else data/)"
     parser.add_argument("--data-home", help=data_help)
+    trace_help = "on an error, the whole stack, not one line"
+    parser.add_argument("--traceback", action="store_true", help=trace_help)
     # Also after the subcommand (`crowdnav reproduce --data-home X`); SUPPRESS
     # keeps a subcommand that was not given the option from resetting it.
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--data-home", default=argparse.SUPPRESS, help=data_help)
+    common.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS,
+                        help=trace_help)
     sub = parser.add_subparsers(dest="command", required=True)
 
     f = sub.add_parser("fetch", parents=[common], help="download and verify the pinned data sets")
@@ -373,7 +377,9 @@ def main(argv=None) -> int:
             break
     try:
         return args.func(args)
-    except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
+    except (DataError, ValueError, FileNotFoundError, ConnectionError, ExtensionError) as err:
+        if getattr(args, "traceback", False):
+            raise
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:

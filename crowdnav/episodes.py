@@ -287,6 +287,13 @@ class EpisodeSet:
             raise DataError(f"{path}: a value does not fit a 64-bit integer", path) from None
         lines_of = [i + 3 for i, row in enumerate(csv.reader(lines[2:])) if row]
         _check_rows(rows, path, "line {line}", scene, lines=lines_of)
+        if meta["window"] is not None:
+            first, stop = meta["window"]
+            outside = np.flatnonzero((rows[:, 0] < first) | (rows[:, 0] >= stop))
+            if len(outside):
+                raise DataError(f"{path}, line {lines_of[outside[0]]}: start step "
+                                f"{rows[outside[0], 0]} lies outside the header's window "
+                                f"{first}:{stop}", path)
         open_grid = meta.get("open_grid") == "1"
         if scene is not None:
             _check_paths(rows, path, "line {line}", scene, open_grid, lines=lines_of)
@@ -320,6 +327,16 @@ def _episode_meta(path, header: str) -> dict:
     except ValueError:
         raise DataError(f"{path}, line 1: seed and episodes must be whole numbers and window "
                         "'first:stop' (whole numbers)", path) from None
+    if meta["seed"] is not None and meta["seed"] < 0:
+        raise DataError(f"{path}, line 1: seed={meta['seed']}; a seed is 0 or more", path)
+    if meta["episodes"] is not None and meta["episodes"] < 1:
+        raise DataError(f"{path}, line 1: episodes={meta['episodes']}; a file holds 1 or more",
+                        path)
+    if meta["window"] is not None and not 0 <= meta["window"][0] < meta["window"][1]:
+        # EpisodeSet.generate draws start steps from first .. stop - 1.
+        raise DataError(f"{path}, line 1: window={meta['window'][0]}:{meta['window'][1]} is "
+                        "empty or ends before it starts (expected first:stop, "
+                        "0 <= first < stop)", path)
     return meta
 
 

@@ -20,6 +20,8 @@ predictor at every step of every episode, only faster.
 from __future__ import annotations
 
 import contextlib
+import sys
+from pathlib import Path
 
 import joblib
 import numpy as np
@@ -27,12 +29,13 @@ import pandas as pd
 from joblib.parallel import get_active_backend
 from tqdm.auto import tqdm
 
-from crowdnav import parallel, stats
+from crowdnav import parallel, provenance, stats
+from crowdnav.predictors.base import ExtensionError, ForecastError, is_extension, one_line
 from crowdnav.predictors.precomputed import episode_steps, tabled
-from crowdnav.sim import DEFAULT_STEP_CAP, run_episode
+from crowdnav.sim import DEFAULT_STEP_CAP, ActionError, run_episode
 
-__all__ = ["bootstrap", "evaluate", "forecasts_once", "saved_records",
-           "summarise", "summary_line"]
+__all__ = ["SEEDS", "bootstrap", "check_arguments", "evaluate", "forecasts_once",
+           "saved_records", "summarise", "summary_line"]
 
 COUNTS = ("SR", "SP", "MRP", "held", "swaps")
 COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeout",
@@ -42,10 +45,69 @@ COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeou
 def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
     out = []
     for i, seed in zip(indices, seeds):
-        record = run_episode(policy, scene, episodes[i], walkable, step_cap,
-                             rng=np.random.default_rng(seed))
+        episode = episodes[i]
+        with _named_failures(policy, int(i), episode.start_step):
+            record = run_episode(policy, scene, episode, walkable, step_cap,
+                                 rng=np.random.default_rng(seed))
         out.append({"episode": int(i), **record})
     return out
+
+
+def _extension_of(policy) -> str | None:
+    """How a line names the code of someone else's that ``policy`` runs, if any."""
+    predictor = getattr(policy, "predictor", None)
+    if is_extension(policy):
+        return f"policy {getattr(policy, 'name', type(policy).__name__)!r}"
+    if is_extension(predictor):
+        return f"predictor {getattr(predictor, 'name', type(predictor).__name__)!r}"
+    return None
+
+
+@contextlib.contextmanager
+def _named_failures(policy, episode: int, start_step: int):
+    """Inside the block (one episode), a failure says in one line which episode
+    and step it stopped at and, for an extension's own exception, whose it was.
+
+    crowdnav's own checks (a forecast or an action that is not one) keep their
+    type and gain the episode; any other exception of an extension, and its
+    ``sys.exit``, become one :class:`~crowdnav.predictors.base.ExtensionError`
+    (its stack chained as the cause); a KeyboardInterrupt is reported and
+    goes on.
+    """
+    where = {"step": int(start_step)}
+    act = policy.act
+    own = "act" in vars(policy)
+
+    def noted(state):
+        where["step"] = int(state.t)
+        return act(state)
+
+    policy.act = noted
+    try:
+        yield
+    except (ForecastError, ActionError, ExtensionError) as err:
+        err.args = (f"episode {episode}: {err}",)
+        raise
+    except KeyboardInterrupt:
+        who = _extension_of(policy) or f"policy {getattr(policy, 'name', '?')!r}"
+        print(f"crowdnav: interrupted in {who}, episode {episode}, step {where['step']}",
+              file=sys.stderr)
+        raise
+    except SystemExit as err:
+        who = _extension_of(policy) or f"policy {getattr(policy, 'name', '?')!r}"
+        raise ExtensionError(f"{who}, episode {episode}, step {where['step']}: called "
+                             f"sys.exit({err.code!r})") from err
+    except Exception as err:
+        who = _extension_of(policy)
+        if who is None:
+            raise
+        raise ExtensionError(f"{who}, episode {episode}, step {where['step']}: "
+                             f"{one_line(err)}") from err
+    finally:
+        if own:
+            policy.act = act
+        else:
+            del policy.act
 
 
 def _local_pool() -> bool:
@@ -129,10 +191,57 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
         optimal_steps, reached, timeout, end_of_recording, SR, SP, MRP,
         held, swaps, refused_moves``.
     """
+    check_arguments(n_jobs=n_jobs, step_cap=step_cap, seed=seed)
     once = forecasts_once(policy, scene, episodes, step_cap) if precompute else \
         contextlib.nullcontext()
     with once:
         return _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend)
+
+
+SEEDS = (0, 2**32 - 1)
+"""The seeds taken: those numpy's legacy ``RandomState`` accepts, which the
+authors' loop seeds (:mod:`crowdnav.authors`)."""
+
+
+def _whole(name: str, value) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be a whole number, got {value!r}")
+    return int(value)
+
+
+def check_arguments(n_jobs=None, step_cap=None, seed=None, seed_max=None) -> None:
+    """Refuse, in one line, arguments of an evaluation that cannot be meant.
+
+    The library's entry points call it (:func:`evaluate` and what runs it,
+    :func:`crowdnav.results.run`, :mod:`crowdnav.prerun`), so that a script
+    is refused as the command line is, before any work.
+
+    Parameters
+    ----------
+    n_jobs : int, optional
+        1 or more workers, or negative as joblib counts (-1: every core); 0 is
+        refused (joblib would fail deep inside, or run nothing).
+    step_cap : int, optional
+        1 or more steps per episode.
+    seed : int, optional
+        0 or more (numpy's ``SeedSequence`` takes any), at most ``seed_max``.
+    seed_max : int, optional
+        :data:`SEEDS`'s end for a seed that also seeds the authors' loop
+        (``crowdnav reproduce``).
+
+    Raises
+    ------
+    ValueError
+    """
+    if n_jobs is not None and _whole("n_jobs", n_jobs) == 0:
+        raise ValueError("n_jobs must be 1 or more, or -1 for every core; got 0")
+    if step_cap is not None and _whole("step_cap", step_cap) <= 0:
+        raise ValueError(f"step_cap must be 1 or more steps per episode, got {step_cap}")
+    if seed is not None and _whole("seed", seed) < 0:
+        raise ValueError(f"seed must be 0 or more, got {seed}")
+    if seed is not None and seed_max is not None and seed > seed_max:
+        raise ValueError(f"seed must be 0..{seed_max} (numpy's RandomState, which seeds the "
+                         f"authors' loop, takes no more), got {seed}")
 
 
 def _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend):
@@ -155,30 +264,54 @@ def _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend
     return pd.DataFrame(records, columns=list(COLUMNS))
 
 
-def saved_records(path, episodes):
-    """Records :func:`evaluate` returned and a notebook saved as CSV, if they are
-    of these ``episodes``; None otherwise (no file, or other episodes).
+def saved_records(path, episodes, expected: dict, what: str | None = None):
+    """Records :func:`evaluate` returned and a notebook saved
+    (:func:`crowdnav.provenance.write_records`), if they are the evaluation
+    ``expected`` describes; None otherwise.
 
-    An evaluation is checked against the episodes by their number, start step
-    and optimal steps; the policy is the caller's to match (same policy, same
-    forecasts, same seed).  Notebook 05 takes notebook 04's held-out D* Lite
-    records this way instead of running the same evaluation again.
+    The provenance the file states (policy, model file, code, episodes, scene,
+    seed, step cap) is compared with ``expected``
+    (:func:`crowdnav.provenance.of` of the evaluation the caller would run),
+    and the rows with the episodes (number, start step, optimal steps).  A
+    file that states no provenance, or other provenance, is not taken: one
+    line on stderr says why, and the caller evaluates again.  Notebook 05
+    takes notebook 04's records this way instead of running the same
+    evaluations again.
+
+    Parameters
+    ----------
+    path : path-like
+    episodes : crowdnav.sim.EpisodeSet
+    expected : dict
+        :func:`crowdnav.provenance.of` of the evaluation wanted.
+    what : str, optional
+        How the line names the evaluation (by default the file's name).
 
     Returns
     -------
     pandas.DataFrame or None
         As :func:`evaluate` returned it (same columns and dtypes).
     """
+    what = what or Path(path).name
     try:
-        records = pd.read_csv(path)
+        records, stated = provenance.read_records(path)
     except FileNotFoundError:
         return None
-    if list(records.columns) != list(COLUMNS) or len(records) != len(episodes):
+    except ValueError as err:
+        provenance.say_recomputed(what, str(err))
         return None
-    same = ((records["episode"].to_numpy() == np.arange(len(episodes))).all()
-            and (records["start_step"].to_numpy() == episodes.start_step).all()
-            and (records["optimal_steps"].to_numpy() == episodes.optimal_steps).all())
-    return records if same else None
+    why = provenance.mismatch(stated, expected)
+    if why is None and (list(records.columns) != list(COLUMNS) or len(records) != len(episodes)
+                        or not ((records["episode"].to_numpy() == np.arange(len(episodes))).all()
+                                and (records["start_step"].to_numpy()
+                                     == episodes.start_step).all()
+                                and (records["optimal_steps"].to_numpy()
+                                     == episodes.optimal_steps).all())):
+        why = "its rows are not of these episodes"
+    if why is not None:
+        provenance.say_recomputed(what, f"{path} {why}")
+        return None
+    return records
 
 
 def summarise(records) -> dict:
@@ -190,8 +323,22 @@ def summarise(records) -> dict:
         ``episodes, delay (%)`` (the paper's), ``mean delay per episode
         (%)`` (over reached episodes with a non-zero optimal length),
         ``success rate, timeouts, end of recording`` and the totals of
-        ``SR, SP, MRP, held, swaps``.
+        ``SR, SP, MRP, held, swaps``.  Of no records (no rows): 0 episodes,
+        NaN rates and delays, zero counts.
+
+    Raises
+    ------
+    ValueError
+        For records that lack a column :func:`evaluate` gives (naming it).
     """
+    if len(records) == 0:
+        return {"episodes": 0, "delay (%)": float("nan"),
+                "mean delay per episode (%)": float("nan"), "success rate": float("nan"),
+                "timeouts": 0, "end of recording": 0, **dict.fromkeys(COUNTS, 0)}
+    missing = [c for c in ("steps", "optimal_steps", "reached", "timeout", "end_of_recording",
+                           *COUNTS) if c not in getattr(records, "columns", ())]
+    if missing:
+        raise ValueError(f"these are not evaluate()'s records: no column {', '.join(missing)}")
     reached = records[records["reached"]]
     optimal = reached["optimal_steps"].sum()
     delay = (reached["steps"].sum() / optimal - 1) * 100 if optimal else float("nan")

@@ -27,7 +27,7 @@ from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
 __all__ = ["PREDICTORS", "episodes_by_name", "extension_class", "held_out_episodes",
-           "load_extension", "load_scene", "make_predictor", "time_split",
+           "load_extension", "load_extensions", "load_scene", "make_predictor", "time_split",
            # Where the notebooks and ``crowdnav reproduce`` have always found them:
            "AUTHORS_LOOP_SIZES", "authors_loops", "cnn_path", "forest_path", "grid_sacadrl"]
 
@@ -42,17 +42,23 @@ def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None
                                progress=progress)
 
 
-def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, radius: int = 1):
+def make_predictor(name: str, scene: Scene, data_home=None, model_path=None,
+                   radius: int | None = None):
     """A fitted predictor by name (see :data:`PREDICTORS`); None for ``"none"``.
 
     ``random-forest`` loads the forest notebook 03 fitted on the time split
     (:func:`forest_path`), ``behavior-cnn`` the pinned network of ``models/``
-    (its sha256 checked), or either ``model_path``.
+    (its sha256 checked), or either ``model_path``.  ``radius`` is the
+    baseline's block radius (default 1); given with another predictor, which
+    has none, it is refused rather than ignored.
     """
+    if radius is not None and name != "baseline":
+        raise ValueError(f"a radius applies only to the baseline predictor; {name!r} has none "
+                         "(leave --radius out)")
     if name == "perfect":
         return Perfect().fit(scene.trajectories)
     if name == "baseline":
-        return Baseline(radius=radius)
+        return Baseline(radius=1 if radius is None else radius)
     if name == "constant-velocity":
         return ConstantVelocity()
     if name == "random-forest":
@@ -87,11 +93,41 @@ def load_extension(spec: str):
     cls = extension_class(spec)
     _pickle_by_value(sys.modules[cls.__module__])
     try:
-        return cls()
-    except (KeyboardInterrupt, SystemExit):
+        extension = cls()
+    except KeyboardInterrupt:
+        print(f"crowdnav: interrupted in {spec}()", file=sys.stderr)
         raise
+    except SystemExit as err:  # an extension does not end crowdnav without a word
+        raise ValueError(f"{spec}() called sys.exit({err.code!r})") from err
     except Exception as err:  # noqa: BLE001 -- the extension's own failure, named
         raise ValueError(f"{spec}() failed: {_one_line(err)}") from err
+    # Its rows carry its module, so that a class named like a built-in ("Perfect")
+    # cannot pass for it.
+    try:
+        extension.name = spec
+    except AttributeError as err:
+        raise ValueError(f"{spec}: its name cannot be set ({_one_line(err)})") from err
+    return extension
+
+
+def load_extensions(specs, taken=()) -> list:
+    """:func:`load_extension` of each of ``specs``, whose row labels (their
+    specs, ``module:ClassName``) must differ from each other and from the
+    labels already ``taken`` (the built-in rows of a table).
+
+    Raises
+    ------
+    ValueError
+        In one line, naming a label given twice or taken.
+    """
+    taken, out = set(taken), []
+    for spec in specs:
+        if spec in taken:
+            raise ValueError(f"{spec}: a row of that name is already in the table; each "
+                             "extension is given once, under a name no built-in row has")
+        taken.add(spec)
+        out.append(load_extension(spec))
+    return out
 
 
 def extension_class(spec: str) -> type:
@@ -110,6 +146,13 @@ def extension_class(spec: str) -> type:
         sys.path.insert(0, os.getcwd())
     try:
         module = importlib.import_module(module_name)
+    except KeyboardInterrupt:
+        print(f"crowdnav: interrupted while importing {module_name!r} for {spec!r}",
+              file=sys.stderr)
+        raise
+    except SystemExit as err:  # an extension does not end crowdnav without a word
+        raise ValueError(f"cannot import {module_name!r} for {spec!r}: importing it called "
+                         f"sys.exit({err.code!r})") from err
     except ImportError as err:
         raise ValueError(f"cannot import {module_name!r} for {spec!r}: {err}") from err
     except SyntaxError as err:

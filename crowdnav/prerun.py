@@ -23,10 +23,10 @@ import re
 
 import numpy as np
 
-from crowdnav import cache, data, experiment, pinned
+from crowdnav import cache, data, experiment, pinned, provenance
 from crowdnav.cache import load_pickle, save_pickle
 from crowdnav.data import get_data_home
-from crowdnav.evaluate import evaluate, saved_records
+from crowdnav.evaluate import check_arguments, evaluate, saved_records
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import precompute
 from crowdnav.predictors.precomputed import steps_for
@@ -35,8 +35,8 @@ from crowdnav.training import manifest
 
 __all__ = ["FORMAT", "ablation_configs", "forecasts", "records", "run_all", "sizes"]
 
-FORMAT = 2
-"""Saved records' format."""
+FORMAT = 3
+"""Saved records' format (3: their key states :func:`crowdnav.provenance.of`)."""
 
 
 def sizes(smoke: bool) -> dict:
@@ -65,14 +65,12 @@ def _digest(*parts) -> str:
     return h.hexdigest()
 
 
-def _key(group: str, name: str, scene, episodes, seed: int, step_cap: int) -> dict:
-    return {"format": FORMAT, "group": group, "name": name,
-            "episodes": _digest(episodes.start_step, episodes.start, episodes.goal,
-                                episodes.optimal_steps),
-            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step),
-                             scene.walkable),
-            "seed": int(seed), "step_cap": int(step_cap), "code": cache.source_digest(),
-            "models": _models_digest()}
+def _key(group: str, name: str, policy, scene, episodes, seed: int, step_cap: int) -> dict:
+    """What a kept record states it was made of: :func:`crowdnav.provenance.of`
+    (policy, model file, code, episodes, scene, seed, step cap), its group and
+    name, and the pinned models' MANIFEST."""
+    return {**provenance.of(policy, scene, episodes, seed, step_cap), "records": FORMAT,
+            "group": group, "name": name, "models": _models_digest()}
 
 
 def _path(group: str, name: str, smoke: bool):
@@ -91,9 +89,10 @@ def records(group: str, name: str, policy, scene, episodes, smoke: bool = False,
     job evaluates it) wait, then load.  With ``keep`` False (a policy trained in
     this run, which the pinned models do not name) it is only evaluated.
     """
+    check_arguments(n_jobs=n_jobs, step_cap=step_cap, seed=seed)  # kept or not, refused alike
     if not keep:
         return evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
-    key = _key(group, name, scene, episodes, seed, step_cap)
+    key = _key(group, name, policy, scene, episodes, seed, step_cap)
     return _kept(_path(group, name, smoke), key, lambda: evaluate(
         policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed))
 
@@ -108,8 +107,11 @@ def _kept(path, key: dict, make):
     ``path`` holds what was made under the same key."""
     def load(p):
         saved = load_pickle(p)
-        if not isinstance(saved, dict) or saved.get("key") != key:
-            raise ValueError("made of other episodes, steps, code, models or data")
+        stated = saved.get("key") if isinstance(saved, dict) else None
+        why = provenance.mismatch(stated, key)
+        if why is not None:  # evaluated again by cache.cached, after this line
+            provenance.say_recomputed(f"{key.get('group')} / {key.get('name')}", f"{p} {why}")
+            raise ValueError(why)
         return saved["value"]
 
     def run():
@@ -125,6 +127,8 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
     kept in the model cache as ``name`` like :func:`records` (the Behavior-CNN's table
     of each of notebook 05's episode sets: most of that notebook's forecasting)."""
     key = {"format": FORMAT, "name": name, "steps": _digest(np.asarray(steps)),
+           "predictor": provenance.describe(predictor),
+           "model_sha256": provenance.model_sha256(predictor),
            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
            "code": cache.source_digest(), "models": _models_digest()}
     return _kept(_path("05 forecasts", name, smoke), key,
@@ -138,6 +142,7 @@ def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None)
     from crowdnav.policies.cadrl import ABLATION, SACADRLPolicy, load_ga3c_network
     from crowdnav.policies.grid_cadrl import GridNetwork, GridSACADRLPolicy
 
+    check_arguments(n_jobs=n_jobs, seed=seed)
     n = sizes(smoke)
     scene = experiment.load_scene(data_home)
     held_out = experiment.held_out_episodes(scene, n["held-out"], seed=seed, data_home=data_home)
@@ -198,10 +203,14 @@ def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jo
     dict of str to pandas.DataFrame
         The records of every policy, in the order given.
     """
+    check_arguments(n_jobs=n_jobs, step_cap=step_cap, seed=seed)
     saved = saved or {}
     out = {}
     for name, policy in policies.items():
-        got = saved_records(saved[name], episodes) if name in saved else None
+        got = None
+        if name in saved:
+            expected = provenance.of(policy, scene, episodes, seed, step_cap)
+            got = saved_records(saved[name], episodes, expected, what=name)
         if got is None and name in (kept or {}):
             got = records(kept[name], name, policy, scene, episodes, smoke, n_jobs, seed,
                           step_cap)

@@ -167,6 +167,9 @@ def run(
     crowdnav.data.DataError
         When a data set in the data home does not verify (``fetch_missing``).
     """
+    from crowdnav.evaluate import SEEDS, check_arguments  # joblib, pandas: not at import
+
+    check_arguments(n_jobs=n_jobs, seed=seed, seed_max=SEEDS[1])  # before any notebook
     root = checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
     # The HTML goes beside the executed notebooks when they go elsewhere, so a

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from crowdnav import paper
-from crowdnav.evaluate import bootstrap, evaluate, summarise
+from crowdnav.evaluate import bootstrap, check_arguments, evaluate, summarise
 from crowdnav.plotting import format_number
 from crowdnav.sim import DEFAULT_STEP_CAP
 
@@ -36,6 +36,7 @@ def run(policies: dict, scene, episodes, n_jobs: int = 1, seed: int = 0,
     dict of str to pandas.DataFrame
         The per-episode records of each policy, in the order given.
     """
+    check_arguments(n_jobs=n_jobs, step_cap=step_cap, seed=seed)  # before the first policy runs
     return {name: evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap,
                            seed=seed, progress=progress)
             for name, policy in policies.items()}

@@ -82,10 +82,12 @@ def test_your_predictor_and_policy_appear_in_the_results_table(real_data_home, y
                         "D* Lite + ConstantVelocity": DStarLitePolicy(ConstantVelocity())},
                        scene, episodes, n_jobs=2)
     table = results.table(runs, n_resamples=100)
-    assert list(table.index) == ["D* Lite + Drift", "StandStill", "D* Lite + ConstantVelocity"]
+    # An extension's label is its module:ClassName, never a built-in's.
+    assert list(table.index) == ["D* Lite + Drift", f"{your_module}:StandStill",
+                                 "D* Lite + ConstantVelocity"]
     # Drift is constant velocity under another name: the same rows.
     pd.testing.assert_frame_equal(runs["D* Lite + Drift"], runs["D* Lite + ConstantVelocity"])
-    assert table.loc["StandStill", "success rate"] == 0  # it never moves
+    assert table.loc[f"{your_module}:StandStill", "success rate"] == 0  # it never moves
 
 
 def test_cli_evaluates_your_predictor(real_data_home, your_module, capsys):
@@ -94,7 +96,7 @@ def test_cli_evaluates_your_predictor(real_data_home, your_module, capsys):
     code = cli.main(["--data-home", str(real_data_home), "evaluate", "--predictor",
                      f"{your_module}:Drift", "--n", "3", "--quiet"])
     assert code == 0
-    assert "D* Lite + Drift" in capsys.readouterr().out
+    assert f"D* Lite + {your_module}:Drift" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("spec, message", [
@@ -145,6 +147,7 @@ def test_reproduce_hands_your_classes_to_the_notebooks(real_data_home, your_modu
     reproduce.run(notebooks=folder, extra=[f"{your_module}:Drift", f"{your_module}:StandStill"],
                   output_dir=tmp_path / "out", figures_dir=tmp_path / "fig",
                   data_home=real_data_home, fetch_missing=False, log=lambda *a: None)
-    assert (folder / "loaded.txt").read_text() == "Drift,StandStill"
+    assert (folder / "loaded.txt").read_text() == (f"{your_module}:Drift,"
+                                                   f"{your_module}:StandStill")
     assert cli.build_parser().parse_args(
         ["reproduce", "--extra", "a:B", "c:D"]).extra == ["a:B", "c:D"]

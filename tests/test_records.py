@@ -104,7 +104,7 @@ def tabled(setting, set_name, predictor):
 
 
 def committed(path, sample, **where):
-    table = pd.read_csv(path)
+    table = pd.read_csv(path, comment="#")  # the records, without their provenance line
     for column, value in where.items():
         table = table[table[column] == value]
     table = table.set_index("episode").loc[sample]
@@ -200,18 +200,24 @@ def test_frozen_records(setting, case, set_name, which, horizon):
 
 
 def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path):
+    from crowdnav import provenance
     from crowdnav.evaluate import saved_records
     from crowdnav.prerun import run_reusing
 
     scene, sets, _, perfect, _ = setting
     episodes = sets["held-out"].head(4)
-    records = evaluate(DStarLitePolicy(perfect), scene, episodes, seed=0)
+    policy = DStarLitePolicy(perfect)
+    records = evaluate(policy, scene, episodes, seed=0)
     path = tmp_path / "records.csv"
-    records.to_csv(path, index=False)  # as notebook 04 saves them
-    pd.testing.assert_frame_equal(saved_records(path, episodes), records)
-    assert saved_records(path, sets["held-out"].head(3)) is None
-    assert saved_records(path, sets["authors' 975"].head(4)) is None
-    assert saved_records(tmp_path / "missing.csv", episodes) is None
+    provenance.save_records(records, path, policy, scene, episodes)  # as notebook 04 saves them
+
+    def expected(e):
+        return provenance.of(policy, scene, e)
+
+    pd.testing.assert_frame_equal(saved_records(path, episodes, expected(episodes)), records)
+    for other in (sets["held-out"].head(3), sets["authors' 975"].head(4)):
+        assert saved_records(path, other, expected(other)) is None
+    assert saved_records(tmp_path / "missing.csv", episodes, expected(episodes)) is None
 
     class Refuses(DStarLitePolicy):
         def reset(self, *args, **kwargs):

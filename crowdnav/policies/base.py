@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crowdnav import grid
+from crowdnav import grid, provenance
 from crowdnav.sim import ActionError, check_action  # checked where actions enter the replay
 
 __all__ = ["ActionError", "Policy", "action_towards", "check_action"]
@@ -41,6 +41,13 @@ class Policy:
     current step and nothing else, so that the evaluator may hand it a table
     of those forecasts (:func:`crowdnav.evaluate.forecasts_once`);
     :class:`~crowdnav.policies.DStarLitePolicy` does."""
+    model_sha256: str | None = None
+    """The sha256 of the model file it was loaded from (set by every subclass's
+    ``load``, :func:`crowdnav.provenance.stamping`); saved records state it."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        provenance.wrap_load(cls)
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         self.scene = scene

@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import inspect
+import sys
 
 import numpy as np
 from sklearn.exceptions import NotFittedError as _SklearnNotFitted
 
-from crowdnav import grid
+from crowdnav import grid, provenance
 from crowdnav.features import N_FUTURE, N_PAST, check_past
 
-__all__ = ["PACKED_BYTES", "ForecastError", "Forecaster", "NotFittedError", "Predictor",
-           "check_forecast", "check_occupancy", "clone", "histories_of_steps",
-           "occupancy_from_paths", "occupancy_from_paths_of_steps", "pack"]
+__all__ = ["FAR_SHARE", "FIRST_STEP_PX", "PACKED_BYTES", "ExtensionError", "ForecastError",
+           "Forecaster", "NotFittedError", "Predictor", "ask", "check_first_step",
+           "check_forecast", "check_occupancy", "clone", "histories_of_steps", "is_extension",
+           "occupancy_from_paths", "occupancy_from_paths_of_steps", "one_line", "pack"]
 
 PACKED_BYTES = N_FUTURE * grid.N_ROWS * grid.N_COLS // 8
 """Bytes of one step's ``(5, 36, 64)`` forecast packed by :func:`pack` (1,440:
@@ -30,14 +32,123 @@ class NotFittedError(_SklearnNotFitted):
 
 class ForecastError(ValueError):
     """A predictor returned a forecast that is not one (wrong shape, not
-    finite).  The message names the predictor and the step."""
+    finite, far from where the pedestrians are, or changed its input).  The
+    message names the predictor and the step."""
+
+
+class ExtensionError(RuntimeError):
+    """A predictor's or policy's own code raised (or called ``sys.exit``) while
+    crowdnav asked it.  The message is one line: the extension, the episode
+    and step, and the exception; the whole stack is its ``__cause__``
+    (``crowdnav --traceback`` shows it)."""
+
+
+FIRST_STEP_PX = 150.0
+"""How far (px, Euclidean) a forecast's first step may lie from the pedestrian's
+last position before it counts as far off.
+
+Pedestrians move about one 30-px cell a step (docs/design.md: Chebyshev cell
+moves per step 0: 20.0%, 1: 63.7%, 2: 15.6%, 3+: 0.7%); 150 px is five cells.
+Over the 620,567 steps of the annotations, 0.019% of the moves are longer
+(the longest, 1,478 px, are annotation glitches): ConstantVelocity, whose
+first step repeats the last move, and Perfect, the recorded next position,
+are far off for at most 3.7% of the pedestrians at any of the 6,001 steps.  A
+forecast in metres (tens, not hundreds) or 1e12 px off the frame is far off
+for nearly all."""
+
+FAR_SHARE = 0.5
+"""A forecast is refused when more than this share of the pedestrians asked
+get a first step more than :data:`FIRST_STEP_PX` away (see there)."""
 
 
 def _who(predictor) -> str:
     return getattr(predictor, "name", None) or type(predictor).__name__
 
 
-def check_forecast(predictor, step, future, n: int) -> np.ndarray:
+def is_extension(obj) -> bool:
+    """Whether ``obj``'s class is someone else's code, not crowdnav's."""
+    return obj is not None and not type(obj).__module__.startswith("crowdnav.")
+
+
+def one_line(err: BaseException) -> str:
+    """``Type: message``, first line only: a one-line error for the command line."""
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0][:200]}" if text else type(err).__name__
+
+
+def _read_only(array):
+    """A view of ``array`` that cannot be written (the caller's array stays writeable)."""
+    if not isinstance(array, np.ndarray):
+        return array
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+def ask(predictor, method: str, past, ped_id=None, step=None):
+    """``predictor.<method>(past, ped_id=..., step=...)``, the way crowdnav asks
+    every predictor: with read-only arrays, so that one changing them in place
+    (which would change what later steps see) raises; ``sys.exit`` and, from
+    someone else's predictor, any exception become one line naming it and
+    the step.
+
+    Raises
+    ------
+    ForecastError
+        When it tried to change its input in place.
+    ExtensionError
+        When it called ``sys.exit``, or an extension's code raised.
+    """
+    at = f"predictor {_who(predictor)!r} at step {_steps(step)}"
+    try:
+        return getattr(predictor, method)(_read_only(past), ped_id=_read_only(ped_id),
+                                          step=_read_only(step))
+    except (ForecastError, NotFittedError, ExtensionError):
+        raise
+    except ValueError as err:
+        if "read-only" in str(err):
+            raise ForecastError(f"{at}: {method}() tried to change its input in place; the "
+                                "arrays it is handed are read-only (copy them first)") from err
+        if is_extension(predictor):
+            raise ExtensionError(f"{at}: {method}() raised {one_line(err)}") from err
+        raise
+    except KeyboardInterrupt:
+        print(f"crowdnav: interrupted in {at}, {method}()", file=sys.stderr)
+        raise
+    except SystemExit as err:
+        raise ExtensionError(f"{at}: {method}() called sys.exit({err.code!r})") from err
+    except Exception as err:
+        if is_extension(predictor):
+            raise ExtensionError(f"{at}: {method}() raised {one_line(err)}") from err
+        raise
+
+
+def check_first_step(predictor, step, future, current) -> None:
+    """Refuse a forecast whose first step is far from where the pedestrians
+    are for most of them (:data:`FIRST_STEP_PX`, :data:`FAR_SHARE`): wrong
+    units, or answers off the frame.
+
+    Raises
+    ------
+    ForecastError
+        Naming the predictor, the step and the share of pedestrians far off.
+    """
+    current = np.asarray(current, dtype=np.float64).reshape(-1, 2)
+    first = future[:, 0]
+    seen = np.isfinite(first).all(axis=1)
+    if not seen.any():
+        return
+    distance = np.hypot(*(first[seen] - current[seen]).T)
+    far = float(np.mean(distance > FIRST_STEP_PX))
+    if far > FAR_SHARE:
+        raise ForecastError(
+            f"predictor {_who(predictor)!r} at step {_steps(step)}: the first forecast step is "
+            f"more than {FIRST_STEP_PX:g} px from the pedestrian's last position for {far:.1%} "
+            f"of {int(seen.sum())} pedestrians (median {np.median(distance):.4g} px; pedestrians "
+            "move about one 30-px cell a step): positions must be px of the frame")
+
+
+def check_forecast(predictor, step, future, n: int, current=None) -> np.ndarray:
     """``predict``'s answer for ``n`` pedestrians at ``step``, checked where it
     enters the evaluation.
 
@@ -51,6 +162,9 @@ def check_forecast(predictor, step, future, n: int) -> np.ndarray:
     at once.  Anything else would be read silently: NaN marks no cell (the
     run looks like ``--predictor none``), a transposed array reshapes into
     other positions.
+
+    With ``current``, the ``(n, 2)`` positions the pedestrians are at, the
+    first step is checked for sense too (:func:`check_first_step`).
 
     Returns
     -------
@@ -81,6 +195,8 @@ def check_forecast(predictor, step, future, n: int) -> np.ndarray:
         if (gone.any(axis=2) != gone.all(axis=2)).any():
             raise ForecastError(f"{at}: predict() returned NaN for one coordinate of a "
                                 "position; NaN means the pedestrian is nowhere (both x and y)")
+    if current is not None and n:
+        check_first_step(predictor, step, future, current)
     return future
 
 
@@ -315,6 +431,13 @@ class Forecaster:
     runtime_params: tuple[str, ...] = ()
     """Parameters that say how to run, not what is learned (the forest's ``n_jobs``):
     left out of :meth:`model_params`."""
+    model_sha256: str | None = None
+    """The sha256 of the model file it was loaded from (set by every subclass's
+    ``load``, :func:`crowdnav.provenance.stamping`); saved records state it."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        provenance.wrap_load(cls)
 
     def fit(self, trajectories) -> Forecaster:
         """Learn from :class:`crowdnav.data.Trajectories`; returns ``self``.
@@ -430,7 +553,8 @@ class Predictor(Forecaster):
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         """Cells predicted occupied at ``t+1 .. t+5``, shape ``(5, 36, 64)``."""
         past = check_past(past)
-        future = check_forecast(self, step, self.predict(past, ped_id=ped_id, step=step), len(past))
+        future = check_forecast(self, step, ask(self, "predict", past, ped_id, step), len(past),
+                                current=past[:, -1])
         return occupancy_from_paths(past[:, -1], future)
 
     def occupancy_table(self, scene, steps) -> np.ndarray | None:
@@ -474,8 +598,9 @@ class Predictor(Forecaster):
             index, ids, past = histories_of_steps(scene.trajectories, block)
             # Row-wise or by step: predicting many steps' pedestrians together
             # gives each the numbers of predicting its step alone.
-            future = check_forecast(self, block[index], self.predict(
-                check_past(past), ped_id=ids, step=block[index]), len(past))
+            future = check_forecast(self, block[index], ask(
+                self, "predict", check_past(past), ids, block[index]), len(past),
+                current=past[:, -1])
             out[lo:lo + len(block)] = pack(
                 occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))
         return out

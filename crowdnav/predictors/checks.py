@@ -13,8 +13,11 @@ import numpy as np
 from crowdnav import grid
 from crowdnav.features import N_FUTURE, scene_history
 from crowdnav.predictors.base import (
+    ExtensionError,
     Forecaster,
+    ForecastError,
     Predictor,
+    ask,
     check_forecast,
     check_occupancy,
     clone,
@@ -67,7 +70,12 @@ def check_forecaster(forecaster: Forecaster, trajectories, step: int | None = No
     Raises
     ------
     AssertionError
-        Naming the forecaster and the promise it breaks.
+        Naming the forecaster and the promise it breaks: among them, a
+        forecast whose first step lies far from the pedestrians for most of
+        them (wrong units, off the frame:
+        :func:`~crowdnav.predictors.base.check_first_step`), an input array
+        changed in place (they are handed read-only), ``sys.exit`` or an
+        exception at the call.
     """
     who = type(forecaster).__name__
     assert isinstance(forecaster, Forecaster), f"{who} is not a crowdnav Forecaster"
@@ -82,15 +90,20 @@ def check_forecaster(forecaster: Forecaster, trajectories, step: int | None = No
         step = int(np.median(trajectories.step))
     ids, past = scene_history(trajectories, step)
     assert len(ids), f"no pedestrian at step {step} to ask {who} about"
+    current = past[:, -1].copy()
     if not forecaster.uses_history:
         ids = past = None
-    occupied = check_occupancy(forecaster, step, forecaster.occupancy(past, ped_id=ids,
-                                                                      step=step))
-    assert occupied.shape == (N_FUTURE, *grid.SHAPE)
-    if isinstance(forecaster, Predictor):
-        future = check_forecast(forecaster, step, forecaster.predict(past, ped_id=ids, step=step),
-                                len(ids))
-        assert np.isfinite(future[:, 0]).all() or forecaster.may_vanish, (
-            f"{who}.predict gives NaN for someone present at t+1")
-        empty = forecaster.predict(np.empty((0, 5, 2)), ped_id=np.empty(0, np.int64), step=step)
-        assert np.shape(empty) == (0, N_FUTURE, 2), f"{who}.predict of nobody: {np.shape(empty)}"
+    try:  # asked as the evaluation asks: read-only arrays, its sys.exit reported
+        occupied = check_occupancy(forecaster, step, ask(forecaster, "occupancy", past, ids,
+                                                         step))
+        assert occupied.shape == (N_FUTURE, *grid.SHAPE)
+        if isinstance(forecaster, Predictor):
+            future = check_forecast(forecaster, step, ask(forecaster, "predict", past, ids, step),
+                                    len(ids), current=current)
+            assert np.isfinite(future[:, 0]).all() or forecaster.may_vanish, (
+                f"{who}.predict gives NaN for someone present at t+1")
+            empty = ask(forecaster, "predict", np.empty((0, 5, 2)), np.empty(0, np.int64), step)
+            assert np.shape(empty) == (0, N_FUTURE, 2), (
+                f"{who}.predict of nobody: {np.shape(empty)}")
+    except (ForecastError, ExtensionError) as err:
+        raise AssertionError(f"{who}: {err}") from err

@@ -18,9 +18,9 @@ import sys
 
 import numpy as np
 
-from crowdnav import grid
+from crowdnav import grid, provenance
 from crowdnav.features import N_FUTURE
-from crowdnav.predictors.base import PACKED_BYTES, Forecaster, Predictor, check_occupancy
+from crowdnav.predictors.base import PACKED_BYTES, Forecaster, Predictor, ask, check_occupancy
 from crowdnav.predictors.noisy_oracle import NoisyOracle
 
 __all__ = ["Precomputed", "episode_steps", "precompute", "steps_for", "tabled"]
@@ -75,6 +75,9 @@ class Precomputed(Forecaster):
 
     uses_history = False
     """The policies need not build the pedestrians' histories to ask it."""
+    source: str | None = None
+    """The predictor it was made of (:func:`crowdnav.provenance.describe`), set by
+    :func:`precompute`: what saved records made with the table state."""
 
     def __init__(self, packed, first_step: int, name: str, known=None):
         self.packed = np.asarray(packed, dtype=np.uint8)
@@ -170,14 +173,18 @@ def precompute(predictor, scene, steps, progress: bool = False) -> Precomputed:
             table = np.zeros((len(wanted), PACKED_BYTES), dtype=np.uint8)
             for i, t in enumerate(asked):
                 ids, past = scene.history(int(t))
-                occupied = predictor.occupancy(past, ped_id=ids, step=int(t))
+                occupied = ask(predictor, "occupancy", past, ids, int(t))
                 table[i] = np.packbits(check_occupancy(predictor, int(t), occupied).ravel())
     packed[wanted - first] = table
     known = None
     if len(wanted) != span:
         known = np.zeros(span, dtype=bool)
         known[wanted - first] = True
-    return Precomputed(packed, first, getattr(predictor, "name", type(predictor).__name__), known)
+    out = Precomputed(packed, first, getattr(predictor, "name", type(predictor).__name__), known)
+    # Records made with the table are those of the predictor: say which (crowdnav.provenance).
+    out.source = provenance.describe(predictor)
+    out.model_sha256 = provenance.model_sha256(predictor)
+    return out
 
 
 def tabled(predictor, scene, steps):
