@@ -199,7 +199,7 @@ def test_frozen_records(setting, case, set_name, which, horizon):
     pd.testing.assert_frame_equal(got, want, check_dtype=False)
 
 
-def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path):
+def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path, monkeypatch):
     from crowdnav import provenance
     from crowdnav.evaluate import saved_records
     from crowdnav.prerun import run_reusing
@@ -219,11 +219,12 @@ def test_saved_records_are_taken_back_only_for_their_episodes(setting, tmp_path)
         assert saved_records(path, other, expected(other)) is None
     assert saved_records(tmp_path / "missing.csv", episodes, expected(episodes)) is None
 
-    class Refuses(DStarLitePolicy):
-        def reset(self, *args, **kwargs):
-            raise AssertionError("ran an evaluation whose records were saved")
+    def evaluated(policy, *args, **kwargs):
+        assert policy.predictor is None, "ran an evaluation whose records were saved"
+        return evaluate(policy, *args, **kwargs)
 
-    got = run_reusing({"saved": Refuses(perfect), "new": DStarLitePolicy(None)}, scene,
+    monkeypatch.setattr("crowdnav.prerun.evaluate", evaluated)
+    got = run_reusing({"saved": policy, "new": DStarLitePolicy(None)}, scene,
                       episodes, {"saved": path, "new": tmp_path / "missing.csv"})
     assert list(got) == ["saved", "new"]
     pd.testing.assert_frame_equal(got["saved"], records)

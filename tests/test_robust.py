@@ -180,7 +180,7 @@ def test_cli_refuses_a_nan_predictor_naming_it(real_data_home, in_tmp, capsys):
         """)
     line = refused(["evaluate", "--data-home", str(real_data_home), "--predictor",
                     f"{name}:NaNs", "--n", "2", "--quiet", "--no-verify"], capsys)
-    assert "predictor 'NaNs' at step" in line and "NaN" in line
+    assert f"predictor '{name}:NaNs' at step" in line and "NaN" in line
 
 
 # ---------------------------------------------------------------- 2. finished work kept
