@@ -217,7 +217,7 @@ def mismatch(saved, expected: dict) -> str | None:
     if not isinstance(saved, dict) or "format" not in saved:
         return "it states no provenance"
     if saved["format"] != expected.get("format"):
-        return f"it states provenance of format {saved['format']!r}, not {expected.get('format')!r}"
+        return "it states its provenance in another format (saved by older code)"
     differ = [key for key in expected if saved.get(key) != expected[key]]
     if not differ:
         return None
