@@ -43,6 +43,10 @@ COLUMNS = ("episode", "start_step", "steps", "optimal_steps", "reached", "timeou
 
 
 def _run_chunk(policy, scene, episodes, indices, walkable, step_cap, seeds):
+    # One mask serves every episode of the chunk: a policy that changed it in place
+    # would change the episodes after its own.
+    walkable = walkable.view()
+    walkable.flags.writeable = False
     out = []
     for i, seed in zip(indices, seeds):
         episode = episodes[i]
@@ -101,8 +105,10 @@ def _named_failures(policy, episode: int, start_step: int):
         who = _extension_of(policy)
         if who is None:
             raise
-        raise ExtensionError(f"{who}, episode {episode}, step {where['step']}: "
-                             f"{one_line(err)}") from err
+        what = one_line(err)
+        if isinstance(err, ValueError) and "read-only" in str(err):
+            what = f"tried to change an array it is handed in place; they are read-only ({what})"
+        raise ExtensionError(f"{who}, episode {episode}, step {where['step']}: {what}") from err
     finally:
         if own:
             policy.act = act

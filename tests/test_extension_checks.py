@@ -138,6 +138,26 @@ def test_an_input_changed_in_place_raises_saying_so(scene, episodes):
     assert past.flags.writeable and ids.flags.writeable  # the caller's own arrays stay so
 
 
+class Walls(Policy):
+    """Stays, after walling in every cell of the mask it is handed."""
+
+    name = "Walls"
+
+    def reset(self, scene, episode, walkable, rng=None):
+        walkable[:] = False
+
+    def act(self, state):
+        return 0
+
+
+def test_a_policy_changing_the_walkable_mask_in_place_raises_saying_so(scene, episodes):
+    with pytest.raises(ExtensionError, match=r"^policy 'Walls', episode 0, step \d+: tried to "
+                                             "change an array it is handed in place; they are "
+                                             "read-only"):
+        evaluate(Walls(), scene, episodes)
+    assert scene.walkable.any()
+
+
 def test_sys_exit_at_call_is_reported_naming_the_extension(scene, episodes):
     with pytest.raises(ExtensionError, match=r"predictor 'Exits' at step \d+.*sys.exit\(4\)"):
         evaluate(DStarLitePolicy(Exits()), scene, episodes)
