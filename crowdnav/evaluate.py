@@ -93,9 +93,10 @@ def _named_failures(policy, episode: int, start_step: int):
         err.args = (f"episode {episode}: {err}",)
         raise
     except KeyboardInterrupt:
-        who = _extension_of(policy) or f"policy {getattr(policy, 'name', '?')!r}"
-        print(f"crowdnav: interrupted in {who}, episode {episode}, step {where['step']}",
-              file=sys.stderr)
+        who = _extension_of(policy)
+        if who is not None:  # it may have raised it itself: say where it stopped
+            print(f"crowdnav: interrupted in {who}, episode {episode}, step {where['step']}",
+                  file=sys.stderr)
         raise
     except SystemExit as err:
         who = _extension_of(policy) or f"policy {getattr(policy, 'name', '?')!r}"
@@ -205,8 +206,8 @@ def evaluate(policy, scene, episodes, n_jobs: int = 1, step_cap: int = DEFAULT_S
 
 
 SEEDS = (0, 2**32 - 1)
-"""The seeds taken: those numpy's legacy ``RandomState`` accepts, which the
-authors' loop seeds (:mod:`crowdnav.authors`)."""
+"""The seeds ``crowdnav reproduce`` takes: those numpy's legacy ``RandomState``
+accepts, which seeds the authors' loop (:mod:`crowdnav.selection`)."""
 
 
 def _whole(name: str, value) -> int:

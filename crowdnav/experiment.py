@@ -84,7 +84,11 @@ def load_extension(spec: str):
     ``module`` is imported (the current folder is searched first, so a file
     ``my_predictor.py`` beside you is found) and ``ClassName()`` is called
     with no arguments: a learned predictor loads or trains its model in its
-    constructor.
+    constructor.  Its ``name`` becomes ``spec``, so that its rows in a table
+    carry its module and cannot pass for a built-in's (a class named
+    ``"Perfect"`` is shown as ``D* Lite + module:ClassName``).  ``sys.exit``
+    in its module or constructor is a ``ValueError`` saying so; an interrupt
+    there is reported and goes on.
 
     Returns
     -------
