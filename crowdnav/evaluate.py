@@ -299,7 +299,7 @@ def saved_records(path, episodes, expected: dict, what: str | None = None):
     pandas.DataFrame or None
         As :func:`evaluate` returned it (same columns and dtypes).
     """
-    what = what or Path(path).name
+    what = f"evaluating {what or Path(path).name}"
     try:
         records, stated = provenance.read_records(path)
     except FileNotFoundError:

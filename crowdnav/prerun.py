@@ -94,7 +94,8 @@ def records(group: str, name: str, policy, scene, episodes, smoke: bool = False,
         return evaluate(policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed)
     key = _key(group, name, policy, scene, episodes, seed, step_cap)
     return _kept(_path(group, name, smoke), key, lambda: evaluate(
-        policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed))
+        policy, scene, episodes, n_jobs=n_jobs, step_cap=step_cap, seed=seed),
+        f"evaluating {group} / {name}")
 
 
 def _models_digest() -> str:
@@ -102,7 +103,7 @@ def _models_digest() -> str:
                           .read_bytes()).hexdigest()
 
 
-def _kept(path, key: dict, make):
+def _kept(path, key: dict, make, what: str):
     """``make()``, saved at ``path`` with ``key`` under a lock; loaded instead when
     ``path`` holds what was made under the same key."""
     def load(p):
@@ -110,7 +111,7 @@ def _kept(path, key: dict, make):
         stated = saved.get("key") if isinstance(saved, dict) else None
         why = provenance.mismatch(stated, key)
         if why is not None:  # evaluated again by cache.cached, after this line
-            provenance.say_recomputed(f"{key.get('group')} / {key.get('name')}", f"{p} {why}")
+            provenance.say_recomputed(what, f"{p} {why}")
             raise ValueError(why)
         return saved["value"]
 
@@ -132,7 +133,7 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
            "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
            "code": cache.source_digest(), "models": _models_digest()}
     return _kept(_path("05 forecasts", name, smoke), key,
-                 lambda: precompute(predictor, scene, steps))
+                 lambda: precompute(predictor, scene, steps), f"forecasting {name}")
 
 
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:

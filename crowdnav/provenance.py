@@ -272,5 +272,6 @@ def read_records(path: os.PathLike | str) -> tuple[pd.DataFrame, dict | None]:
 
 
 def say_recomputed(what: str, why: str) -> None:
-    """The one line that says saved records are not taken, and why."""
-    print(f"crowdnav: evaluating {what} again: {why}", file=sys.stderr)
+    """The one line that says saved records are not taken, and why: ``what``
+    is what is done instead (``"evaluating D* Lite + Perfect"``)."""
+    print(f"crowdnav: {what} again: {why}", file=sys.stderr)
