@@ -103,15 +103,27 @@ def _models_digest() -> str:
                           .read_bytes()).hexdigest()
 
 
+ROUTINE = frozenset({"code", "format", "records"})
+"""What a kept entry's key may differ in without a word when it is made again:
+crowdnav's own code (every change of it remakes the whole cache, as the
+model cache's stale entries are remade).  Any other difference (the policy,
+its model file, the pinned models, the episodes, the scene, the seed, the
+step cap) is said in one line."""
+
+
 def _kept(path, key: dict, make, what: str):
     """``make()``, saved at ``path`` with ``key`` under a lock; loaded instead when
-    ``path`` holds what was made under the same key."""
+    ``path`` holds what was made under the same key.  An entry made under
+    another key is made again, with one line saying why unless only the code
+    changed (:data:`ROUTINE`); one without a key is never taken."""
     def load(p):
         saved = load_pickle(p)
         stated = saved.get("key") if isinstance(saved, dict) else None
         why = provenance.mismatch(stated, key)
-        if why is not None:  # evaluated again by cache.cached, after this line
-            provenance.say_recomputed(what, f"{p} {why}")
+        if why is not None:  # evaluated again by cache.cached
+            if not isinstance(stated, dict) or {
+                    k for k in key if stated.get(k) != key[k]} - ROUTINE:
+                provenance.say_recomputed(what, f"{p} {why}")
             raise ValueError(why)
         return saved["value"]
 

@@ -128,3 +128,21 @@ def test_a_kept_record_of_another_policy_is_evaluated_again(setting, capsys):
     pd.testing.assert_frame_equal(again, evaluate(perfect, scene, episodes))
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "evaluating test provenance / robot again" in err[0]
+
+
+def test_a_kept_record_of_older_code_is_made_again_without_a_word(setting, monkeypatch,
+                                                                  capsys):
+    """Every change of crowdnav's code remakes the kept records: routine, so silent
+    (the notebooks' golden outputs stay the same on a warm cache)."""
+    scene, episodes = setting
+    episodes = episodes.head(2)
+    policy = DStarLitePolicy(None)
+    with monkeypatch.context() as patch:
+        patch.setattr(cache, "source_digest", lambda: "0" * 64)
+        prerun.records("test provenance", "older code", policy, scene, episodes, smoke=True)
+    path = prerun._path("test provenance", "older code", True)
+    made = path.stat().st_mtime_ns
+    capsys.readouterr()
+    prerun.records("test provenance", "older code", policy, scene, episodes, smoke=True)
+    assert path.stat().st_mtime_ns != made and capsys.readouterr().err == ""
+    assert cache.load_pickle(path)["key"]["code"] == cache.source_digest()
