@@ -153,9 +153,11 @@ def check_forecast(predictor, step, future, n: int, current=None) -> np.ndarray:
     enters the evaluation.
 
     A forecast must be ``(n, 5, 2)`` px positions, finite.  Positions off the
-    frame are allowed: extrapolating a glitch in the annotations takes
-    :class:`~crowdnav.predictors.ConstantVelocity` to ``y = -1230`` px at step
-    4870, and such a position marks the border cell, as it always has.  NaN
+    frame are allowed for a few pedestrians: extrapolating a glitch in the
+    annotations takes :class:`~crowdnav.predictors.ConstantVelocity` to
+    ``y = -1230`` px at step 4870, and such a position marks the border cell,
+    as it always has; for most of them at once (:func:`check_first_step`) they
+    are refused.  NaN
     is accepted only from a predictor that declares ``may_vanish = True``
     (:class:`~crowdnav.predictors.Perfect`: a pedestrian who leaves the
     scene, or is not seen at some step), for both coordinates of a position
