@@ -13,18 +13,24 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import pickle
+import re
+import subprocess
 import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "cached", "check_metadata",
-           "check_writable_dir", "check_writable_file", "load_checkpoint", "load_model",
-           "load_or_rebuild", "load_pickle", "load_torch", "lock", "save_model", "save_npz",
-           "save_pickle", "save_torch", "source_digest", "write_bytes", "write_text"]
+__all__ = ["CacheWarning", "CorruptEntry", "UntrustedFile", "atomic_write", "cached",
+           "check_metadata", "check_writable_dir", "check_writable_file",
+           "checkpoint_commits", "code_commit", "is_bundle", "is_trusted", "load_checkpoint",
+           "load_joblib", "load_model", "load_or_rebuild", "load_pickle", "load_torch",
+           "lock", "save_checkpoint", "save_model", "save_npz", "save_pickle",
+           "save_torch", "source_digest", "trust_file", "vouch", "write_bytes",
+           "write_text"]
 
 _PICKLE_MAGIC = b"crowdnav pickle sha256 "
 
@@ -36,6 +42,12 @@ class CacheWarning(UserWarning):
 class CorruptEntry(Exception):
     """A cache entry's bytes do not match their digest.  Not a ValueError (which
     :func:`load_or_rebuild` takes for "stale"), so it is rebuilt with a warning."""
+
+
+class UntrustedFile(CorruptEntry):
+    """A file whose loading could run code (a pickle, a joblib file), and which
+    neither this machine wrote nor ``models/MANIFEST`` lists: it is not loaded.
+    In the cache it is rebuilt with one warning, like a corrupt entry."""
 
 
 @contextlib.contextmanager
@@ -105,8 +117,9 @@ def save_pickle(obj, path: os.PathLike | str) -> Path:
     number without a word.  :func:`load_pickle` checks the digest first.
     """
     payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    digest = hashlib.sha256(payload).hexdigest().encode()
-    return write_bytes(path, _PICKLE_MAGIC + digest + b"\n" + payload)
+    digest = hashlib.sha256(payload).hexdigest()
+    vouch(digest)
+    return write_bytes(path, _PICKLE_MAGIC + digest.encode() + b"\n" + payload)
 
 
 def load_pickle(path: os.PathLike | str):
@@ -118,30 +131,217 @@ def load_pickle(path: os.PathLike | str):
         When the file is not one :func:`save_pickle` wrote (an older format).
     CorruptEntry
         When its bytes no longer match their digest (truncated, altered).
+    UntrustedFile
+        When its digest is not one this machine wrote (:func:`vouch`): a pickle
+        runs code as it loads, so a file copied in from elsewhere is never read.
     """
     data = Path(path).read_bytes()
     head, _, payload = data.partition(b"\n")
     if not head.startswith(_PICKLE_MAGIC):
         raise ValueError(f"{path}: not a crowdnav pickle (an older cache format?)")
-    if hashlib.sha256(payload).hexdigest().encode() != head[len(_PICKLE_MAGIC):]:
+    digest = hashlib.sha256(payload).hexdigest()
+    if digest.encode() != head[len(_PICKLE_MAGIC):]:
         raise CorruptEntry("the bytes do not match their digest (truncated or altered)")
+    if not is_trusted(digest):
+        raise UntrustedFile(f"{_NOT_OURS}; not unpickled")
     return pickle.loads(payload)
 
 
+_BUNDLE = "crowdnav tensors and JSON, v1"
+"""The ``format`` of a file :func:`save_torch` writes."""
+
+_NOT_OURS = ("its digest is neither one crowdnav wrote on this machine nor one models/MANIFEST "
+             "lists")
+
+
 def save_torch(obj, path: os.PathLike | str) -> Path:
-    """``torch.save`` of ``obj`` into ``path``, atomically."""
+    """Save ``obj`` (dicts, lists, tensors, numpy arrays and plain values) into
+    ``path``, atomically, as a file ``torch.load(..., weights_only=True)`` reads.
+
+    Everything but the tensors is written as one JSON text beside them, and a
+    SHA-256 of the JSON and of every tensor's bytes goes in too: a file from
+    elsewhere can then be read without running any of its code (a pickled
+    object would run as it loads), and a flipped byte anywhere in the weights
+    is caught on load (:func:`load_torch`), not trained on or evaluated.
+    Tuples come back as lists; ``OrderedDict`` as dict (``load_state_dict``
+    takes either).
+    """
     import torch  # heavy and optional: only the learned models need it
 
+    tensors: dict = {}
+    text = json.dumps(_split(obj, tensors), allow_nan=True)
+    bundle = {"format": _BUNDLE, "json": text, "tensors": tensors,
+              "sha256": _bundle_digest(text, tensors)}
     with atomic_write(path) as tmp:
-        torch.save(obj, tmp)
+        torch.save(bundle, tmp)
     return Path(path)
 
 
-def load_torch(path: os.PathLike | str):
-    """What :func:`save_torch` wrote (any pickled object, not only tensors)."""
+def _split(value, tensors: dict):
+    """``value`` as JSON, its tensors and arrays moved into ``tensors``."""
     import torch  # heavy and optional: only the learned models need it
 
-    return torch.load(path, weights_only=False)
+    if isinstance(value, torch.Tensor):
+        name = str(len(tensors))
+        tensors[name] = value.detach().cpu().clone()
+        return {"__tensor__": name}
+    if isinstance(value, np.ndarray):
+        name = str(len(tensors))
+        tensors[name] = torch.from_numpy(np.array(value, copy=True))
+        return {"__array__": name}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        if all(isinstance(k, str) and not k.startswith("__") for k in value):
+            return {k: _split(v, tensors) for k, v in value.items()}
+        # Integer keys (an optimiser's state) are kept as they were.
+        return {"__items__": [[_split(k, tensors), _split(v, tensors)] for k, v in value.items()]}
+    if isinstance(value, (list, tuple)):
+        return [_split(v, tensors) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    raise TypeError(f"cannot save a {type(value).__name__} as tensors and JSON")
+
+
+def _join(value, tensors: dict):
+    """What :func:`_split` took apart."""
+    if isinstance(value, list):
+        return [_join(v, tensors) for v in value]
+    if not isinstance(value, dict):
+        return value
+    if set(value) == {"__tensor__"}:
+        return tensors[value["__tensor__"]]
+    if set(value) == {"__array__"}:
+        return tensors[value["__array__"]].numpy()
+    if set(value) == {"__items__"}:
+        return {_join(k, tensors): _join(v, tensors) for k, v in value["__items__"]}
+    return {k: _join(v, tensors) for k, v in value.items()}
+
+
+def _bundle_digest(text: str, tensors: dict) -> str:
+    h = hashlib.sha256(text.encode())
+    for name in sorted(tensors, key=int):
+        t = tensors[name].contiguous()
+        h.update(f"\0{name}\0{t.dtype}\0{tuple(t.shape)}\0".encode())
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
+
+
+def load_torch(path: os.PathLike | str):
+    """What :func:`save_torch` wrote, read with ``weights_only=True``: a file that
+    holds any other Python object is refused before anything in it runs.
+
+    A file of tensors and plain values written otherwise (``torch.save`` of a
+    state dict) is returned as it is, without a digest to check.
+
+    Raises
+    ------
+    UntrustedFile
+        When the file holds Python objects that only a full unpickling reads.
+    CorruptEntry
+        When the bytes no longer match the digest saved with them.
+    """
+    import torch  # heavy and optional: only the learned models need it
+
+    try:
+        saved = torch.load(path, weights_only=True, map_location="cpu")
+    except pickle.UnpicklingError as err:
+        found = re.search(r"GLOBAL (\S+)", str(err))
+        what = found.group(1) if found else "an object torch will not read safely"
+        raise UntrustedFile(f"{path}: holds Python objects besides tensors and plain values "
+                            f"({what}); not loaded, as loading them could run code") from None
+    if not (isinstance(saved, dict) and saved.get("format") == _BUNDLE):
+        return saved
+    text, tensors = saved.get("json"), saved.get("tensors")
+    if not isinstance(text, str) or not isinstance(tensors, dict) or \
+            saved.get("sha256") != _bundle_digest(text, tensors):
+        raise CorruptEntry(f"{path}: the weights do not match their digest (altered or damaged)")
+    return _join(json.loads(text), tensors)
+
+
+def is_bundle(path: os.PathLike | str) -> bool:
+    """Whether ``path`` is a file :func:`save_torch` wrote (read without running code)."""
+    import torch  # heavy and optional: only the learned models need it
+
+    try:
+        saved = torch.load(path, weights_only=True, map_location="cpu")
+    except Exception:  # noqa: BLE001 - whatever it is, it is not one
+        return False
+    return isinstance(saved, dict) and saved.get("format") == _BUNDLE
+
+
+def _trust_dir() -> Path:
+    from crowdnav.data.home import cache_dir  # crowdnav.data imports this module
+
+    return cache_dir() / "trusted"
+
+
+_TRUSTED: set = set()
+"""Digests trusted in this process only (``--trust-model``)."""
+
+
+def vouch(digest: str) -> None:
+    """Record that this machine wrote a file (or pickle payload) of SHA-256 ``digest``,
+    so that :func:`is_trusted` lets it be unpickled later.  The record is an empty
+    file named by the digest in the cache's ``trusted/`` folder."""
+    folder = _trust_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / digest).touch()
+    except OSError:
+        _TRUSTED.add(digest)  # a read-only cache: trusted for this process only
+
+
+def trust_file(path: os.PathLike | str) -> str:
+    """Trust the file at ``path`` for the rest of this process (``--trust-model``);
+    its sha256."""
+    digest = _file_sha256(path)
+    _TRUSTED.add(digest)
+    return digest
+
+
+def is_trusted(digest: str) -> bool:
+    """Whether a file of SHA-256 ``digest`` may be unpickled: this machine wrote
+    it (:func:`vouch`), ``models/`` of the checkout lists it in its MANIFEST, or
+    the user trusted it (:func:`trust_file`)."""
+    if digest in _TRUSTED or (_trust_dir() / digest).is_file():
+        return True
+    listed = Path(__file__).resolve().parents[1] / "models" / "MANIFEST"
+    try:
+        models = json.loads(listed.read_text()).get("models", {})
+    except (OSError, ValueError, AttributeError):
+        return False
+    return any(isinstance(e, dict) and e.get("sha256") == digest for e in models.values())
+
+
+def _file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def load_joblib(path: os.PathLike | str):
+    """``joblib.load(path)``, only for a file :func:`is_trusted` names.
+
+    joblib files are pickles: loading one runs whatever code it holds.  So one
+    whose sha256 this machine did not write (:func:`save_model` records it) and
+    ``models/MANIFEST`` does not list is refused unread.
+
+    Raises
+    ------
+    UntrustedFile
+        One line naming the file, and ``--trust-model``.
+    """
+    import joblib  # only the forests are joblib files
+
+    digest = _file_sha256(path)
+    if not is_trusted(digest):
+        raise UntrustedFile(f"{path}: {_NOT_OURS} (sha256 {digest[:12]}...); a joblib file "
+                            "can run code as it loads, so it is not loaded: pass --trust-model "
+                            "if you trust where it came from")
+    return joblib.load(path)
 
 
 def save_model(path: os.PathLike | str, metadata: dict, dump, **payload) -> Path:
@@ -155,14 +355,22 @@ def save_model(path: os.PathLike | str, metadata: dict, dump, **payload) -> Path
     metadata : dict
         What :func:`load_model` compares a later run's wishes with.
     dump : callable
-        ``dump(obj, file)``: ``torch.save``, or ``joblib.dump`` with its options.
+        ``dump(obj, file)``: ``torch.save`` (which stands for :func:`save_torch`:
+        tensors and JSON, read back with ``weights_only=True``), or
+        ``joblib.dump`` with its options (the file's sha256 is then recorded as
+        one this machine wrote, :func:`vouch`, which :func:`load_joblib` asks for).
     **payload
         The model's own entries (``state_dict=...``, ``model=...``), saved after
         the metadata in this order.
     """
     path = Path(path)
+    obj = {"metadata": metadata, **payload}
+    if getattr(dump, "__module__", "").startswith("torch") or dump is save_torch:
+        return save_torch(obj, path)
     with atomic_write(path, suffix=path.suffix) as tmp:
-        dump({"metadata": metadata, **payload}, tmp)
+        dump(obj, tmp)
+        digest = _file_sha256(tmp)
+    vouch(digest)
     return path
 
 
@@ -170,8 +378,16 @@ def check_metadata(path: os.PathLike | str, metadata: dict, expect: dict | None)
     """Raise ``ValueError`` naming ``path`` and the first item of ``expect`` that
     ``metadata`` records otherwise (the entry is stale: retrained, not reused)."""
     for key, value in (expect or {}).items():
-        if metadata.get(key) != value:
+        # As saved: tuples come back as lists (:func:`save_torch`).
+        if _plain(metadata.get(key)) != _plain(value):
             raise ValueError(f"{path}: {key} is {metadata.get(key)!r}, expected {value!r}")
+
+
+def _plain(value):
+    try:
+        return json.loads(json.dumps(value))
+    except (TypeError, ValueError):
+        return value
 
 
 def load_model(path: os.PathLike | str, read, expect: dict | None = None) -> tuple[dict, dict]:
@@ -181,7 +397,8 @@ def load_model(path: os.PathLike | str, read, expect: dict | None = None) -> tup
     ----------
     path : path-like
     read : callable
-        ``read(path)``: :func:`load_torch` or ``joblib.load``.
+        ``read(path)``: :func:`load_torch` or :func:`load_joblib` (``joblib.load``
+        stands for :func:`load_joblib`: an untrusted file is refused unread).
     expect : dict, optional
         Metadata the model must carry (:func:`check_metadata`).
 
@@ -191,6 +408,8 @@ def load_model(path: os.PathLike | str, read, expect: dict | None = None) -> tup
         Everything that was saved (``{}`` for a file of another layout).
     metadata : dict
     """
+    if getattr(read, "__module__", "").startswith("joblib"):
+        read = load_joblib
     saved = read(path)
     if not isinstance(saved, dict):
         saved = {}
@@ -306,27 +525,96 @@ def check_writable_file(path: os.PathLike | str, what: str) -> Path:
     return path
 
 
-def load_checkpoint(path: os.PathLike | str | None, key: dict):
-    """A training's checkpoint at ``path`` if it was written for ``key``, else None.
+def save_checkpoint(state: dict, path: os.PathLike | str) -> Path:
+    """Save a training's ``state`` (:func:`save_torch`) with the digest of the code
+    that wrote it (:func:`source_digest`), which :func:`load_checkpoint` compares,
+    and every crowdnav commit it was trained under (:func:`checkpoint_commits`)."""
+    return save_torch({**state, "code": source_digest(), "commits": checkpoint_commits(path)},
+                      path)
 
-    The checkpoint is a ``torch.save``-d dict whose entries include every
-    item of ``key``.  A missing file, one written for another training, or
-    one that cannot be read (an interrupted write, say) means starting
-    afresh -- with one warning for the unreadable one: a checkpoint is a
-    cache, never a reason to fail.
+
+_CARRIED: dict = {}
+"""Checkpoint path -> the commits of the checkpoint this process resumed there."""
+
+
+def checkpoint_commits(path: os.PathLike | str) -> list:
+    """The crowdnav commits a training at checkpoint ``path`` ran under: those of the
+    checkpoint this process resumed (:func:`load_checkpoint`), then this one's
+    (:func:`code_commit`)."""
+    commits = list(_CARRIED.get(str(Path(path)), []))
+    if code_commit() not in commits:
+        commits.append(code_commit())
+    return commits
+
+
+_COMMIT: list = []
+
+
+def code_commit() -> str:
+    """The crowdnav commit of the code this process runs: the checkout's commit
+    (``+dirty`` for uncommitted changes under ``crowdnav/``) when it was first
+    asked, so every model a process trains names the code it loaded, even if the
+    checkout moves on meanwhile; ``"unknown"`` outside a git checkout."""
+    if not _COMMIT:
+        root = Path(__file__).resolve().parents[1]
+        try:
+            head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
+                                  capture_output=True, text=True).stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
+                                    "crowdnav"], check=True, capture_output=True,
+                                   text=True).stdout.strip()
+            _COMMIT.append(head + ("+dirty" if dirty else ""))
+        except (OSError, subprocess.CalledProcessError):
+            _COMMIT.append("unknown")
+    return _COMMIT[0]
+
+
+RESUME_ANYWAY = "CROWDNAV_RESUME_ANYWAY"
+"""Set to 1 (``crowdnav train --resume-anyway``), a checkpoint written by other
+code is resumed all the same.  An environment variable, so that the seeds
+trained in worker processes see it too."""
+
+
+def load_checkpoint(path: os.PathLike | str | None, key: dict,
+                    resume_anyway: bool | None = None):
+    """A training's checkpoint at ``path`` if it was written for ``key`` by this
+    code, else None.
+
+    The checkpoint is a dict :func:`save_checkpoint` wrote, whose entries include
+    every item of ``key`` (the settings).  A missing file, or one written for
+    another training, means starting afresh.  So does one that cannot be read,
+    does not match its digest (a flipped byte, a cut-short write) or holds
+    anything but tensors and plain values, with one warning: a checkpoint is a
+    cache, never a reason to fail.  One written by other code (another
+    :func:`source_digest`) is resumed only with ``resume_anyway`` (default: the
+    environment variable :data:`RESUME_ANYWAY`); either way one warning says so.
     """
-    import torch  # heavy and optional: only the learned models need it
-
-    if path is None or not Path(path).exists():
+    if path is None:
+        return None
+    _CARRIED[str(Path(path))] = []  # afresh, unless resumed below
+    if not Path(path).exists():
         return None
     try:
-        saved = torch.load(path, weights_only=False)
+        saved = load_torch(path)
     except Exception as err:  # noqa: BLE001 - any unreadable file is rebuilt
-        warnings.warn(f"{path}: unreadable checkpoint ({err.__class__.__name__}); training "
-                      "starts afresh", CacheWarning, stacklevel=2)
+        reason = f"{type(err).__name__}: {err}".splitlines()[0][:160]
+        warnings.warn(f"{path}: unreadable checkpoint ({reason}); training starts afresh",
+                      CacheWarning, stacklevel=2)
         return None
-    if not isinstance(saved, dict) or any(saved.get(k) != v for k, v in key.items()):
+    if not isinstance(saved, dict) or any(_plain(saved.get(k)) != _plain(v)
+                                          for k, v in key.items()):
         return None
+    if saved.get("code") != source_digest():
+        if resume_anyway is None:
+            resume_anyway = os.environ.get(RESUME_ANYWAY, "") not in ("", "0")
+        written = str(saved.get("code") or "unrecorded")[:12]
+        then = ("resumed all the same (--resume-anyway)" if resume_anyway else
+                "training starts afresh (--resume-anyway resumes it)")
+        warnings.warn(f"{path}: written by other code (crowdnav source {written}, this is "
+                      f"{source_digest()[:12]}); {then}", CacheWarning, stacklevel=2)
+        if not resume_anyway:
+            return None
+    _CARRIED[str(Path(path))] = [c for c in saved.get("commits", []) if isinstance(c, str)]
     return saved
 
 

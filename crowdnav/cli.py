@@ -9,8 +9,8 @@ import signal
 import sys
 from pathlib import Path
 
-from crowdnav import book, experiment, fetch, models, parallel, reproduce
-from crowdnav.cache import atomic_write, check_writable_file
+from crowdnav import book, cache, experiment, fetch, models, parallel, reproduce
+from crowdnav.cache import atomic_write, check_writable_dir, check_writable_file
 from crowdnav.data import DataError, get_data_home
 from crowdnav.evaluate import evaluate, summarise, summary_line
 from crowdnav.experiment import PREDICTORS
@@ -76,6 +76,15 @@ def _fetch(args) -> int:
 
 def _train(args) -> int:
     manifest.current_commit()  # the code this command loaded, before the checkout moves on
+    if args.pin and args.out:
+        raise UsageError("--pin copies into models/ what was trained into the model cache; "
+                         "it takes no --out")
+    out = Path(args.out) if args.out else manifest.trained_dir()
+    check_writable_dir(out, "--out")  # now, not after hours of training
+    if args.pin:
+        check_writable_dir(manifest.default_models_dir(), "--pin")
+    if args.resume_anyway:  # seen by the seeds' worker processes too
+        os.environ[cache.RESUME_ANYWAY] = "1"
 
     if args.name == "behavior-cnn":
         given = [f"--{k.replace('_', '-')}" for k in ("seeds", "backend", "scheduler")
@@ -88,28 +97,40 @@ def _train(args) -> int:
             config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
                                                       max_hours=args.max_hours or 2.0)
             try:
-                item = cnn_training.train_behavior_cnn(config, args.data_home, args.out,
-                                                       progress=not args.quiet)
+                item = cnn_training.train_behavior_cnn(config, args.data_home, out,
+                                                       progress=not args.quiet,
+                                                       force=args.force)
             except KeyboardInterrupt:
                 print(f"crowdnav train: interrupted; {config.name}'s last finished epoch is "
                       "saved in the model cache: run the same command to resume",
                       file=sys.stderr)
                 return 130
             print(_trained_line(config.name, item))
+            _pinned(args, out, [config.name])
         return 0
     seeds = args.seeds or [0, 1, 2]
     try:
-        items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
+        items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=out,
                                           max_hours=args.max_hours, n_jobs=args.n_jobs,
                                           progress=not args.quiet, robot=args.name,
-                                          backend=args.backend, scheduler=args.scheduler)
+                                          backend=args.backend, scheduler=args.scheduler,
+                                          force=args.force)
     except KeyboardInterrupt:
         print("crowdnav train: interrupted; each seed's last validation is saved in the model "
               "cache: run the same command to resume", file=sys.stderr)
         return 130
     for name, item in items.items():
         print(_trained_line(name, item))
+    _pinned(args, out, list(items))
     return 0
+
+
+def _pinned(args, out: Path, names: list) -> None:
+    """``--pin``: copy the models just trained into the model cache into models/."""
+    if not args.pin:
+        return
+    target = manifest.pin(names, out, force=args.force)
+    print(f"pinned {', '.join(names)} into {target.parent} (commit models/ with git)")
 
 
 def _trained_line(name: str, item: dict) -> str:
@@ -177,6 +198,10 @@ def _evaluate(args) -> int:
         _note("evaluate", "--n is ignored: an episode file is run whole")
     if args.out:  # now, not after the whole evaluation
         check_writable_file(args.out, "--out")
+    if args.trust_model:
+        if not args.model:
+            raise UsageError("--trust-model trusts the file --model names; give --model")
+        cache.trust_file(args.model)  # this process only: a joblib file from elsewhere
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     if not args.no_verify:  # the pinned data, checked where it is used
@@ -256,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=_fetch)
 
     t = sub.add_parser("train", parents=[common],
-                       help="train a learned model to its stopping rule into models/")
+                       help="train a learned model to its stopping rule (into the model "
+                       "cache; --out models/ or --pin to replace the pinned models)")
     t.add_argument("name", choices=["behavior-cnn", "grid-sacadrl", "ego-grid"],
                    help="behavior-cnn (both protocols), grid-sacadrl (the paper's RL robot), "
                    "ego-grid (an RL robot over the occupancy grid, not in the paper)")
@@ -268,7 +294,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="RL robots: seeds trained side by side, one process each")
     t.add_argument("--max-hours", type=float,
                    help="the cap, in processor hours per model (default: the training's)")
-    t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")
+    t.add_argument("--out", help="where the weights, logs and MANIFEST go (default: trained/ "
+                   "in the model cache; give models/ to replace the pinned models)")
+    t.add_argument("--pin", action="store_true", help="then copy the trained models (weights, "
+                   "logs, MANIFEST entries) from the model cache into models/")
+    t.add_argument("--force", action="store_true", help="replace a converged model of the "
+                   "target folder with one that is not converged (refused otherwise)")
+    t.add_argument("--resume-anyway", action="store_true", help="resume a checkpoint written "
+                   "by other crowdnav code (by default training then starts afresh)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_backend(t)
     t.set_defaults(func=_train)
@@ -310,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", help="a saved model for --predictor random-forest or "
                    "behavior-cnn, or --policy grid-sacadrl or ego-grid (default: notebook "
                    "03's forest, the pinned models of models/)")
+    e.add_argument("--trust-model", action="store_true", help="load a --model joblib file "
+                   "(a random forest) that neither this machine wrote nor models/MANIFEST "
+                   "lists: loading it runs any code it holds, so only for a file you trust")
     e.add_argument("--episodes", default="held-out",
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
     e.add_argument("--n", type=_count, default=1000, help="episodes (held-out: generated; "

@@ -34,16 +34,20 @@ def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
     from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
 
     name = "behavior_cnn_" + protocol.replace(" ", "_")
+    log = manifest.verify_all(models_dir, [name])[name]  # weights, log, and their agreement
     model = BehaviorCNN.load(manifest.verify_file(name, models_dir))
-    model.metadata["training"] = training_label(manifest.read_manifest(models_dir)[name])
+    model.metadata["training"] = training_label(manifest.read_manifest(models_dir)[name], log)
     return model
 
 
-def training_label(item: dict) -> str:
-    """How a pinned model was trained, in a few words (for tables and figures)."""
+def training_label(item: dict, log=None) -> str:
+    """How a pinned model was trained, in a few words (for tables and figures): where
+    it stopped as its training log shows it (:func:`crowdnav.training.manifest.log_stop`,
+    checked against the MANIFEST by :func:`~crowdnav.training.manifest.verify_all`)."""
     stopped = item["stopped"]
-    where = (f"epoch {stopped['best_epoch']} of {stopped['epoch']}" if "epoch" in stopped
-             else f"{stopped['episodes']} episodes")
+    shown = {**stopped, **(manifest.log_stop(item, log) if log is not None else {})}
+    where = (f"epoch {shown['best_epoch']} of {shown['epoch']}" if "epoch" in stopped
+             else f"{shown['episodes']} episodes")
     state = "converged" if stopped["converged"] else f"not converged ({stopped['reason']})"
     return f"{state}, {where}"
 
@@ -200,14 +204,20 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
             f"models/MANIFEST lists no {display}: train it with `crowdnav train {kind}` "
             "or run `crowdnav reproduce --retrain`")
     load = ROBOTS[kind].code.POLICY.load
-    folder = manifest.default_models_dir() if models_dir is None else models_dir
+    names = [f"{prefix}_seed{s}" for s in seeds]
+    if snapshots:
+        names += [f"{n}_{entries[n]['settings']['paper_budget']}" for n in names]
+    # Weights and logs of their sha256, each entry as its log shows it.
+    checked = manifest.verify_all(models_dir, names)
     policies, slugs, logs, stopped = {}, {}, {}, {}
     final_labels, budget_labels = [], []
     slug = display.split(" (")[0].replace(" ", "-")
     for seed in seeds:
         name = f"{prefix}_seed{seed}"
         paper = entries[name]["settings"]["paper_budget"]
-        stopped[seed] = entries[name]["stopped"]
+        # Where it stopped, from its log (verify_all checked the MANIFEST agrees).
+        stopped[seed] = {**entries[name]["stopped"],
+                         **manifest.log_stop(entries[name], checked[name])}
         state = "converged" if stopped[seed]["converged"] else "NOT converged"
         label = f"{display}, {state} at {stopped[seed]['episodes']} episodes, seed {seed}"
         policies[label] = load(manifest.verify_file(name, models_dir))
@@ -218,7 +228,7 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
             policies[snap] = load(manifest.verify_file(f"{name}_{paper}", models_dir))
             slugs[snap] = f"{slug}-{paper}-seed{seed}"
             budget_labels.append(snap)
-        logs[seed] = pd.read_csv(folder / entries[name]["log"])
+        logs[seed] = checked[name]
     k = f"{len(seeds)} seed" + ("s" if len(seeds) > 1 else "")
     groups = {f"{display}, trained to its stopping rule ({k})": final_labels}
     if snapshots:

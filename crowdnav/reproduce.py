@@ -259,23 +259,17 @@ def run(
 
 
 def _check_pinned(todo) -> None:
-    """Fail before any notebook when a pinned model the run needs is missing or changed."""
+    """Fail before any notebook when a file of the pinned set is missing or changed: every
+    weights file and log the MANIFEST lists (:func:`crowdnav.training.manifest.verify_all`)."""
     from crowdnav.training import manifest
 
-    needs = {"03": ["behavior_cnn_random_split", "behavior_cnn_time_split"],
-             "05": ["behavior_cnn_time_split"]}
-    for notebook in todo:
-        for name in needs.get(notebook.name[:2], []):
-            manifest.verify_file(name)
     if any(p.name[:2] in ("04", "05") for p in todo):
         entries = manifest.read_manifest()
-        grids = [n for n, e in entries.items() if e.get("kind") == "grid-sacadrl"]
-        if not grids:
+        if not any(e.get("kind") == "grid-sacadrl" for e in entries.values()):
             raise manifest.ModelFileError("models/MANIFEST lists no Grid-SA-CADRL: train it "
                                           "with `crowdnav train grid-sacadrl` or run "
                                           "`crowdnav reproduce --retrain`")
-        for name in grids:
-            manifest.verify_file(name)
+    manifest.verify_all()
 
 
 def _start_training(seed: int, smoke: bool, log_file: Path, log):

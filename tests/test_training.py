@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import torch
 
-from crowdnav import features, pinned, splits
+from crowdnav import cache, features, pinned, splits
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import BehaviorCNN
 from crowdnav.training import manifest
@@ -105,8 +105,8 @@ def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp
     resumed = train_seed(PPOTraining(max_episodes=12, **tiny_grid),
                                       real_data_home, tmp_path / "b", progress=False)
     assert resumed["grid_sacadrl_seed1"]["resumed"] == 1
-    a = torch.load(tmp_path / "a" / "grid_sacadrl_seed1.pt", weights_only=False)
-    b = torch.load(tmp_path / "b" / "grid_sacadrl_seed1.pt", weights_only=False)
+    a = cache.load_torch(tmp_path / "a" / "grid_sacadrl_seed1.pt")
+    b = cache.load_torch(tmp_path / "b" / "grid_sacadrl_seed1.pt")
     for name, value in a["state_dict"].items():
         assert torch.equal(value, b["state_dict"][name]), name
     assert straight["grid_sacadrl_seed1"]["check"] == resumed["grid_sacadrl_seed1"]["check"]

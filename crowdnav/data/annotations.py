@@ -159,24 +159,42 @@ class RawAnnotations:
     step: np.ndarray  # (N,) int64
     xy: np.ndarray  # (N, 2) float64
 
-    def save(self, path: Path) -> None:
+    def save(self, path: Path, source: str = "") -> None:
+        """Write the arrays into ``path`` with ``source``, the digest of the annotation
+        files they were parsed from, and the SHA-256 of their own bytes."""
         # Beside the target and renamed, so a crash never leaves a truncated
         # cache that a later load would trust.
-        save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy)
+        save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy,
+                 source=np.array(source), sha256=np.array(self._digest()))
+
+    def _digest(self) -> str:
+        h = hashlib.sha256()
+        for array in (self.ped_id, self.offsets, self.step, self.xy):
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.hexdigest()
 
     @classmethod
-    def load(cls, path: Path) -> RawAnnotations:
+    def load(cls, path: Path, source: str | None = None) -> RawAnnotations:
         """Read a cache entry written by :meth:`save`, checked for consistency.
 
         Raises
         ------
         ValueError
             When the arrays are not what :meth:`save` writes (a file edited
-            or damaged since; the zip's checksums catch most damage first).
+            or damaged since; the zip's checksums catch most damage first),
+            do not match their digest, or were parsed from other files than
+            those of digest ``source`` (a valid entry swapped in).
         """
         # Our own handle: np.load leaks its file on a damaged zip.
         with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as f:
             raw = cls(f["ped_id"], f["offsets"], f["step"], f["xy"])
+            saved_source = str(f["source"]) if "source" in f else None
+            saved_digest = str(f["sha256"]) if "sha256" in f else None
+        if source is not None and saved_source != source:
+            raise ValueError(f"parsed from other annotations (digest {str(saved_source)[:12]}, "
+                             f"these are {source[:12]})")
+        if saved_digest != raw._digest():
+            raise ValueError("the arrays do not match their digest (altered or damaged)")
         n, total = len(raw.ped_id), len(raw.step)
         if not (raw.ped_id.dtype == raw.offsets.dtype == raw.step.dtype == np.int64
                 and raw.xy.dtype == np.float64 and raw.ped_id.ndim == raw.step.ndim == 1

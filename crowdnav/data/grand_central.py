@@ -23,8 +23,9 @@ from crowdnav.data.trajectories import Trajectories, interpolate_gaps
 __all__ = ["CACHE_FORMAT", "GAP_FILLS", "load_grand_central", "load_homography"]
 
 
-CACHE_FORMAT = 1
-"""Bump when the layout of the cached arrays changes."""
+CACHE_FORMAT = 2
+"""Bump when the layout of the cached arrays changes (2: with their source's digest
+and their own)."""
 
 GAP_FILLS = ("linear", "none")
 
@@ -160,7 +161,7 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> RawAnnotations:
         raw = parse_all(read(), progress)
         if cache:
             try:
-                raw.save(path)
+                raw.save(path, digest)
             except OSError as err:
                 warnings.warn(f"could not cache the parsed annotations in {path}: {err}",
                               stacklevel=4)
@@ -170,7 +171,7 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> RawAnnotations:
         return parse()
     # An unreadable entry (zero bytes, cut short, edited) is parsed again and
     # replaced, with one warning naming it: it never fails every later run.
-    return load_or_rebuild(path, RawAnnotations.load, parse)
+    return load_or_rebuild(path, lambda p: RawAnnotations.load(p, digest), parse)
 
 
 def load_homography(data_home: os.PathLike | str | None = None) -> np.ndarray:

@@ -85,9 +85,23 @@ def cache_dir() -> Path:
 def models_dir() -> Path:
     """Where trained models are kept: ``$CROWDNAV_MODELS``, else ``models/``
     under :func:`cache_dir`.  Every saved model carries the metadata it was
-    trained with, so a stale one is recognised and retrained."""
+    trained with, so a stale one is recognised and retrained.
+
+    Raises
+    ------
+    DataError
+        When it resolves to the checkout's ``models/``, whose pinned files the
+        cache would replace.
+    """
     env = os.environ.get("CROWDNAV_MODELS")
-    return Path(env).expanduser().absolute() if env else cache_dir() / "models"
+    folder = Path(env).expanduser().absolute() if env else cache_dir() / "models"
+    # The cache's files are replaced at will (a retrain, a stale entry); the
+    # pinned models are written only on purpose (``crowdnav train --out``).
+    pinned = checkout_root() / "models"
+    if folder.resolve() == pinned.resolve():
+        raise DataError(f"CROWDNAV_MODELS={env} is the checkout's pinned models/ ({pinned}); "
+                        "the model cache must be another folder", folder)
+    return folder
 
 
 def annotation_dir(data_home: os.PathLike | str | None = None) -> Path:

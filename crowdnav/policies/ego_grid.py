@@ -173,7 +173,7 @@ class EgoGridPolicy(Policy):
     @classmethod
     def load(cls, path) -> EgoGridPolicy:
         try:
-            saved = torch.load(path, weights_only=False)
+            saved = cache.load_torch(path)
         except Exception as err:  # noqa: BLE001 - any unreadable file, named
             raise ValueError(f"{path}: cannot read Ego-grid weights "
                              f"({err.__class__.__name__}: {err})") from None

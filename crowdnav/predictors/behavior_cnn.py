@@ -320,7 +320,7 @@ class BehaviorCNN(Predictor):
                     if state["stale"] >= p["patience"]:
                         state["stopped"] = "patience"
                 if checkpoint is not None:
-                    cache.save_torch({
+                    cache.save_checkpoint({
                         **key, **state, "network": self.network.state_dict(),
                         "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
                         "torch_rng": torch.get_rng_state()}, checkpoint)

@@ -156,7 +156,9 @@ class RandomForest(Predictor):
         if not path.exists():
             raise FileNotFoundError(f"no random forest at {path}; notebook 03 fits and saves it")
         try:
-            saved, meta = cache.load_model(path, joblib.load)
+            saved, meta = cache.load_model(path, cache.load_joblib)
+        except cache.CorruptEntry:
+            raise  # untrusted or damaged: refused unread, or rebuilt with a warning
         except Exception as err:
             raise ValueError(f"{path}: not a readable crowdnav model ({err})") from err
         if meta.get("format") != MODEL_FORMAT:

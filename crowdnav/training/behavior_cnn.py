@@ -9,6 +9,7 @@ model cache after every epoch, and the same command continues from there.
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,8 +101,13 @@ def check_numbers(model, val) -> dict:
 
 
 def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None,
-                       progress: bool = True) -> dict:
-    """Train (or resume) one Behavior-CNN to its stopping rule; write it to ``out_dir``.
+                       progress: bool = True, force: bool = False) -> dict:
+    """Train (or resume) one Behavior-CNN to its stopping rule; write it to ``out_dir``
+    (default :func:`~crowdnav.training.manifest.trained_dir`, in the model cache).
+
+    The weights, log and MANIFEST entry go in as one step
+    (:func:`~crowdnav.training.manifest.install`); a converged model there is
+    replaced by one that is not only with ``force``.
 
     Returns
     -------
@@ -110,7 +116,7 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
     """
     from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
 
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
     train, val, digest = protocol_windows(config.protocol, data_home, config.seed)
     # The caps apart: a capped run resumed with a larger cap goes on.
     fixed = {k: v for k, v in dataclasses.asdict(config).items()
@@ -131,10 +137,20 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
     model = BehaviorCNN(**config.model_params()).fit_windows(
         train, val, digest=digest, progress=progress, checkpoint=checkpoint,
         max_seconds=config.max_hours * 3600, on_epoch=log)
+    with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
+        weights = model.save(Path(scratch) / f"{config.name}.pt")
+        log_file = cache.write_text(Path(scratch) / f"{config.name}.csv",
+                                    model.history.to_csv(index=False))
+        item = _entry(config, model, val, digest, commit, cache.checkpoint_commits(checkpoint),
+                      weights, log_file, started)
+        manifest.install({config.name: item}, {p.name: p for p in (weights, log_file)},
+                         out_dir, force=force)
+    return item
+
+
+def _entry(config, model, val, digest, commit, commits, weights, log_file, started) -> dict:
     meta = model.metadata
-    weights = model.save(out_dir / f"{config.name}.pt")
-    log_file = cache.write_text(out_dir / f"{config.name}.csv", model.history.to_csv(index=False))
-    item = manifest.entry(
+    return manifest.entry(
         weights, command=f"crowdnav train behavior-cnn --protocol '{config.protocol}' "
         f"--seed {config.seed}", seed=config.seed, data_digest=digest,
         settings=dataclasses.asdict(config), wall_seconds=meta["fit_seconds"],
@@ -142,8 +158,6 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
         stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
                  "reason": meta["stopped"], "converged": meta["converged"]},
         validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
-        commit=commit, check=check_numbers(model, val), log=log_file.name,
-        kind="behavior-cnn", protocol=config.protocol, n_windows=len(train),
+        commit=commit, commits=commits, check=check_numbers(model, val), log=log_file.name,
+        kind="behavior-cnn", protocol=config.protocol, n_windows=meta["n_windows"],
         resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
-    manifest.record(config.name, item, out_dir)
-    return item

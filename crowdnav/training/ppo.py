@@ -19,6 +19,7 @@ never settles; it is then reported as not converged.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -189,8 +190,13 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
-               progress: bool = True, position: int = 0) -> dict:
-    """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
+               progress: bool = True, position: int = 0, force: bool = False) -> dict:
+    """Train (or resume) one seed to the stopping rule; write it to ``out_dir``
+    (default :func:`~crowdnav.training.manifest.trained_dir`, in the model cache).
+
+    The weights, log and MANIFEST entries go in as one step
+    (:func:`~crowdnav.training.manifest.install`); a converged model there is
+    replaced by one that is not only with ``force``.
 
     Returns
     -------
@@ -203,7 +209,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
 
     robot = ROBOTS[config.robot].code
 
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
     scene = load_scene(data_home)
     commit = manifest.current_commit()  # the code that trains, not the code at the end
     pool = training_pool(scene, config, data_home)
@@ -237,7 +243,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     def save():
         state["cpu_seconds"] = time.process_time() - cpu0
         state["wall_seconds"] = time.perf_counter() - wall0
-        cache.save_torch({"key": key, **state, "timesteps": model.num_timesteps,
+        cache.save_checkpoint({"key": key, **state, "timesteps": model.num_timesteps,
                           "policy": model.policy.state_dict(),
                           "optimizer": model.policy.optimizer.state_dict()}, checkpoint)
 
@@ -297,8 +303,23 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     save()
 
     log = pd.DataFrame(state["rows"])
-    log_file = out_dir / f"{config.name}.csv"
-    out_dir.mkdir(parents=True, exist_ok=True)
+    # Written beside each other in a scratch folder, then installed with their
+    # MANIFEST entries as one step (manifest.install).
+    scratch = Path(tempfile.mkdtemp(prefix="crowdnav-train-"))
+    try:
+        return _write_models(config, robot, state, log, greedy, scene, validation, digest,
+                             commit, cache.checkpoint_commits(checkpoint), scratch, out_dir,
+                             force)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _write_models(config, robot, state, log, greedy, scene, validation, digest, commit,
+                  commits, scratch: Path, out_dir: Path, force: bool) -> dict:
+    """The final weights and the paper-budget snapshot, their log and their MANIFEST
+    entries, written into ``scratch`` and installed into ``out_dir``."""
+    step_cap = config.ppo.step_cap
+    log_file = scratch / f"{config.name}.csv"
     cache.write_text(log_file, log.to_csv(index=False))
     base = {**robot.model_metadata(), "algorithm": "PPO (stable-baselines3)",
             "seed": config.seed, "settings": {**config.key(), "ppo": config.ppo.metadata()},
@@ -315,7 +336,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
         if policy is None:
             continue
         policy.metadata = {**base, "n_episodes": episodes, "stopped": stopped}
-        path = policy.save(out_dir / f"{name}.pt")
+        path = policy.save(scratch / f"{name}.pt")
         row = log[log["episodes"] == episodes].iloc[-1].to_dict()
         items[name] = manifest.entry(
             path, command=f"crowdnav train {config.robot} --seeds {config.seed}",
@@ -325,10 +346,11 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                      "converged": stopped == "converged"},
             validation={k: row[k] for k in ("delay (%)", "MRP", "SP", "SR", "success rate",
                                             "MRP half-width", "delay half-width")},
-            commit=commit, check=check_numbers(policy, scene, validation, step_cap),
-            log=log_file.name,
+            commit=commit, commits=commits,
+            check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
             kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"])
-        manifest.record(name, items[name], out_dir)
+    files = {p.name: p for p in scratch.iterdir() if p.suffix in (".pt", ".csv")}
+    manifest.install(items, files, out_dir, force=force)
     return items
 
 
@@ -348,7 +370,7 @@ def _train_one(config, data_home, progress, position):
     trained into a scratch folder, returned as its MANIFEST entries and file bytes,
     so the caller writes them into its own ``models/``."""
     with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
-        items = train_seed(config, data_home, scratch, progress, position)
+        items = train_seed(config, data_home, scratch, progress, position, force=True)
         files = {p.name: p.read_bytes() for p in Path(scratch).iterdir()
                  if p.is_file() and not p.name.startswith(".") and p.name != manifest.MANIFEST}
     return items, files
@@ -356,7 +378,7 @@ def _train_one(config, data_home, progress, position):
 
 def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int = 1,
                 progress: bool = True, robot: str = "grid-sacadrl", backend=None,
-                scheduler=None, **settings) -> dict:
+                scheduler=None, force: bool = False, **settings) -> dict:
     """Train several seeds of a robot, ``n_jobs`` side by side.
 
     The seeds are independent jobs: local processes (joblib's loky), or the
@@ -364,23 +386,23 @@ def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int
     as for evaluation: :func:`crowdnav.parallel.use`).  Each worker's model
     cache keeps its checkpoints, so the same command resumes there.
     """
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
     caps = {} if max_hours is None else {"max_hours": max_hours}
     configs = [default_config(robot, int(s), **settings, **caps) for s in seeds]
     if n_jobs <= 1 and backend in (None, "loky"):
         items = {}
         for config in configs:
-            items.update(train_seed(config, data_home, out_dir, progress))
+            items.update(train_seed(config, data_home, out_dir, progress, force=force))
         return items
     with parallel.use(backend, scheduler):
         done = joblib.Parallel(n_jobs=int(n_jobs))(
             joblib.delayed(_train_one)(c, data_home, progress, i) for i, c in enumerate(configs))
     items = {}
-    out_dir.mkdir(parents=True, exist_ok=True)
     for entries, files in done:
-        for name, blob in files.items():
-            cache.write_bytes(out_dir / name, blob)
-        for name, item in entries.items():
-            manifest.record(name, item, out_dir)
+        with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
+            for name, blob in files.items():
+                cache.write_bytes(Path(scratch) / name, blob)
+            manifest.install(entries, {n: Path(scratch) / n for n in files}, out_dir,
+                             force=force)
         items.update(entries)
     return items
