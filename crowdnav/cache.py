@@ -248,14 +248,14 @@ def load_torch(path: os.PathLike | str):
     except pickle.UnpicklingError as err:
         found = re.search(r"GLOBAL (\S+)", str(err))
         what = found.group(1) if found else "an object torch will not read safely"
-        raise UntrustedFile(f"{path}: holds Python objects besides tensors and plain values "
-                            f"({what}); not loaded, as loading them could run code") from None
+        raise UntrustedFile(f"holds Python objects besides tensors and plain values ({what}): "
+                            "not loaded, as loading them could run code") from None
     if not (isinstance(saved, dict) and saved.get("format") == _BUNDLE):
         return saved
     text, tensors = saved.get("json"), saved.get("tensors")
     if not isinstance(text, str) or not isinstance(tensors, dict) or \
             saved.get("sha256") != _bundle_digest(text, tensors):
-        raise CorruptEntry(f"{path}: the weights do not match their digest (altered or damaged)")
+        raise CorruptEntry("the weights do not match their digest (altered or damaged)")
     return _join(json.loads(text), tensors)
 
 
@@ -338,9 +338,8 @@ def load_joblib(path: os.PathLike | str):
 
     digest = _file_sha256(path)
     if not is_trusted(digest):
-        raise UntrustedFile(f"{path}: {_NOT_OURS} (sha256 {digest[:12]}...); a joblib file "
-                            "can run code as it loads, so it is not loaded: pass --trust-model "
-                            "if you trust where it came from")
+        raise UntrustedFile(f"sha256 {digest[:12]}...: {_NOT_OURS}; a joblib file can run code "
+                            "as it loads, so it is not loaded (--trust-model if you trust it)")
     return joblib.load(path)
 
 

@@ -74,5 +74,5 @@ def load_model(load, path, kind: str, notebook: str, given: bool = False):
     except (KeyboardInterrupt, SystemExit):
         raise
     except Exception as err:  # noqa: BLE001 -- whatever the loader's library raises
-        reason = f"{type(err).__name__}: {err}".splitlines()[0][:160]
+        reason = f"{type(err).__name__}: {err}".splitlines()[0][:320]
         raise ValueError(f"{path} is not a usable {kind} model ({reason}); {fix}") from None
