@@ -276,6 +276,14 @@ def _trust_dir() -> Path:
     return cache_dir() / "trusted"
 
 
+def _trust_dirs() -> list:
+    """This machine's records: the cache's, and the user cache folder's (where a run
+    without ``$CROWDNAV_CACHE`` keeps its models)."""
+    import pooch  # what crowdnav.data names the user cache folder with
+
+    return [_trust_dir(), Path(pooch.os_cache("crowdnav")) / "trusted"]
+
+
 _TRUSTED: set = set()
 """Digests trusted in this process only (``--trust-model``)."""
 
@@ -304,7 +312,7 @@ def is_trusted(digest: str) -> bool:
     """Whether a file of SHA-256 ``digest`` may be unpickled: this machine wrote
     it (:func:`vouch`), ``models/`` of the checkout lists it in its MANIFEST, or
     the user trusted it (:func:`trust_file`)."""
-    if digest in _TRUSTED or (_trust_dir() / digest).is_file():
+    if digest in _TRUSTED or any((d / digest).is_file() for d in _trust_dirs()):
         return True
     listed = Path(__file__).resolve().parents[1] / "models" / "MANIFEST"
     try:

@@ -38,7 +38,8 @@ def tagged(tag: str) -> list[str]:
     return found
 
 
-def test_sigterm_mid_run_leaves_no_process_of_the_run(real_data_home, tmp_path):
+def test_sigterm_mid_run_leaves_no_process_of_the_run(real_data_home, tmp_path,
+                                                      monkeypatch):
     tag = f"CROWDNAV_SIGTERM_TEST={uuid.uuid4().hex}"
     env = {**os.environ, "CROWDNAV_DATA": str(real_data_home),
            "CROWDNAV_CACHE": str(tmp_path / "cache"), tag.split("=")[0]: tag.split("=")[1]}
@@ -84,6 +85,8 @@ def test_sigterm_mid_run_leaves_no_process_of_the_run(real_data_home, tmp_path):
     import torch  # heavy: only for this check
 
     models = tmp_path / "cache" / "models"
+    # The run's cache: what it wrote, this process reads (pickles only from there).
+    monkeypatch.setenv("CROWDNAV_CACHE", str(tmp_path / "cache"))
     for path in models.glob("*") if models.exists() else []:
         if path.suffix == ".pt":
             torch.load(path, weights_only=False)

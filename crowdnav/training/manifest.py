@@ -328,9 +328,9 @@ def install(items: dict, files: dict, models_dir=None, force: bool = False) -> P
                     and not item["stopped"].get("converged")):
                 raise ModelFileError(
                     f"{folder / old['file']} is {_state(old)}; the new {name} is "
-                    f"{_state(item)}: replacing it would lose that training, so both are "
-                    "kept as they were (the new one in the model cache); pass --force to "
-                    "replace it")
+                    f"{_state(item)}: replacing it would lose that training, so nothing was "
+                    "written; the same command with --force replaces it (training resumes "
+                    "from its checkpoint)")
         pending = {}
         for file, source in files.items():
             target = folder / (file + PENDING)
