@@ -307,6 +307,9 @@ def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=
             lambda: None, (FileNotFoundError, ValueError)) for n in budgets}
         if None in policies.values():
             raise ValueError("a snapshot is missing or stale")
+        text = log_path.read_text()
+        if manifest.text_digest(text) != policies[budgets[1]].metadata.get("log_sha256"):
+            raise cache.CorruptEntry("the log does not match the digest its weights carry")
         return policies, pd.read_csv(log_path)
 
     def train():
@@ -314,11 +317,14 @@ def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=
             scene, training, get_data_home(data_home) / "cadrl_ros" / "network_01900000",
             settings=settings, n_episodes=budgets[1], validation=validation, snapshots=[budgets[0]],
             validate_every=2 if smoke else 250, seed=seed, progress=progress)
+        text = log.to_csv(index=False)
         for n, policy in policies.items():
+            # The log's digest inside the weights: a log altered later is caught.
+            policy.metadata = {**policy.metadata, "log_sha256": manifest.text_digest(text)}
             policy.save(grid_cadrl.snapshot_path(weights, n))
         policies[budgets[1]].save(weights)  # the one notebook 05 loads
         # The log last: its presence says the weights beside it are complete.
-        cache.write_text(weights.with_suffix(".csv"), log.to_csv(index=False))
+        cache.write_text(weights.with_suffix(".csv"), text)
         return policies, log
 
     return (*cache.cached(weights.with_suffix(".csv"), saved, train), validation)

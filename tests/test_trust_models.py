@@ -246,6 +246,45 @@ def test_the_annotation_cache_swapped_for_another_valid_file_is_rebuilt(write_an
         np.testing.assert_array_equal(load_grand_central(b_home, min_length=1).xy, b.xy)
 
 
+def test_a_retrained_policys_log_altered_in_the_cache_is_caught(grand_central, real_data_home,
+                                                                tmp_path, monkeypatch):
+    from crowdnav import models
+    from crowdnav.policies import grid_cadrl
+    from crowdnav.policies.cadrl import GA3CNetwork
+    from crowdnav.sim import Scene
+
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "models"))
+    trained = []
+
+    def fake_training(scene, training, prefix, n_episodes, snapshots, seed, **kwargs):
+        # Stands in for minutes of PPO: what matters is what is saved and checked.
+        trained.append(n_episodes)
+        policies = {}
+        for n in (*snapshots, n_episodes):
+            policies[n] = grid_cadrl.GridSACADRLPolicy(grid_cadrl.GridNetwork(GA3CNetwork()))
+            policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
+                                    "validation_seed": seed + 2,
+                                    "format": grid_cadrl.MODEL_FORMAT,
+                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n,
+                                    **kwargs["settings"].metadata()}
+        return policies, pd.DataFrame({"episodes": [n_episodes], "MRP": [12]})
+
+    monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
+    scene = Scene(grand_central)
+    pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    log = models.grid_policy_path(smoke=True).with_suffix(".csv")
+    log.write_text(log.read_text().replace(",12", ",0"))  # another valid log
+    with pytest.warns(cache.CacheWarning, match="does not match the digest its weights carry"):
+        _, again, _ = pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
+    assert list(again["MRP"]) == [12] and len(trained) == 2
+
+
+def test_evaluate_loads_a_model_of_ours_given_by_path(real_data_home, capsys):
+    code = main(["evaluate", "--policy", "grid-sacadrl", "--model",
+                 str(PINNED / "grid_sacadrl_seed0.pt"), "--n", "1", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+
+
 # ------------------------------------------------- models/ written on purpose
 
 def _entry(path, converged, episodes=100, log=None, commits=None):
@@ -403,6 +442,11 @@ def test_table_labels_come_from_the_logs(real_data_home):
                        ["episodes"].iloc[-1])
         assert robots.stopped[seed]["episodes"] == episodes
         assert any(f"at {episodes} episodes, seed {seed}" in label for label in robots.policies)
+    for protocol in ("random split", "time split"):
+        log = pd.read_csv(PINNED / f"behavior_cnn_{protocol.replace(' ', '_')}.csv")
+        best = int(log["epoch"][log["validation loss"].idxmin()])
+        label = pinned.pinned_behavior_cnn(protocol).metadata["training"]
+        assert label == f"converged, epoch {best} of {int(log['epoch'].max())}"
 
 
 def test_upgrade_resaves_old_weights_with_the_same_tensors_and_is_idempotent(tmp_path):
@@ -456,3 +500,27 @@ def tiny_grid(real_data_home):
     return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
                 n_pool=12, n_validation=4, validate_every=4, min_episodes=8, paper_budget=4,
                 seed=1)
+
+
+def test_merge_takes_another_branchs_new_models_and_upgrade_resaves_them(tmp_path):
+    folder = tmp_path / "models"
+    shutil.copytree(PINNED, folder, ignore=shutil.ignore_patterns("tuning", ".*"))
+    # Another branch trained a model with older code: pickled weights, a format-1 entry.
+    other = tmp_path / "other"
+    other.mkdir()
+    torch.save({"metadata": {"format": 1, "n": np.int64(3)}, "state_dict": {"w": torch.ones(3)}},
+               other / "new_seed0.pt")
+    (other / "new_seed0.csv").write_text("episodes,MRP\n0,9\n100,7\n")
+    item = _entry(other / "new_seed0.pt", True, 100, log="new_seed0.csv")
+    for key in ("commits", "log_sha256", "log_bytes"):
+        item.pop(key)
+    theirs = {**json.loads((PINNED / manifest.MANIFEST).read_text())["models"],
+              "new_seed0": item}
+    for file in ("new_seed0.pt", "new_seed0.csv"):  # what the merge brought
+        shutil.copyfile(other / file, folder / file)
+    taken = manifest.merge(theirs, folder)
+    assert taken == [f"new_seed0: taken (new_seed0.pt, sha256 {item['sha256'][:12]}...)"]
+    assert any("new_seed0.pt re-saved" in line for line in manifest.upgrade(folder))
+    assert manifest.verify_all(folder).keys() == theirs.keys()
+    assert cache.is_bundle(folder / "new_seed0.pt")
+    assert manifest.merge(theirs, folder) == [] and manifest.upgrade(folder) == []

@@ -37,7 +37,7 @@ import pandas as pd
 from crowdnav import cache
 
 __all__ = ["FORMAT", "ModelFileError", "check_log", "current_commit", "default_models_dir",
-           "entry", "file_digest", "install", "log_stop", "pin", "read_manifest", "record",
+           "entry", "file_digest", "install", "log_stop", "merge", "pin", "read_manifest", "record",
            "text_digest", "trained_dir", "upgrade", "verify_all", "verify_file"]
 
 MANIFEST = "MANIFEST"
@@ -361,6 +361,41 @@ def pin(names, source, models_dir=None, force: bool = False) -> Path:
             files[item["log"]] = _settled(source, item["log"], item["log_sha256"])
         items[name] = item
     return install(items, files, models_dir, force=force)
+
+
+def merge(other, models_dir=None) -> list:
+    """Take into ``models_dir``'s MANIFEST the entries of another MANIFEST ``other``
+    (a path, or its ``{name: entry}``) that it lacks or that describe other weights
+    (another branch trained them again), leaving those it holds re-saved
+    (``resaved_from`` names the other's sha256).  Then :func:`upgrade` the result;
+    the files themselves must already be in ``models_dir`` (a ``git merge`` brings
+    them).
+
+    Returns
+    -------
+    list of str
+        One line per entry taken.
+    """
+    folder = Path(models_dir or default_models_dir())
+    if not isinstance(other, dict):
+        path = Path(other)
+        try:
+            other = json.loads(path.read_text())["models"]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ModelFileError(f"{path}: not a MANIFEST ({err})") from None
+    taken = []
+    with open(folder / ".MANIFEST.lock", "w") as lock, _locked(lock):
+        models = read_manifest(folder)
+        for name, item in sorted(other.items()):
+            ours = models.get(name)
+            if ours is not None and item["sha256"] in (ours["sha256"],
+                                                       *ours.get("resaved_from", [])):
+                continue
+            models[name] = item
+            taken.append(f"{name}: taken ({item['file']}, sha256 {item['sha256'][:12]}...)")
+        if taken:
+            _write(folder, models)
+    return taken
 
 
 def upgrade(models_dir=None) -> list:
