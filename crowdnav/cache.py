@@ -7,6 +7,17 @@ rename stays on one file system) and renames it over the target only once
 the bytes are complete.  A reader that meets a corrupt entry anyway (a file
 copied in by hand, a disk error) rebuilds it with one warning line naming
 the file, instead of failing on every later run.
+
+Nothing read from a file runs code.  Weights and checkpoints are tensors and
+JSON (:func:`save_torch`), read with ``torch.load(..., weights_only=True)``
+and checked against the digest saved with them.  Pickles (the saved records)
+and joblib files (the forests) run code as they load, so they are read only
+when their SHA-256 is one this machine wrote (:func:`vouch`, recorded in the
+cache's ``trusted/`` folder), one ``models/MANIFEST`` lists, or one the user
+trusted (``--trust-model``, :func:`trust_file`); any other is refused unread
+and, in the cache, rebuilt.  The record guards against files from elsewhere
+(sent, downloaded, copied in), not against someone who can already write into
+this machine's cache.
 """
 
 from __future__ import annotations
