@@ -33,7 +33,11 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import joblib
 import numpy as np
+import pooch
+
+from crowdnav.data.home import cache_dir
 
 __all__ = ["CacheWarning", "CorruptEntry", "UntrustedFile", "atomic_write", "cached",
            "check_metadata", "check_writable_dir", "check_writable_file",
@@ -282,16 +286,12 @@ def is_bundle(path: os.PathLike | str) -> bool:
 
 
 def _trust_dir() -> Path:
-    from crowdnav.data.home import cache_dir  # crowdnav.data imports this module
-
     return cache_dir() / "trusted"
 
 
 def _trust_dirs() -> list:
     """This machine's records: the cache's, and the user cache folder's (where a run
     without ``$CROWDNAV_CACHE`` keeps its models)."""
-    import pooch  # what crowdnav.data names the user cache folder with
-
     return [_trust_dir(), Path(pooch.os_cache("crowdnav")) / "trusted"]
 
 
@@ -353,8 +353,6 @@ def load_joblib(path: os.PathLike | str):
     UntrustedFile
         One line naming the file, and ``--trust-model``.
     """
-    import joblib  # only the forests are joblib files
-
     digest = _file_sha256(path)
     if not is_trusted(digest):
         raise UntrustedFile(f"sha256 {digest[:12]}...: {_NOT_OURS}; a joblib file can run code "

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from crowdnav import grid
+from crowdnav import cache, grid
 from crowdnav.data import load_grand_central
 from crowdnav.features import features, make_windows, scene_history
 from crowdnav.policies import DStarLitePolicy
@@ -138,13 +138,18 @@ def test_random_forest_round_trip_and_version_check(scene, tmp_path):
     saved = joblib.load(path)
     saved["metadata"]["sklearn"] = "0.0.1"
     joblib.dump(saved, tmp_path / "old.joblib")
+    cache.trust_file(tmp_path / "old.joblib")  # written here, by hand
     with pytest.raises(ValueError, match="scikit-learn 0.0.1"):
         RF.load(tmp_path / "old.joblib")
     saved["metadata"]["format"] = 0
     joblib.dump(saved, tmp_path / "older.joblib")
+    cache.trust_file(tmp_path / "older.joblib")
     with pytest.raises(ValueError, match="model format 0"):
         RF.load(tmp_path / "older.joblib")
     (tmp_path / "junk.joblib").write_bytes(b"junk")
+    with pytest.raises(cache.UntrustedFile, match="not loaded"):  # from elsewhere: unread
+        RF.load(tmp_path / "junk.joblib")
+    cache.trust_file(tmp_path / "junk.joblib")
     with pytest.raises(ValueError, match="not a readable crowdnav model"):
         RF.load(tmp_path / "junk.joblib")
 

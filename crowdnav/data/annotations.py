@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from crowdnav import grid
-from crowdnav.cache import save_npz
+# The module, not its names: crowdnav.cache imports crowdnav.data.home in turn.
+from crowdnav import cache, grid
 from crowdnav.data.home import DataError
 
 __all__ = [
@@ -164,7 +164,7 @@ class RawAnnotations:
         files they were parsed from, and the SHA-256 of their own bytes."""
         # Beside the target and renamed, so a crash never leaves a truncated
         # cache that a later load would trust.
-        save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy,
+        cache.save_npz(path, ped_id=self.ped_id, offsets=self.offsets, step=self.step, xy=self.xy,
                  source=np.array(source), sha256=np.array(self._digest()))
 
     def _digest(self) -> str:

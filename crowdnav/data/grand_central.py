@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdnav.cache import load_or_rebuild, write_text
+# The module, not its names: crowdnav.cache imports crowdnav.data.home in turn (and
+# ``cache`` is load_grand_central's switch).
+from crowdnav import cache as cache_files
 from crowdnav.data.annotations import RawAnnotations, annotation_files, digest_of, parse_all
 from crowdnav.data.home import DataError, annotation_dir, cache_dir, get_data_home
 from crowdnav.data.trajectories import Trajectories, interpolate_gaps
@@ -146,8 +148,8 @@ def _known_digest(folder: Path, stats: str) -> str | None:
 
 def _remember_digest(folder: Path, stats: str, digest: str) -> None:
     try:
-        write_text(_digest_entry(folder), json.dumps({"folder": str(folder), "stats": stats,
-                                                      "digest": digest}))
+        cache_files.write_text(_digest_entry(folder), json.dumps(
+            {"folder": str(folder), "stats": stats, "digest": digest}))
     except OSError:
         pass  # a read-only cache: hashed again next time
 
@@ -171,7 +173,7 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> RawAnnotations:
         return parse()
     # An unreadable entry (zero bytes, cut short, edited) is parsed again and
     # replaced, with one warning naming it: it never fails every later run.
-    return load_or_rebuild(path, lambda p: RawAnnotations.load(p, digest), parse)
+    return cache_files.load_or_rebuild(path, lambda p: RawAnnotations.load(p, digest), parse)
 
 
 def load_homography(data_home: os.PathLike | str | None = None) -> np.ndarray:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from crowdnav import cache
+from crowdnav import cache, data
 
 __all__ = ["FORMAT", "ModelFileError", "check_log", "current_commit", "default_models_dir",
            "entry", "file_digest", "install", "log_stop", "merge", "pin", "read_manifest", "record",
@@ -59,8 +59,6 @@ def default_models_dir() -> Path:
 def trained_dir() -> Path:
     """Where ``crowdnav train`` writes by default: ``trained/`` in the model cache
     (:func:`crowdnav.data.models_dir`), never the checkout's ``models/``."""
-    from crowdnav import data  # crowdnav.data is heavier than this module needs
-
     return data.models_dir() / "trained"
 
 
