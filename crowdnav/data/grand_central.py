@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from crowdnav.cache import load_or_rebuild, write_text
+# The module, not its names: crowdnav.cache imports crowdnav.data.home in turn (and
+# ``cache`` is load_grand_central's switch).
+from crowdnav import cache as cache_files
 from crowdnav.data.annotations import RawAnnotations, annotation_files, digest_of, parse_all
 from crowdnav.data.home import DataError, annotation_dir, cache_dir, get_data_home
 from crowdnav.data.trajectories import Trajectories, interpolate_gaps
@@ -23,8 +25,9 @@ from crowdnav.data.trajectories import Trajectories, interpolate_gaps
 __all__ = ["CACHE_FORMAT", "GAP_FILLS", "load_grand_central", "load_homography"]
 
 
-CACHE_FORMAT = 1
-"""Bump when the layout of the cached arrays changes."""
+CACHE_FORMAT = 2
+"""Bump when the layout of the cached arrays changes (2: with their source's digest
+and their own)."""
 
 GAP_FILLS = ("linear", "none")
 
@@ -145,8 +148,8 @@ def _known_digest(folder: Path, stats: str) -> str | None:
 
 def _remember_digest(folder: Path, stats: str, digest: str) -> None:
     try:
-        write_text(_digest_entry(folder), json.dumps({"folder": str(folder), "stats": stats,
-                                                      "digest": digest}))
+        cache_files.write_text(_digest_entry(folder), json.dumps(
+            {"folder": str(folder), "stats": stats, "digest": digest}))
     except OSError:
         pass  # a read-only cache: hashed again next time
 
@@ -160,7 +163,7 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> RawAnnotations:
         raw = parse_all(read(), progress)
         if cache:
             try:
-                raw.save(path)
+                raw.save(path, digest)
             except OSError as err:
                 warnings.warn(f"could not cache the parsed annotations in {path}: {err}",
                               stacklevel=4)
@@ -170,7 +173,7 @@ def _load_raw(read, digest: str, cache: bool, progress: bool) -> RawAnnotations:
         return parse()
     # An unreadable entry (zero bytes, cut short, edited) is parsed again and
     # replaced, with one warning naming it: it never fails every later run.
-    return load_or_rebuild(path, RawAnnotations.load, parse)
+    return cache_files.load_or_rebuild(path, lambda p: RawAnnotations.load(p, digest), parse)
 
 
 def load_homography(data_home: os.PathLike | str | None = None) -> np.ndarray:
