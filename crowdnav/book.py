@@ -22,6 +22,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from crowdnav import outputs
+from crowdnav.cache import check_writable_dir
+
 __all__ = ["PAGES", "build", "exercises_myst"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -115,6 +118,34 @@ def _toc(notebooks) -> str:
     return "\n".join(out) + "\n"
 
 
+def _read(path: Path) -> dict:
+    """An executed notebook, checked: one line naming it when it is not a
+    notebook or when its run stopped at a failing cell."""
+    try:
+        nb = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"{path}: not a notebook ({type(err).__name__}: "
+                         f"{str(err).splitlines()[0][:80]})") from None
+    if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+        raise ValueError(f"{path}: not a notebook (it has no list of cells)")
+    code = [c for c in nb["cells"] if isinstance(c, dict) and c.get("cell_type") == "code"]
+    for i, cell in enumerate(code, start=1):
+        for output in cell.get("outputs") or []:
+            if isinstance(output, dict) and output.get("output_type") == "error":
+                raise ValueError(f"{path}: its run stopped at code cell {i} "
+                                 f"({output.get('ename', 'an error')}: "
+                                 f"{str(output.get('evalue', ''))[:80]}); the book shows "
+                                 "finished runs: run `crowdnav reproduce` again")
+    if nb.get("metadata", {}).get("papermill", {}).get("exception"):
+        raise ValueError(f"{path}: its run stopped at a failing cell (papermill says so); "
+                         "the book shows finished runs: run `crowdnav reproduce` again")
+    return nb
+
+
+MAKER = "crowdnav book"
+"""Named in the marker file of the site's folder: the next build may replace it."""
+
+
 def build(notebooks=None, output=None, quiet: bool = True) -> Path:
     """Build the book; returns the folder of its HTML (open ``index.html``).
 
@@ -131,7 +162,12 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
     Raises
     ------
     ValueError
-        When the folder holds no executed notebooks, or the build fails.
+        When the folder holds no executed notebooks, a notebook that is not
+        one or whose run stopped at an error, or the build fails; when
+        ``output`` lies inside the sources (``notebooks/``, ``models/``,
+        ``crowdnav/``) or is a folder that holds anything but an earlier
+        build's site (it is replaced whole).  A second build into the same
+        ``output`` waits for the first.
     """
     folder = Path(notebooks) if notebooks else ROOT / "docs" / "notebooks"
     found = sorted(folder.glob("[0-9][0-9]_*.ipynb"))
@@ -139,12 +175,25 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
         raise ValueError(f"{folder}: no executed notebooks (NN_name.ipynb); run `crowdnav "
                          "reproduce` (or name a folder of executed ones with --notebooks)")
     unexecuted = [p.name for p in found if not any(
-        c.get("outputs") for c in json.loads(p.read_text())["cells"] if c["cell_type"] == "code")]
+        c.get("outputs") for c in _read(p)["cells"] if c.get("cell_type") == "code")]
     if unexecuted:
         raise ValueError(f"{folder}: {', '.join(unexecuted)} carry no outputs; the book shows "
                          "executed notebooks (build/notebooks after `crowdnav reproduce`)")
     output = Path(output) if output else ROOT / "build" / "book"
+    # Before the minute of Sphinx: where the site would go, and what it would replace.
+    outputs.check_not_source(output, "--output")
+    outputs.check_replaceable(output, MAKER, "--output")
+    check_writable_dir(output.parent, "--output", named=output)
     output.parent.mkdir(parents=True, exist_ok=True)
+    with outputs.exclusive(output, "--output"):
+        _build(found, output)
+    if not quiet:
+        print((output / "build.log").read_text())
+    return output
+
+
+def _build(found, output: Path) -> None:
+    """Build the site of the notebooks ``found`` and put it in place of ``output``."""
     with tempfile.TemporaryDirectory(prefix="crowdnav-book-") as scratch:
         src = Path(scratch) / "src"
         (src / "notebooks").mkdir(parents=True)
@@ -172,14 +221,12 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
         if done.returncode != 0 or not (html / "index.html").is_file():
             tail = log.read_text().strip().splitlines()[-15:]
             raise ValueError("the book build failed:\n" + "\n".join(tail))
-        # Replace the previous site only once the new one is complete.
-        staged = output.with_name(f".{output.name}.new")
-        shutil.rmtree(staged, ignore_errors=True)
-        shutil.copytree(html, staged)
-        shutil.copy2(log, staged / "build.log")
-        if output.exists():
-            shutil.rmtree(output)
-        os.replace(staged, output)
-    if not quiet:
-        print((output / "build.log").read_text())
-    return output
+        # Replace the previous site only once the new one is complete, beside it
+        # (one file system, so the move is a rename).
+        staged = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{output.name}.new-"))
+        try:
+            shutil.copytree(html, staged, dirs_exist_ok=True)
+            shutil.copy2(log, staged / "build.log")
+            outputs.replace_folder(staged, output, MAKER, "--output")
+        finally:
+            shutil.rmtree(staged, ignore_errors=True)

@@ -12,9 +12,11 @@ the file, instead of failing on every later run.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
 import pickle
+import stat
 import tempfile
 import warnings
 from pathlib import Path
@@ -22,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["CacheWarning", "CorruptEntry", "atomic_write", "cached", "check_metadata",
+           "OutputRefused", "check_target",
            "check_writable_dir", "check_writable_file", "load_checkpoint", "load_model",
            "load_or_rebuild", "load_pickle", "load_torch", "lock", "save_model", "save_npz",
            "save_pickle", "save_torch", "source_digest", "write_bytes", "write_text"]
@@ -36,6 +39,60 @@ class CacheWarning(UserWarning):
 class CorruptEntry(Exception):
     """A cache entry's bytes do not match their digest.  Not a ValueError (which
     :func:`load_or_rebuild` takes for "stale"), so it is rebuilt with a warning."""
+
+
+class OutputRefused(OSError, ValueError):
+    """A file or folder crowdnav will not write, or could not write: one line
+    naming it.  An ``OSError`` (callers that skip an unwritable cache still do)
+    and a ``ValueError`` (the command line reports it as one line)."""
+
+
+_WRITE_ERRNOS = frozenset(getattr(errno, name) for name in
+                          ("ENOSPC", "EDQUOT", "EFBIG", "EROFS", "EIO")
+                          if hasattr(errno, name))
+"""Failures of writing a file itself (a full disk, a read-only file system), as
+opposed to failures of whatever the writer was reading."""
+
+
+def _kind(path: Path, mode: int) -> str:
+    """What a path that is not a regular file is, in words."""
+    if stat.S_ISLNK(mode):
+        try:
+            if path.exists():
+                return f"a symbolic link (to {os.readlink(path)})"
+        except OSError:
+            pass
+        return "a symbolic link that leads nowhere (dangling, or a loop)"
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+             (stat.S_ISCHR, "a device"), (stat.S_ISBLK, "a device"),
+             (stat.S_ISSOCK, "a socket"))
+    return next((word for test, word in kinds if test(mode)), "not a regular file")
+
+
+def check_target(path: os.PathLike | str, what: str = "the output") -> Path:
+    """Refuse to write over ``path`` when it exists and is not a regular file.
+
+    A rename goes over whatever the name holds: a named pipe a reader waits
+    on, a device node (``/dev/full``, as root), a symbolic link (the link is
+    replaced, not what it points to).  crowdnav writes only regular files,
+    so anything else under the name is left alone and named instead.
+
+    Raises
+    ------
+    OutputRefused
+        One line naming ``what``, ``path`` and what it is.
+    """
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return path
+    except OSError as err:  # a parent that is a file, or a loop
+        raise OutputRefused(f"{what} {path}: {err.strerror}") from None
+    if not stat.S_ISREG(mode):
+        raise OutputRefused(f"{what} {path} is {_kind(path, mode)}, not a regular file; "
+                            "crowdnav writes only regular files: remove it or name another")
+    return path
 
 
 @contextlib.contextmanager
@@ -55,19 +112,41 @@ def atomic_write(path: os.PathLike | str, suffix: str = ""):
     pathlib.Path
         Write the whole file there.  On an exception (KeyboardInterrupt
         included) it is deleted and ``path`` is left as it was.
+
+    Raises
+    ------
+    OutputRefused
+        Before anything is written, when ``path`` exists and is not a regular
+        file (:func:`check_target`) or its folder cannot be made; after, when
+        the bytes could not be written (a full disk, a read-only file system),
+        naming ``path``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp" + suffix)
+    _nearest_folder(path.parent, "the output", path)
+    check_target(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                   suffix=".tmp" + suffix)
+    except OSError as err:
+        raise OutputRefused(f"cannot write {path}: {err.strerror}") from None
     os.close(fd)
     tmp = Path(tmp)
     try:
-        yield tmp
-        # mkstemp makes the file private (0600); the target gets the mode any
-        # ordinary write would have given it.
-        with contextlib.suppress(OSError):
-            os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        try:
+            yield tmp
+            # mkstemp makes the file private (0600); the target gets the mode any
+            # ordinary write would have given it.
+            with contextlib.suppress(OSError):
+                os.chmod(tmp, 0o666 & ~_umask())
+            check_target(path)  # again: something may have taken the name meanwhile
+            os.replace(tmp, path)
+        except OutputRefused:
+            raise
+        except OSError as err:
+            if err.errno not in _WRITE_ERRNOS:
+                raise
+            raise OutputRefused(f"could not write {path}: {err.strerror}") from None
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
@@ -250,10 +329,35 @@ def load_or_rebuild(path: os.PathLike | str, load, rebuild, expected=(FileNotFou
     return rebuild()
 
 
+def _nearest_folder(folder: Path, what: str, named: Path) -> Path:
+    """The deepest existing folder of ``folder`` (itself, or a parent), where a
+    folder that does not exist yet would be made.
+
+    Raises
+    ------
+    OutputRefused
+        When that nearest existing path is a file, or a symbolic link that
+        leads nowhere (dangling, or a loop: ``mkdir`` would fail on it only
+        after the work).
+    """
+    existing = Path(folder).absolute()
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    if existing.is_symlink() and not existing.exists():
+        raise OutputRefused(f"{what} {named}: {existing} is a symbolic link that leads nowhere "
+                            "(dangling, or a loop)")
+    if not existing.is_dir():
+        where = "is a file" if existing == named.absolute() else f"lies under the file {existing}"
+        raise OutputRefused(f"{what} {named} {where}, not in a folder")
+    return existing
+
+
 def check_writable_dir(folder: os.PathLike | str, what: str, named=None) -> Path:
     """Make sure files can be written into ``folder``, before any work whose
-    results would go there.  Nothing is created: a folder that does not exist
-    yet is checked through its nearest existing parent.
+    results would go there.  Nothing is left behind: a folder that does not
+    exist yet is checked through its nearest existing parent, with a probe file
+    of one byte that is written, flushed to the disk and removed (so that a
+    full disk is found now, not after the work).
 
     Parameters
     ----------
@@ -265,44 +369,48 @@ def check_writable_dir(folder: os.PathLike | str, what: str, named=None) -> Path
 
     Raises
     ------
-    ValueError
-        One line naming ``what`` and ``folder``.
+    OutputRefused
+        One line naming ``what`` and ``folder`` (a ``ValueError``).
     """
+    named = Path(folder if named is None else named)
     folder = Path(folder).absolute()
-    named = folder if named is None else Path(named)
-    existing = folder
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        where = "is a file" if existing == named.absolute() else f"lies under the file {existing}"
-        raise ValueError(f"{what} {named} {where}, not in a folder")
+    existing = _nearest_folder(folder, what, named)
+    probe = None
     try:
         fd, probe = tempfile.mkstemp(dir=existing, prefix=".crowdnav-write-test-")
-        os.close(fd)
-        os.unlink(probe)
+        try:
+            os.write(fd, b"\0")
+            os.fsync(fd)
+        finally:
+            os.close(fd)
     except OSError as err:
-        raise ValueError(f"{what} {named}: cannot write in {existing} "
-                         f"({err.strerror})") from None
+        raise OutputRefused(f"{what} {named}: cannot write in {existing} "
+                            f"({err.strerror})") from None
+    finally:
+        if probe is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(probe)
     return folder
 
 
 def check_writable_file(path: os.PathLike | str, what: str) -> Path:
-    """Make sure ``path`` can be written (its folder writable, itself not a
-    folder), before any work whose result would go there.
+    """Make sure ``path`` can be written (its folder writable, itself a regular
+    file or nothing yet), before any work whose result would go there.
 
     Raises
     ------
-    ValueError
-        One line naming ``what`` and ``path``.
+    OutputRefused
+        One line naming ``what`` and ``path`` (a ``ValueError``).
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{what} {path} is a folder; give a file name")
     if path.name in ("", ".", ".."):
-        raise ValueError(f"{what} {path!s}: give a file name")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise ValueError(f"{what} {path}: the file is read-only")
+        raise OutputRefused(f"{what} {path!s}: give a file name")
+    if not path.is_symlink() and path.is_dir():
+        raise OutputRefused(f"{what} {path} is a folder; give a file name")
     check_writable_dir(path.parent, what, named=path)
+    check_target(path, what)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputRefused(f"{what} {path}: the file is read-only")
     return path
 
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import signal
 import sys
 from pathlib import Path
 
 from crowdnav import book, experiment, fetch, models, parallel, reproduce
-from crowdnav.cache import atomic_write, check_writable_file
+from crowdnav.cache import atomic_write, check_writable_dir, check_writable_file
 from crowdnav.data import DataError, get_data_home
 from crowdnav.evaluate import evaluate, summarise, summary_line
 from crowdnav.experiment import PREDICTORS
@@ -41,6 +42,19 @@ def _jobs(text: str) -> int:
     if n == 0 or n < -1:
         raise argparse.ArgumentTypeError(f"must be 1 or more, or -1 for all cores, got {n}")
     return n
+
+
+def _hours(text: str) -> float:
+    """argparse type of ``--max-hours``: a finite number of hours above 0 (a cap
+    of nan or inf would never stop the training; 0 would stop it before it began)."""
+    try:
+        hours = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of hours, got {text!r}") from None
+    if not math.isfinite(hours) or hours <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of hours above 0, "
+                                         f"got {text!r}")
+    return hours
 
 
 def _whole(text: str) -> int:
@@ -76,6 +90,8 @@ def _fetch(args) -> int:
 
 def _train(args) -> int:
     manifest.current_commit()  # the code this command loaded, before the checkout moves on
+    if args.out:  # now, not after hours of training
+        check_writable_dir(args.out, "--out")
 
     if args.name == "behavior-cnn":
         given = [f"--{k.replace('_', '-')}" for k in ("seeds", "backend", "scheduler")
@@ -84,9 +100,10 @@ def _train(args) -> int:
             raise UsageError(f"{', '.join(given) or '--n-jobs'} applies to the RL robots only, "
                              "not to behavior-cnn (its protocols train one after the other)")
         protocols = args.protocol or list(cnn_training.PROTOCOLS)
+        caps = {} if args.max_hours is None else {"max_hours": args.max_hours}
         for protocol in protocols:
-            config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
-                                                      max_hours=args.max_hours or 2.0)
+            config = cnn_training.BehaviorCNNTraining(
+                protocol=protocol, seed=0 if args.seed is None else args.seed, **caps)
             try:
                 item = cnn_training.train_behavior_cnn(config, args.data_home, args.out,
                                                        progress=not args.quiet)
@@ -97,6 +114,10 @@ def _train(args) -> int:
                 return 130
             print(_trained_line(config.name, item))
         return 0
+    given = [f"--{k}" for k in ("protocol", "seed") if getattr(args, k) is not None]
+    if given:
+        raise UsageError(f"{', '.join(given)} applies to behavior-cnn only, not to "
+                         f"{args.name} (whose seeds are --seeds)")
     seeds = args.seeds or [0, 1, 2]
     try:
         items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
@@ -160,6 +181,9 @@ def _evaluate(args) -> int:
             raise UsageError(f"{', '.join(given)} {verb} only to --policy dstar, "
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
+    if args.radius is not None and args.predictor != "baseline":
+        _note("evaluate", "--radius is ignored: only --predictor baseline blocks a radius, "
+              f"not {args.predictor}")
     args.horizon = 5 if args.horizon is None else args.horizon
     args.radius = 1 if args.radius is None else args.radius
     if not 1 <= args.horizon <= 5:
@@ -262,11 +286,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "ego-grid (an RL robot over the occupancy grid, not in the paper)")
     t.add_argument("--protocol", nargs="+", choices=["random split", "time split"],
                    help="behavior-cnn: which protocols (default both)")
-    t.add_argument("--seed", type=int, default=0, help="behavior-cnn: the seed")
+    t.add_argument("--seed", type=int, help="behavior-cnn: the seed (default 0)")
     t.add_argument("--seeds", type=int, nargs="+", help="RL robots: seeds (default 0 1 2)")
     t.add_argument("--n-jobs", type=int, default=1,
                    help="RL robots: seeds trained side by side, one process each")
-    t.add_argument("--max-hours", type=float,
+    t.add_argument("--max-hours", type=_hours,
                    help="the cap, in processor hours per model (default: the training's)")
     t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -355,6 +379,13 @@ def _terminate(signum, frame):
     raise Terminated(signum)
 
 
+def _os_error(err: OSError) -> str:
+    """An operating system's refusal as one line naming the file."""
+    names = [str(n) for n in (err.filename, err.filename2) if n is not None]
+    what = err.strerror or str(err)
+    return f"{' -> '.join(names)}: {what}" if names else what
+
+
 def _interrupt(signum, frame):
     reproduce.stop_kernels()
     raise KeyboardInterrupt
@@ -363,7 +394,8 @@ def _interrupt(signum, frame):
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     previous = {}
-    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt}
+    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt,
+                getattr(signal, "SIGHUP", None): _terminate}  # a closed terminal, as SIGTERM
     for signum, handler in handlers.items():
         if signum is None or signal.getsignal(signum) is signal.SIG_IGN:
             continue  # no SIGTERM here, or a caller (nohup, a shell's &) ignores it
@@ -376,13 +408,17 @@ def main(argv=None) -> int:
     except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # a full disk, a read-only folder, a loop of links
+        print(f"crowdnav {args.command}: {_os_error(err)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as err:
         # asyncio would log the notebook's cancelled cell at exit, a traceback
         # after the line that says what happened.
         logging.getLogger("asyncio").setLevel(logging.CRITICAL)
         if isinstance(err, Terminated):
-            print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
-            return 128 + signal.SIGTERM
+            signum = signal.Signals(err.args[0] if err.args else signal.SIGTERM)
+            print(f"crowdnav {args.command}: stopped ({signum.name})", file=sys.stderr)
+            return 128 + signum
         print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:

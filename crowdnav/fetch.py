@@ -28,6 +28,7 @@ from pathlib import Path
 import pooch
 import requests
 
+from crowdnav.cache import OutputRefused, check_writable_dir
 from crowdnav.data import DataError, annotation_digest, get_data_home
 
 __all__ = ["DATASETS", "Dataset", "FileSource", "GitSource", "fetch", "status", "verify"]
@@ -137,7 +138,13 @@ def _problems(dataset: Dataset, folder: Path) -> list[str]:
         annotations = folder / "Annotation"
         if not annotations.is_dir():
             problems.append(f"{annotations} is missing")
-        elif (actual := annotation_digest(annotations)) != dataset.annotation_digest:
+            return problems
+        try:
+            actual = annotation_digest(annotations)
+        except DataError as err:  # a file that cannot be read: named, not a traceback
+            problems.append(str(err))
+            return problems
+        if actual != dataset.annotation_digest:
             problems.append(
                 f"{annotations} has annotation digest {actual}, "
                 f"expected {dataset.annotation_digest}"
@@ -262,10 +269,41 @@ def fetch(names=None, data_home=None, sources=None, force: bool = False, progres
                     f"Move it away, or run `crowdnav fetch --force {dataset.name}` to replace it.",
                     target,
                 )
+            _check_only_ours(dataset, target)
+        _check_writable_home(home)
         source = sources.get(dataset.name, dataset.source)
         _download(dataset, source, home, target, progress)
         folders.append(target)
     return folders
+
+
+def _check_writable_home(home: Path) -> None:
+    """Before a download: the data home can be written (a read-only one fails now,
+    in one line, not in the middle of the download)."""
+    try:
+        check_writable_dir(home, "the data home")
+    except OutputRefused as err:
+        raise DataError(f"{err}; pass --data-home a folder you can write (or set "
+                        "CROWDNAV_DATA to one)", home) from None
+
+
+def _check_only_ours(dataset: Dataset, folder: Path) -> None:
+    """``--force`` replaces a data set's folder whole: refuse it when the folder
+    holds anything but the data set's own files (a file of the user's would be
+    deleted with it)."""
+    own = set(dataset.sha256)
+    if dataset.annotation_digest is not None:
+        own.add("Annotation")
+    foreign = sorted(p.name for p in folder.iterdir() if p.name not in own)
+    annotations = folder / "Annotation"
+    if "Annotation" in own and annotations.is_dir():
+        foreign += sorted(f"Annotation/{p.name}" for p in annotations.iterdir()
+                          if p.suffix != ".txt" or not p.is_file())
+    if foreign:
+        more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        raise DataError(f"{folder} holds files that are not part of {dataset.name} "
+                        f"({', '.join(foreign[:3])}{more}); --force replaces the folder whole, "
+                        "so move them out first", folder)
 
 
 def _download(dataset: Dataset, source, home: Path, target: Path, progress: bool) -> None:

@@ -14,15 +14,27 @@ episode draws from its own seeded generator.
 
 ``crowdnav reproduce --backend dask --scheduler ADDRESS`` and ``crowdnav
 evaluate --backend dask --scheduler ADDRESS`` call it for you.
+
+Local workers die with the process that started them, however it ends: a
+process killed outright (SIGKILL, as the out-of-memory killer kills) runs no
+clean-up, and loky's workers would go on with their episodes for minutes.
+Each worker therefore watches its parent (:func:`die_with_parent`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
 import warnings
 
 import joblib
 
-__all__ = ["BACKENDS", "IN_PROCESS_BELOW", "jobs_for", "map_jobs", "use"]
+__all__ = ["BACKENDS", "IN_PROCESS_BELOW", "die_with_parent", "jobs_for", "map_jobs", "use"]
 
 BACKENDS = ("loky", "dask")
 
@@ -56,6 +68,68 @@ def _client(scheduler):
     return client
 
 
+WATCH_EVERY = 0.2
+"""Seconds between two looks of a worker at its parent."""
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_watching: list = []  # the parent this process watches, once watching
+
+
+def die_with_parent(parent: int | None = None, group: bool = False) -> None:
+    """End this process (SIGKILL) as soon as its parent process has ended.
+
+    Two mechanisms, because either alone has a gap.  On Linux the kernel
+    sends the signal itself when the parent ends (``prctl(PR_SET_PDEATHSIG)``,
+    prctl(2)), at once and whatever this process is doing; but it is tied to
+    the parent's *thread* that started this one.  A daemon thread also looks
+    every :data:`WATCH_EVERY` seconds whether this process was handed to
+    another parent (``os.getppid()`` changes when the parent ends, on every
+    POSIX system), which is what counts.
+
+    Parameters
+    ----------
+    parent : int, optional
+        The parent's pid (default: the parent now).  If this process is already
+        another's, the parent ended before the watch began: it ends at once.
+    group : bool
+        End this process's whole process group, not only this process: for a
+        job that leads a group of its own workers (``crowdnav reproduce``'s
+        background jobs).
+    """
+    if not hasattr(os, "getppid") or _watching:
+        return
+    parent = os.getppid() if parent is None else int(parent)
+    _watching.append(parent)
+    if sys.platform.startswith("linux") and not group:
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the thread below still watches
+    if os.getppid() != parent:
+        _end(group)
+    threading.Thread(target=_watch, args=(parent, group), daemon=True,
+                     name="crowdnav-watch-parent").start()
+
+
+def _watch(parent: int, group: bool) -> None:
+    while os.getppid() == parent:
+        time.sleep(WATCH_EVERY)
+    _end(group)
+
+
+def _end(group: bool) -> None:
+    if group and hasattr(os, "killpg"):
+        os.killpg(os.getpgrp(), signal.SIGKILL)
+    os.kill(os.getpid(), getattr(signal, "SIGKILL", signal.SIGTERM))
+
+
+def _loky():
+    """joblib's local processes, each worker watching the process that asked for it."""
+    return joblib.parallel_config(backend="loky", initializer=die_with_parent,
+                                  initargs=(os.getpid(),))
+
+
 def jobs_for(n_episodes: int, n_jobs: int) -> int:
     """``n_jobs``, or 1 below :data:`IN_PROCESS_BELOW` episodes."""
     return 1 if n_episodes < IN_PROCESS_BELOW else n_jobs
@@ -71,8 +145,16 @@ def map_jobs(func, jobs, n_jobs: int, *args) -> list:
         # the results are unaffected, and the notice would make a notebook's
         # output differ from run to run.
         warnings.filterwarnings("ignore", message="A worker stopped while some jobs")
-        return joblib.Parallel(n_jobs=n_jobs)(joblib.delayed(func)(item, *args, **kwargs)
-                                              for item, kwargs in jobs)
+        with _loky() if _default_backend() else contextlib.nullcontext():
+            return joblib.Parallel(n_jobs=n_jobs)(joblib.delayed(func)(item, *args, **kwargs)
+                                                  for item, kwargs in jobs)
+
+
+def _default_backend() -> bool:
+    """Whether joblib's active backend is its default of local processes."""
+    from joblib.parallel import get_active_backend
+
+    return type(get_active_backend()[0]).__name__ == "LokyBackend"
 
 
 def use(backend: str | None = None, scheduler=None):
@@ -103,4 +185,4 @@ def use(backend: str | None = None, scheduler=None):
         return joblib.parallel_config(backend="dask")
     if scheduler is not None:
         raise ValueError("--scheduler is only meaningful with --backend dask")
-    return joblib.parallel_config(backend="loky")
+    return _loky()

@@ -28,6 +28,7 @@ from pathlib import Path
 from crowdnav.cache import check_writable_dir, write_text
 from crowdnav.data import checkout_root
 from crowdnav.data import get_data_home as locate_data_home
+from crowdnav.outputs import check_not_source
 
 __all__ = ["NotebookFailed", "discover", "run"]
 
@@ -184,9 +185,11 @@ def run(
         build = output_dir  # and the background jobs' logs likewise
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
-    # Before any work: an unwritable folder would otherwise fail after a notebook ran.
+    # Before any work: an unwritable folder would otherwise fail after a notebook ran,
+    # and one among the sources would take executed copies over the notebooks.
     for folder, option in ((output_dir, "--output"), (figures, "--figures"),
                            (html_dir, "--html")):
+        check_not_source(folder, option, sources=[todo[0].parent])
         check_writable_dir(folder, option)
     if extra:
         from crowdnav.experiment import extension_class
@@ -352,6 +355,9 @@ import signal, sys
 # SIGTERM as an exit, so that the job's finally blocks remove its unfinished
 # temporary files (the saves are atomic: no finished-looking file is left).
 signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+# The job and its workers end with the run, even one killed outright (SIGKILL).
+from crowdnav.parallel import die_with_parent
+die_with_parent({parent}, group=True)
 """
 
 _LOWER_PRIORITY = """\
@@ -380,7 +386,7 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
         code = _LOWER_PRIORITY.format(n=int(niceness)) + code
-    code = _EXIT_ON_SIGTERM + code
+    code = _EXIT_ON_SIGTERM.format(parent=os.getpid()) + code
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                start_new_session=True)

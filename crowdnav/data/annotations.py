@@ -25,6 +25,7 @@ __all__ = [
     "digest_of",
     "parse_all",
     "parse_annotation",
+    "read_annotation",
 ]
 
 
@@ -33,6 +34,16 @@ FRAME_STEP = 20
 
 def annotation_files(folder: Path) -> list[Path]:
     return sorted(folder.glob("*.txt"), key=lambda p: p.name)
+
+
+def read_annotation(path: Path) -> bytes:
+    """The bytes of one annotation file; one line naming it when it cannot be
+    read (a symbolic link that leads nowhere or loops, a folder, no permission)."""
+    try:
+        return path.read_bytes()
+    except OSError as err:
+        raise DataError(f"{path}: the annotation file cannot be read ({err.strerror})",
+                        path) from None
 
 
 def digest_of(named_contents) -> str:
@@ -48,7 +59,7 @@ def annotation_digest(folder: os.PathLike | str) -> str:
     """The annotation digest of docs/design.md: sha256 over the ``.txt`` files
     sorted by name, feeding each file's base name (UTF-8) then its bytes."""
     files = annotation_files(Path(folder))
-    return digest_of((p.name, p.read_bytes()) for p in files)
+    return digest_of((p.name, read_annotation(p)) for p in files)
 
 
 

@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from crowdnav.cache import load_or_rebuild, write_text
-from crowdnav.data.annotations import RawAnnotations, annotation_files, digest_of, parse_all
+from crowdnav.data.annotations import (
+    RawAnnotations,
+    annotation_files,
+    digest_of,
+    parse_all,
+    read_annotation,
+)
 from crowdnav.data.home import DataError, annotation_dir, cache_dir, get_data_home
 from crowdnav.data.trajectories import Trajectories, interpolate_gaps
 
@@ -79,7 +85,7 @@ def load_grand_central(
 
     def read():
         if not contents:
-            contents.extend((p, p.read_bytes()) for p in files)
+            contents.extend((p, read_annotation(p)) for p in files)
         return contents
 
     stats = _stat_key(files) if cache else None
@@ -113,7 +119,10 @@ def _stat_key(files) -> str | None:
     h = hashlib.sha256()
     newest = 0
     for p in files:
-        st = p.stat()
+        try:
+            st = p.stat()
+        except OSError:  # unreadable: hashed (and named) by read_annotation
+            return None
         newest = max(newest, st.st_mtime_ns)
         h.update(f"{p.name}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
     return h.hexdigest() if time.time_ns() - newest > _SETTLED_NS else None
