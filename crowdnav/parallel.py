@@ -90,7 +90,9 @@ def die_with_parent(parent: int | None = None, group: bool = False) -> None:
     ----------
     parent : int, optional
         The parent's pid (default: the parent now).  If this process is already
-        another's, the parent ended before the watch began: it ends at once.
+        another's and ``parent`` is gone, the parent ended before the watch
+        began: it ends at once.  (If ``parent`` lives on, this process was
+        started by another one, which it watches instead.)
     group : bool
         End this process's whole process group, not only this process: for a
         job that leads a group of its own workers (``crowdnav reproduce``'s
@@ -99,6 +101,10 @@ def die_with_parent(parent: int | None = None, group: bool = False) -> None:
     if not hasattr(os, "getppid") or _watching:
         return
     parent = os.getppid() if parent is None else int(parent)
+    if os.getppid() != parent:
+        if not _alive(parent):
+            _end(group)
+        parent = os.getppid()
     _watching.append(parent)
     if sys.platform.startswith("linux") and not group:
         try:
@@ -106,7 +112,7 @@ def die_with_parent(parent: int | None = None, group: bool = False) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
         except (OSError, AttributeError):
             pass  # the thread below still watches
-    if os.getppid() != parent:
+    if os.getppid() != parent:  # it ended while the signal was being set up
         _end(group)
     threading.Thread(target=_watch, args=(parent, group), daemon=True,
                      name="crowdnav-watch-parent").start()
@@ -116,6 +122,16 @@ def _watch(parent: int, group: bool) -> None:
     while os.getppid() == parent:
         time.sleep(WATCH_EVERY)
     _end(group)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's, but there
+        return True
+    return True
 
 
 def _end(group: bool) -> None:
