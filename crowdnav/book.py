@@ -181,9 +181,9 @@ def build(notebooks=None, output=None, quiet: bool = True) -> Path:
                          "executed notebooks (build/notebooks after `crowdnav reproduce`)")
     output = Path(output) if output else ROOT / "build" / "book"
     # Before the minute of Sphinx: where the site would go, and what it would replace.
+    check_writable_dir(output.parent, "--output", named=output)
     outputs.check_not_source(output, "--output")
     outputs.check_replaceable(output, MAKER, "--output")
-    check_writable_dir(output.parent, "--output", named=output)
     output.parent.mkdir(parents=True, exist_ok=True)
     with outputs.exclusive(output, "--output"):
         _build(found, output)

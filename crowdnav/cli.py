@@ -75,6 +75,8 @@ def _fetch(args) -> int:
         raise UsageError(f"--data-home {home} is a file, not a folder")
     fetch._resolve(args.names)  # an unknown (misspelt) name is an error, not nothing
     if args.check:
+        if args.force:
+            _note("fetch", "--force is ignored: --check only verifies what is there")
         bad = 0
         for name, problems in fetch.status(args.data_home).items():
             if args.names and name not in args.names:

@@ -59,9 +59,11 @@ def check_not_source(folder: os.PathLike | str, what: str, sources=()) -> Path:
     OutputRefused
         One line naming ``what``, ``folder`` and the source folder.
     """
-    resolved = Path(folder).resolve()
+    # realpath, not Path.resolve: a loop of links is for the writability check to
+    # name, not a RuntimeError here.
+    resolved = Path(os.path.realpath(folder))
     for source in [*_source_folders(), *map(Path, sources)]:
-        source = source.resolve()
+        source = Path(os.path.realpath(source))
         if resolved == source or source in resolved.parents:
             raise OutputRefused(f"{what} {folder} is inside {source}, which holds sources; "
                                 "name a folder of its own for the outputs (e.g. under build/)")

@@ -189,8 +189,8 @@ def run(
     # and one among the sources would take executed copies over the notebooks.
     for folder, option in ((output_dir, "--output"), (figures, "--figures"),
                            (html_dir, "--html")):
-        check_not_source(folder, option, sources=[todo[0].parent])
         check_writable_dir(folder, option)
+        check_not_source(folder, option, sources=[todo[0].parent])
     if extra:
         from crowdnav.experiment import extension_class
 

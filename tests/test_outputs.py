@@ -283,6 +283,18 @@ def test_reproduce_refuses_the_folder_of_the_notebooks_it_runs(tmp_path, kernel_
                       fetch_missing=False, log=lambda *a: None)
 
 
+@pytest.mark.parametrize("command", ["book", "reproduce"])
+@pytest.mark.parametrize("parent", ["dangling", "loop"])
+def test_an_output_folder_under_a_link_that_leads_nowhere_is_one_line(
+        command, parent, tmp_path, kernel_env, fake_book, monkeypatch, capsys):
+    _targets(tmp_path)
+    monkeypatch.setattr(reproduce, "_run_all", no_work)
+    argv = {"book": ["book", "--notebooks", str(GOLDEN)], "reproduce": ["reproduce",
+            "--no-fetch", "--figures", str(tmp_path / "fig"), "--html", str(tmp_path / "h")]}
+    line = refused([*argv[command], "--output", str(tmp_path / parent / "site")], capsys)
+    assert "--output" in line and f"{parent} is a symbolic link that leads nowhere" in line
+
+
 def test_a_folder_beside_the_sources_is_fine(tmp_path):
     assert outputs.check_not_source(ROOT / "build" / "notebooks", "--output")
     assert outputs.check_not_source(tmp_path, "--output")
@@ -524,6 +536,13 @@ def test_radius_with_a_predictor_that_blocks_none_is_said(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         cli.main(["evaluate", "--radius", "3", "--predictor", "baseline"])
     assert capsys.readouterr().err == ""
+
+
+def test_fetch_force_with_check_is_said_to_do_nothing(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(fetch, "_download", no_work)
+    assert cli.main(["fetch", "--check", "--force", "--data-home", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == "crowdnav fetch: note: --force is ignored: --check only verifies what is there"
 
 
 def test_sighup_stops_the_cli_process_with_one_line():
