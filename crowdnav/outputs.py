@@ -96,7 +96,7 @@ def check_replaceable(folder: os.PathLike | str, maker: str, what: str) -> Path:
         more = f" and {len(held) - _SHOWN} more" if len(held) > _SHOWN else ""
         raise OutputRefused(f"{what} {folder} holds files {maker} did not make "
                             f"({', '.join(held[:_SHOWN])}{more}), and would be replaced whole; "
-                            "name a new or empty folder")
+                            "name a new or empty folder (or empty this one yourself)")
     return folder
 
 
