@@ -33,6 +33,7 @@ import time
 import warnings
 
 import joblib
+from joblib.parallel import get_active_backend
 
 __all__ = ["BACKENDS", "IN_PROCESS_BELOW", "die_with_parent", "jobs_for", "map_jobs", "use"]
 
@@ -168,8 +169,6 @@ def map_jobs(func, jobs, n_jobs: int, *args) -> list:
 
 def _default_backend() -> bool:
     """Whether joblib's active backend is its default of local processes."""
-    from joblib.parallel import get_active_backend
-
     return type(get_active_backend()[0]).__name__ == "LokyBackend"
 
 

@@ -547,7 +547,8 @@ def test_fetch_force_with_check_is_said_to_do_nothing(tmp_path, monkeypatch, cap
 
 def test_sighup_stops_the_cli_process_with_one_line():
     """A closed terminal (SIGHUP) ends a command as SIGTERM does: its clean-up runs."""
-    code = ("import sys, time\nfrom crowdnav import cli\n"
+    code = ("import signal, sys, time\nfrom crowdnav import cli\n"
+            "signal.signal(signal.SIGHUP, signal.SIG_DFL)\n"  # as in a terminal
             "cli._evaluate = lambda args: (print('working', flush=True), time.sleep(60))\n"
             "sys.exit(cli.main(['evaluate']))\n")
     process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,

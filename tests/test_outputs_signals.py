@@ -62,18 +62,31 @@ def kill_left(left) -> None:
             pass
 
 
+_EVALUATE = """
+import signal, sys
+from crowdnav import cli
+# As in a terminal: a test runner's workers may ignore SIGINT and SIGHUP, and a
+# command keeps a signal its caller ignores ignored.
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.signal(signal.SIGHUP, signal.SIG_DFL)
+# 400 episodes: enough that the workers are still busy when the signal comes.
+sys.exit(cli.main(["evaluate", "--n", "400", "--n-jobs", "2", "--quiet", "--no-verify"]))
+"""
+
+STATUS = {signal.SIGKILL: -signal.SIGKILL, signal.SIGTERM: 128 + signal.SIGTERM,
+          signal.SIGINT: 130, signal.SIGHUP: 128 + signal.SIGHUP}
+"""How each signal ends the command: stopped by it, not finished."""
+
+
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT,
                                     signal.SIGHUP], ids=lambda s: signal.Signals(s).name)
 def test_evaluate_with_two_workers_leaves_no_process_however_it_is_stopped(
         signum, real_data_home, tmp_path):
     tag = f"CROWDNAV_WORKER_TEST={uuid.uuid4().hex}"
     env = {**os.environ, "CROWDNAV_DATA": str(real_data_home), tag.split("=")[0]: tag.split("=")[1]}
-    # 400 episodes: enough that the workers are still busy when the signal comes.
     with open(tmp_path / "out", "w") as out, open(tmp_path / "err", "w") as err:
-        run = subprocess.Popen([sys.executable, "-m", "crowdnav.cli", "evaluate", "--n", "400",
-                                "--n-jobs", "2", "--quiet", "--no-verify"],
-                               env=env, cwd=tmp_path, stdout=out, stderr=err,
-                               stdin=subprocess.DEVNULL)
+        run = subprocess.Popen([sys.executable, "-c", _EVALUATE], env=env, cwd=tmp_path,
+                               stdout=out, stderr=err, stdin=subprocess.DEVNULL)
     left = {}
     try:
         deadline = time.time() + 180
@@ -91,6 +104,7 @@ def test_evaluate_with_two_workers_leaves_no_process_however_it_is_stopped(
             run.kill()
         kill_left(left)
     assert len(workers(started)) >= 2, started
+    assert run.returncode == STATUS[signum], (tmp_path / "err").read_text()
     assert left == {}, f"left running 5 s after {signal.Signals(signum).name}: {left}"
     said = (tmp_path / "err").read_text()
     assert "Traceback" not in said, said
