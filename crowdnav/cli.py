@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import signal
 import sys
@@ -44,6 +45,19 @@ def _jobs(text: str) -> int:
     return n
 
 
+def _hours(text: str) -> float:
+    """argparse type of ``--max-hours``: a finite number of hours above 0 (a cap
+    of nan or inf would never stop the training; 0 would stop it before it began)."""
+    try:
+        hours = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of hours, got {text!r}") from None
+    if not math.isfinite(hours) or hours <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of hours above 0, "
+                                         f"got {text!r}")
+    return hours
+
+
 def _whole(text: str) -> int:
     try:
         return int(text)
@@ -62,6 +76,8 @@ def _fetch(args) -> int:
         raise UsageError(f"--data-home {home} is a file, not a folder")
     fetch._resolve(args.names)  # an unknown (misspelt) name is an error, not nothing
     if args.check:
+        if args.force:
+            _note("fetch", "--force is ignored: --check only verifies what is there")
         bad = 0
         for name, problems in fetch.status(args.data_home).items():
             if args.names and name not in args.names:
@@ -94,9 +110,10 @@ def _train(args) -> int:
             raise UsageError(f"{', '.join(given) or '--n-jobs'} applies to the RL robots only, "
                              "not to behavior-cnn (its protocols train one after the other)")
         protocols = args.protocol or list(cnn_training.PROTOCOLS)
+        caps = {} if args.max_hours is None else {"max_hours": args.max_hours}
         for protocol in protocols:
-            config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
-                                                      max_hours=args.max_hours or 2.0)
+            config = cnn_training.BehaviorCNNTraining(
+                protocol=protocol, seed=0 if args.seed is None else args.seed, **caps)
             try:
                 item = cnn_training.train_behavior_cnn(config, args.data_home, out,
                                                        progress=not args.quiet,
@@ -109,6 +126,10 @@ def _train(args) -> int:
             print(_trained_line(config.name, item))
             _pinned(args, out, [config.name])
         return 0
+    given = [f"--{k}" for k in ("protocol", "seed") if getattr(args, k) is not None]
+    if given:
+        raise UsageError(f"{', '.join(given)} applies to behavior-cnn only, not to "
+                         f"{args.name} (whose seeds are --seeds)")
     seeds = args.seeds or [0, 1, 2]
     try:
         items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=out,
@@ -182,6 +203,9 @@ def _evaluate(args) -> int:
             raise UsageError(f"{', '.join(given)} {verb} only to --policy dstar, "
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
+    if args.radius is not None and args.predictor != "baseline":
+        _note("evaluate", "--radius is ignored: only --predictor baseline blocks a radius, "
+              f"not {args.predictor}")
     args.horizon = 5 if args.horizon is None else args.horizon
     if not 1 <= args.horizon <= 5:
         raise UsageError(f"--horizon must be 1..5 (steps of prediction), got {args.horizon}")
@@ -292,11 +316,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "ego-grid (an RL robot over the occupancy grid, not in the paper)")
     t.add_argument("--protocol", nargs="+", choices=["random split", "time split"],
                    help="behavior-cnn: which protocols (default both)")
-    t.add_argument("--seed", type=int, default=0, help="behavior-cnn: the seed")
+    t.add_argument("--seed", type=int, help="behavior-cnn: the seed (default 0)")
     t.add_argument("--seeds", type=int, nargs="+", help="RL robots: seeds (default 0 1 2)")
     t.add_argument("--n-jobs", type=int, default=1,
                    help="RL robots: seeds trained side by side, one process each")
-    t.add_argument("--max-hours", type=float,
+    t.add_argument("--max-hours", type=_hours,
                    help="the cap, in processor hours per model (default: the training's)")
     t.add_argument("--out", help="where the weights, logs and MANIFEST go (default: trained/ "
                    "in the model cache; give models/ to replace the pinned models)")
@@ -395,6 +419,13 @@ def _terminate(signum, frame):
     raise Terminated(signum)
 
 
+def _os_error(err: OSError) -> str:
+    """An operating system's refusal as one line naming the file."""
+    names = [str(n) for n in (err.filename, err.filename2) if n is not None]
+    what = err.strerror or str(err)
+    return f"{' -> '.join(names)}: {what}" if names else what
+
+
 def _interrupt(signum, frame):
     reproduce.stop_kernels()
     raise KeyboardInterrupt
@@ -403,7 +434,8 @@ def _interrupt(signum, frame):
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     previous = {}
-    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt}
+    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt,
+                getattr(signal, "SIGHUP", None): _terminate}  # a closed terminal, as SIGTERM
     for signum, handler in handlers.items():
         if signum is None or signal.getsignal(signum) is signal.SIG_IGN:
             continue  # no SIGTERM here, or a caller (nohup, a shell's &) ignores it
@@ -418,13 +450,17 @@ def main(argv=None) -> int:
             raise
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # a full disk, a read-only folder, a loop of links
+        print(f"crowdnav {args.command}: {_os_error(err)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as err:
         # asyncio would log the notebook's cancelled cell at exit, a traceback
         # after the line that says what happened.
         logging.getLogger("asyncio").setLevel(logging.CRITICAL)
         if isinstance(err, Terminated):
-            print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
-            return 128 + signal.SIGTERM
+            signum = signal.Signals(err.args[0] if err.args else signal.SIGTERM)
+            print(f"crowdnav {args.command}: stopped ({signum.name})", file=sys.stderr)
+            return 128 + signum
         print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:
