@@ -1,5 +1,7 @@
-"""Statistics: of the recording, for notebook 01 (paper, section III), and the
-one bootstrap over episodes that every table's intervals come from.
+"""Statistics: of the recording, for notebook 01 (paper, section III), the
+one bootstrap over episodes that every table's intervals come from, and the
+comparison of two robots by the difference of a statistic (:func:`compare`):
+paired when they ran the same episodes, unpaired when they did not.
 
 Each descriptive function takes :class:`crowdnav.data.Trajectories` loaded with
 ``fill_gaps="none"`` where the annotated points alone matter, and returns a
@@ -8,13 +10,19 @@ Each descriptive function takes :class:`crowdnav.data.Trajectories` loaded with
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
 from crowdnav import grid, paper
 
 __all__ = [
+    "DIFFERENCES",
+    "Difference",
     "bootstrap",
+    "compare",
+    "differs",
     "collisions_of",
     "interval",
     "resample_weights",
@@ -261,3 +269,168 @@ def interval(records, n_resamples: int = 2000, level: float = 0.95, seed: int = 
     for key in ("SR", "SP", "MRP", "held"):
         out[key] = int(records[key].sum()) if key in records else np.nan
     return out
+
+
+# --------------------------------------------------------------------------
+# two robots compared: an interval on the difference of a statistic
+
+
+@dataclass(frozen=True)
+class Difference:
+    """How one statistic of a comparison is computed from per-episode records.
+
+    A statistic is ``sum(numerator) / sum(denominator)`` over the drawn
+    episodes, minus ``offset``, times ``scale``; without a denominator it is
+    the plain sum.  ``numerator`` and ``denominator`` take the records of the
+    robot and a mask of the episodes that count (all of them, or those both
+    robots reached, ``both_reached``) and return one value per episode.
+    """
+
+    name: str
+    numerator: object
+    denominator: object = None
+    offset: float = 0.0
+    scale: float = 1.0
+    both_reached: bool = False
+    text: str = ""
+
+
+def _count(*columns):
+    def per_episode(records, counted):
+        return records[list(columns)].to_numpy(float).sum(axis=1) * counted
+    return per_episode
+
+
+def _column(name):
+    return lambda records, counted: records[name].to_numpy(float) * counted
+
+
+def _ones(records, counted):
+    return counted.astype(float)
+
+
+DIFFERENCES = {d.name: d for d in (
+    Difference("MRP", _count("MRP"), text="MRP collisions, summed over the episodes"),
+    Difference("caused", _count("SP", "MRP"),
+               text="collisions the robot causes, SP + MRP, summed over the episodes"),
+    Difference("SR", _count("SR")), Difference("SP", _count("SP")),
+    Difference("held", _count("held")), Difference("swaps", _count("swaps")),
+    Difference("their count", _column("collisions"),
+               text="the authors' one collision count (their loop), summed"),
+    Difference("delay (%)", _column("steps"), _column("optimal_steps"), 1.0, 100.0,
+               both_reached=True,
+               text="the paper's delay, sum of steps / sum of optimal steps - 1, over the "
+                    "episodes BOTH robots reached"),
+    Difference("success rate", _column("reached"), _ones,
+               text="the share of episodes that reached the goal"),
+)}
+"""The statistics :func:`compare` knows, by name."""
+
+
+def _episode_ids(records) -> np.ndarray:
+    return (records["episode"] if "episode" in records else records.index).to_numpy()
+
+
+def _check_same_episodes(a, b, paired: bool) -> None:
+    if not paired:
+        return
+    if len(a) != len(b) or not np.array_equal(_episode_ids(a), _episode_ids(b)):
+        raise ValueError(f"a paired comparison needs the same episodes in the same order: "
+                         f"got {len(a)} and {len(b)} episodes with different ids; compare "
+                         "them with paired=False")
+    for column in ("start_step", "optimal_steps"):
+        if column in a and column in b and not np.array_equal(a[column].to_numpy(),
+                                                              b[column].to_numpy()):
+            raise ValueError(f"a paired comparison needs the same episodes: their "
+                             f"{column!r} differ; compare them with paired=False")
+
+
+def _statistic(d: Difference, records, counted, weights) -> np.ndarray:
+    """``d`` of ``records`` under each row of episode ``weights`` (one row: the point)."""
+    top = weights @ d.numerator(records, counted)
+    if d.denominator is None:
+        return top * d.scale
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (top / (weights @ d.denominator(records, counted)) - d.offset) * d.scale
+
+
+def _masks(d: Difference, a, b, paired: bool):
+    reached_a, reached_b = (r["reached"].to_numpy(bool) for r in (a, b))
+    if not d.both_reached:
+        return np.ones(len(a), bool), np.ones(len(b), bool)
+    if paired:
+        both = reached_a & reached_b
+        return both, both
+    return reached_a, reached_b
+
+
+def compare(a, b, statistics=("caused", "MRP", "delay (%)"), paired: bool = True,
+            n_resamples: int = 2000, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Percentile bootstrap interval of ``b - a`` for each statistic: two robots,
+    compared episode by episode.
+
+    **Paired** (the same episodes on both sides, the ladder's rungs and Table I's
+    rows): each resample draws the episodes once, with replacement, and both robots'
+    statistics are recomputed on that one draw, so that what the two share (a crowded
+    episode is hard for either) cancels in the difference (Efron and Tibshirani, *An
+    Introduction to the Bootstrap*, 1993, ch. 6-7).  **Unpaired** (``paired=False``,
+    different episode sets such as two generator seeds): each side is drawn on its own.
+
+    Delay is the paper's ratio of sums (``docs/design.md``, "Delay"), taken in a
+    paired comparison over the episodes **both** robots reached, so that an episode
+    one robot failed neither lengthens nor shortens the other's delay; how many
+    episodes that leaves out is ``left out``, and the failures are compared by
+    ``success rate``.  Unpaired, each robot's delay is over its own reached episodes.
+
+    Parameters
+    ----------
+    a, b : pandas.DataFrame
+        Per-episode records (crowdnav's simulator or the authors' loop).  Paired,
+        the same episodes in the same order (``episode``, ``start_step`` and
+        ``optimal_steps`` checked): ``ValueError`` otherwise.
+    statistics : sequence of str
+        Names of :data:`DIFFERENCES`.
+    paired : bool
+    n_resamples, level, seed
+        Resamples, coverage in ``(0, 1)``; the same seed gives the same interval
+        bit for bit.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by statistic: ``a``, ``b`` and ``difference`` (``b - a``) on all the
+        episodes, ``low`` and ``high`` of the difference, ``differs`` (the interval
+        excludes zero), ``episodes`` and ``left out``.
+    """
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if len(a) == 0 or len(b) == 0:
+        raise ValueError("no records to compare")
+    unknown = [s for s in statistics if s not in DIFFERENCES]
+    if unknown:
+        raise ValueError(f"unknown statistics {unknown}: known are {sorted(DIFFERENCES)}")
+    _check_same_episodes(a, b, paired)
+    seeds = np.random.SeedSequence(seed).generate_state(2)
+    w_a = resample_weights(len(a), n_resamples, int(seeds[0]))
+    w_b = w_a if paired else resample_weights(len(b), n_resamples, int(seeds[1]))
+    tail = (1 - level) / 2 * 100
+    rows = {}
+    for name in statistics:
+        d = DIFFERENCES[name]
+        m_a, m_b = _masks(d, a, b, paired)
+        point_a = _statistic(d, a, m_a, np.ones((1, len(a))))[0]
+        point_b = _statistic(d, b, m_b, np.ones((1, len(b))))[0]
+        spread = _statistic(d, b, m_b, w_b) - _statistic(d, a, m_a, w_a)
+        low, high = (np.nanpercentile(spread, [tail, 100 - tail]) if np.isfinite(spread).any()
+                     else (np.nan, np.nan))
+        rows[name] = {"a": point_a, "b": point_b, "difference": point_b - point_a,
+                      "low": float(low), "high": float(high),
+                      "differs": bool(low > 0 or high < 0),
+                      "episodes": len(a) if paired else len(a) + len(b),
+                      "left out": int((~m_a).sum()) if paired else 0}
+    return pd.DataFrame(rows).T.rename_axis("statistic")
+
+
+def differs(comparison: pd.DataFrame, statistic: str) -> bool:
+    """Whether ``statistic``'s interval in a :func:`compare` table excludes zero."""
+    return bool(comparison.loc[statistic, "differs"])
