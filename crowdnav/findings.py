@@ -131,8 +131,25 @@ def _oracle_p(name: str) -> float | None:
     return float(match.group(1)) if match else None
 
 
+def sweep_pairs(quality: pd.DataFrame, left_out=("D* Lite + Baseline",)) -> list:
+    """The prediction sweep's paired comparisons (notebook 05): each noisy oracle against
+    the next larger ``p``, and each real predictor (but ``left_out``) against the oracle
+    whose hit rate is nearest its own: the same episodes, so
+    :func:`crowdnav.stats.compare_pairs` pairs them."""
+    p = pd.Series({name: _oracle_p(name) for name in quality.index}).dropna().sort_values()
+    pairs = list(zip(p.index[:-1], p.index[1:]))
+    hits = quality.loc[p.index, "hit rate"].astype(float)
+    for name in quality.index.difference(p.index, sort=False):
+        if name in left_out or not np.isfinite(float(quality.loc[name, "hit rate"])):
+            continue
+        nearest = (hits - float(quality.loc[name, "hit rate"])).abs().idxmin()
+        pairs.append((nearest, name))
+    return pairs
+
+
 def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
-                          left_out=("D* Lite + Baseline",), paper_scale: bool = True) -> str:
+                          left_out=("D* Lite + Baseline",), paper_scale: bool = True,
+                          paired: pd.DataFrame | None = None) -> str:
     """Notebook 05: the noisy oracle's collisions and delay against its hit
     rate, and where the real predictors fall on the same axis.
 
@@ -142,7 +159,10 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     the paper's counts are over 1000 (Table I), so the oracle's are scaled to
     1000 episodes before they are compared.  ``paper_scale``: False at smoke
     scale, where a few episodes are not comparable with the paper's and the
-    comparison is left out.
+    comparison is left out.  ``paired``: :func:`crowdnav.stats.compare_pairs` of
+    :func:`sweep_pairs`; with it, the oracle's MRP is said to fall between two ``p`` only
+    where the paired interval excludes zero, and each real predictor is compared with the
+    oracle nearest its hit rate.
     """
     p = pd.Series({name: _oracle_p(name) for name in quality.index}).dropna()
     oracle = quality.loc[p.index].assign(p=p).sort_values("p")
@@ -151,6 +171,12 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     mrp = oracle["MRP"].astype(float).to_numpy()
     delay = oracle["delay (%)"].astype(float).to_numpy()
     steady = "at every step of p" if (np.diff(mrp) <= 0).all() else "overall, not at every step"
+    if paired is not None and len(paired):
+        steps = paired[paired["a"].isin(oracle.index) & paired["b"].isin(oracle.index)
+                       & (paired["statistic"] == "MRP")]
+        fell = int((steps["differs"].astype(bool) & (steps["difference"] < 0)).sum())
+        steady = (f"beyond chance at {fell} of {len(steps)} steps of p, by the paired test; "
+                  "at the others the neighbouring p cannot be told apart")
     lines = [f"The oracle's MRP goes from {_n(mrp[0])} at p = {_n(oracle['p'].iloc[0])} to "
              f"{_n(mrp[-1])} at p = {_n(oracle['p'].iloc[-1])} "
              f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its delay "
@@ -168,6 +194,11 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
             f"{_span(shown['MRP'].astype(float))}, with {_span(ratio, lambda r: _n(r, 2))} "
             f"times its delay there, and {_span(shown['false alarms'].astype(float), _pct)} of "
             "the cells they mark are empty (false alarms, which the oracle never raises).")
+    if paired is not None and len(paired):
+        against = paired[paired["a"].isin(oracle.index) & ~paired["b"].isin(oracle.index)]
+        for _, rows in against.groupby(["a", "b"], sort=False):
+            lines.append("Paired with the oracle nearest its hit rate: "
+                         + "; ".join(compared(r) for _, r in rows.iterrows()) + ".")
     needs = []
     if not paper_scale:
         lines.append("The paper's rows are not compared at this scale: a few episodes are not "
@@ -201,22 +232,45 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     return "\n\n".join(lines)
 
 
-def horizon(table: pd.DataFrame) -> str:
+def _paired_trend(before, after, row, unit: str = "") -> str:
+    """:func:`_trend`, said only when the paired interval (a row of
+    :func:`crowdnav.stats.compare`) excludes zero."""
+    if row is None:
+        return _trend(before, after, unit)
+    if not (np.isfinite(before) and np.isfinite(after)):
+        return _trend(before, after, unit)
+    interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]"
+    if not bool(row["differs"]):
+        return (f"cannot be told apart ({_n(before)}{unit} and {_n(after)}{unit}, "
+                f"difference {interval})")
+    return f"{_trend(before, after, unit)} (difference {interval})"
+
+
+def horizon(table: pd.DataFrame, changes: dict | None = None) -> str:
     """Notebook 05: what the horizon of the prediction changes, per predictor,
     from the shortest horizon to the longest.
 
     ``table``: columns ``predictor``, ``horizon``, ``delay (%)``, ``MRP``, ``held``.
+    ``changes``: predictor -> :func:`crowdnav.stats.compare` of its shortest horizon's
+    records against its longest's (the same episodes, paired); a change is stated only
+    where that interval excludes zero.  Without it the values are compared as they are.
     """
     lines = []
     for name, rows in table.groupby("predictor", sort=False):
         rows = rows.sort_values("horizon")
         first, last = rows.iloc[0], rows.iloc[-1]
+        paired = (changes or {}).get(name)
+        said = {stat: _paired_trend(float(first[stat]), float(last[stat]),
+                                    paired.loc[stat] if paired is not None
+                                    and stat in paired.index else None, unit)
+                for stat, unit in (("delay (%)", "%"), ("MRP", ""), ("held", ""))}
         h = f"horizon {int(first['horizon'])} to {int(last['horizon'])}"
-        d = _trend(float(first["delay (%)"]), float(last["delay (%)"]), "%")
-        m = _trend(float(first["MRP"]), float(last["MRP"]))
-        w = _trend(float(first["held"]), float(last["held"]))
-        lines.append(f"* **{name}**, from {h}: the delay {d}, MRP {m}, and held (steps of a "
-                     f"collision going on, the robot waiting among people) {w}.")
+        lines.append(f"* **{name}**, from {h}: the delay {said['delay (%)']}, MRP "
+                     f"{said['MRP']}, and held (steps of a collision going on, the robot "
+                     f"waiting among people) {said['held']}.")
+    if changes:
+        lines.append("* Each change is stated only where the paired bootstrap interval of the "
+                     "difference (the same episodes at both horizons) excludes zero.")
     return "\n".join(lines)
 
 
@@ -351,10 +405,15 @@ PAPER_EPISODES = 1000
 is judged."""
 
 
+AUTHORS_EPISODES = 975
+"""The episodes of the authors' own evaluation (``gen_paths.npy``: their 1000 less the
+25 they removed by hand), on which the paper's Table I was computed."""
+
+
 def is_paper_scale(n_episodes: int) -> bool:
-    """Whether a run of ``n_episodes`` is at the paper's scale, so that its
-    counts can stand beside Table I's."""
-    return int(n_episodes) >= PAPER_EPISODES
+    """Whether a run of ``n_episodes`` is at the paper's scale, so that its counts can
+    stand beside Table I's: as many episodes as the authors' own evaluation ran."""
+    return int(n_episodes) >= AUTHORS_EPISODES
 
 
 def _in_words(value) -> str:
@@ -425,9 +484,11 @@ def data(counts: pd.DataFrame, sweep: pd.DataFrame, splits: pd.DataFrame,
         f"{_n(c.loc['trajectories', 'crowdnav'], 6)} trajectories, "
         f"{_n(kept['crowdnav'], 6)} with at least 10 points (the paper: "
         f"{_n(kept['paper'], 6)}).",
-        f"A pedestrian moves {_n(step_x['crowdnav'])} px by {_n(step_y['crowdnav'])} px per "
-        f"step on average (the paper: {_n(step_x['paper'])} by {_n(step_y['paper'])}): less "
-        "than one 30 px cell, and much less far from the camera.",
+        f"A pedestrian moves {_n(step_x['crowdnav'])} px across and "
+        f"{_n(step_y['crowdnav'])} px up or down per step on average (the paper: "
+        f"{_n(step_x['paper'])} by {_n(step_y['paper'])}), "
+        "along each image axis apart: each under one 30 px cell, and much less far from the "
+        "camera (the step's length, both axes at once, is notebook 02's).",
         f"With `min_visitors` = {min_visitors}, {_n(chosen['walkable cells'], 6)} cells "
         f"({_n(chosen['walkable (%)'], 3)}% of the grid) are walkable; over the sweep the count "
         f"ranges {_n(cells.min(), 6)}-{_n(cells.max(), 6)} cells.",
@@ -447,7 +508,8 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     typical = ("about one cell per step" if 0.75 <= median <= 1.25 else
                "well under a cell per step" if median < 0.75 else "more than a cell per step")
     lines = [
-        f"{_n(n_windows, 7)} windows from {_n(n_trajectories, 6)} trajectories, a median of "
+        f"{_n(n_windows, 7)} windows from the {_n(n_trajectories, 6)} trajectories that yield "
+        f"at least one, a median of "
         f"{_n(windows_per_ped, 4)} per pedestrian.",
         f"The mean step length is {_n(speed['mean'])} cells per step and the median "
         f"{_n(median)}: a typical window moves {typical} (the paper sized its grid by the "
@@ -536,11 +598,80 @@ def _perfect_leaves(rows: pd.DataFrame) -> str:
             f"does not stop them {', or '.join(how[k] for k in left)}.")
 
 
-def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
-    """Notebook 05, "What we found": Table I's held-out block and the ladder.
+PAIRS = (("D* Lite + ConstantVelocity", "D* Lite + RandomForest"),
+         ("D* Lite + ConstantVelocity", "D* Lite + BehaviorCNN"),
+         ("D* Lite + RandomForest", "D* Lite + BehaviorCNN"),
+         ("D* Lite + Perfect", "D* Lite + RandomForest"),
+         ("D* Lite + RandomForest", "GA3C-CADRL"))
+"""Table I's rows compared two by two, paired on the same episodes (notebook 05): the
+learned predictors against the one that learns nothing and against each other, perfect
+prediction's lead, and the deep-RL robots against D* Lite + RandomForest (with every
+Grid-SA-CADRL and ego-grid row, :func:`table_one_pairs`)."""
 
-    ``table_one``: :func:`crowdnav.results.table` rows indexed by ``(episode
-    set, method)``; ``ladder``: :func:`crowdnav.ladder.summarise`.
+RL_PREFIXES = ("Grid-SA-CADRL", "Ego-grid")
+
+
+def table_one_pairs(methods) -> list:
+    """:data:`PAIRS`, then D* Lite + RandomForest against each RL row of ``methods``."""
+    methods = list(methods)
+    rl = [m for m in methods if m.startswith(RL_PREFIXES)]
+    pairs = [p for p in PAIRS if set(p) <= set(methods)]
+    return pairs + [("D* Lite + RandomForest", m) for m in rl
+                    if "D* Lite + RandomForest" in methods]
+
+
+_WHAT = {"caused": "caused collisions (SP + MRP)", "MRP": "MRP", "delay (%)": "delay",
+         "success rate": "success rate"}
+
+
+def _short(method: str) -> str:
+    return method.removeprefix("D* Lite + ")
+
+
+def _signed(value, digits: int = 3) -> str:
+    return "n/a" if not np.isfinite(value) else (("+" if value > 0 else "") + _n(value, digits))
+
+
+def compared(row) -> str:
+    """One paired comparison (a row of :func:`crowdnav.stats.compare_pairs`) in words:
+    a difference only when its interval excludes zero, "cannot be told apart" otherwise."""
+    unit = "%" if row["statistic"] == "delay (%)" else ""
+    a, b, what = _short(row["a"]), _short(row["b"]), _WHAT.get(row["statistic"],
+                                                               row["statistic"])
+    numbers = (f"{_n(row['value b'])}{unit} against {_n(row['value a'])}{unit}, difference "
+               f"{_signed(row['difference'])}{unit} [{_signed(row['low'])}, "
+               f"{_signed(row['high'])}]")
+    if not bool(row["differs"]):
+        return f"{b} and {a} cannot be told apart by {what} ({numbers})"
+    more = "more" if row["difference"] > 0 else "less"
+    if row["statistic"] == "success rate":
+        more = "a higher" if row["difference"] > 0 else "a lower"
+        return f"{b} has {more} {what} than {a} ({numbers})"
+    return f"{b} has {more} {what} than {a} ({numbers})"
+
+
+def pairs_found(comparisons: pd.DataFrame, statistics=("caused", "delay (%)"),
+                rl: bool = False) -> list:
+    """Table I's paired comparisons (:func:`crowdnav.stats.compare_pairs`), one line per
+    pair: the D* Lite rows (``rl`` False) or the RL rows against the forest (True)."""
+    lines = []
+    for (_, b), rows in comparisons.groupby(["a", "b"], sort=False):
+        if b.startswith(RL_PREFIXES) != rl:
+            continue
+        parts = [compared(row) for _, row in rows.iterrows() if row["statistic"] in statistics]
+        lines.append("; ".join(parts) + ".")
+    return lines
+
+
+def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
+                  comparisons: pd.DataFrame | None = None) -> str:
+    """Notebook 05, "What we found": Table I's held-out block, its paired comparisons and
+    the ladder.
+
+    ``table_one``: :func:`crowdnav.results.table` rows indexed by ``(episode set,
+    method)``; ``changes``: :func:`crowdnav.ladder.steps`; ``comparisons``:
+    :func:`crowdnav.stats.compare_pairs` of the held-out block, with an ``episode set``
+    column when it holds several.
     """
     held = table_one.loc["held-out"].astype(float, errors="ignore")
     caused = (held["SP"].astype(float) + held["MRP"].astype(float)).sort_values()
@@ -548,34 +679,44 @@ def results_found(table_one: pd.DataFrame, ladder: pd.DataFrame) -> str:
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
         f"{caused.index[0]} ({_n(caused.iloc[0])}) and the most with {caused.index[-1]} "
-        f"({_n(caused.iloc[-1])}).",
-        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
-        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"({_n(caused.iloc[-1])}); the delay ranges from {_n(delay.iloc[0])}% "
+        f"({delay.index[0]}) to {_n(delay.iloc[-1])}% ({delay.index[-1]}).",
     ]
-    rungs = sorted(set(ladder["rung"]))
-    moved = []
-    for before, after in zip(rungs, rungs[1:]):
-        a = ladder[ladder.rung == before].set_index("robot")
-        b = ladder[ladder.rung == after].set_index("robot")
-        for robot in a.index.intersection(b.index):
-            if not a.loc[robot, "collisions low"] <= b.loc[robot, "collisions"] \
-                    <= a.loc[robot, "collisions high"]:
-                moved.append(after)
-                break
+    held_pairs = _of_set(comparisons, "held-out")
+    if held_pairs is not None:
+        # The learned predictors, two by two (the rest is under Table I and in the claims).
+        learned = set(PAIRS[:3])
+        found = pairs_found(held_pairs[[(a, b) in learned for a, b in
+                                        held_pairs[["a", "b"]].to_numpy()]], ("caused",))
+        if found:
+            lines.append("Paired on the held-out episodes: " + " ".join(found))
+    rungs = sorted(set(changes["rung"]))
+    moved = sorted(set(changes.loc[changes["differs"].astype(bool), "rung"].astype(int)))
     if rungs:
-        named = ", ".join(f"{r} ({ladder[ladder.rung == r]['name'].iloc[0]})" for r in moved)
-        lines.append(f"On the ladder, {len(moved)} of {len(rungs) - 1} changes move some "
-                     f"robot's collisions beyond the previous rung's bootstrap interval"
+        named = ", ".join(str(r) for r in moved)
+        lines.append(f"On the ladder, {len(moved)} of {len(rungs)} changes move some robot's "
+                     "delay or collisions by more than chance (the interval on the difference "
+                     "from the rung before excludes zero)"
                      + (f": rungs {named}." if moved else "."))
-    return bullets(lines + _grid_claims(table_one))
+    return bullets(lines + _grid_claims(table_one, comparisons))
+
+
+def _of_set(comparisons, set_name):
+    if comparisons is None or comparisons.empty:
+        return None
+    if "episode set" not in comparisons:
+        return comparisons
+    part = comparisons[comparisons["episode set"] == set_name]
+    return part if len(part) else None
 
 
 _IN_SAMPLE = {"authors' 975": " (in-sample: they lie in the models' training window)"}
 
 
-def _grid_claims(table_one: pd.DataFrame) -> list[str]:
+def _grid_claims(table_one: pd.DataFrame, comparisons=None) -> list[str]:
     """:func:`grid_claim` on each episode set of Table I that has Grid-SA-CADRL
-    and D* Lite + RandomForest rows, judged on the seeds trained longest."""
+    and D* Lite + RandomForest rows, judged on the seeds trained longest (paired,
+    :func:`grid_claim_paired`, when ``comparisons`` has them)."""
     lines = []
     for set_name in dict.fromkeys(table_one.index.get_level_values(0)):
         block = table_one.loc[set_name]
@@ -585,9 +726,51 @@ def _grid_claims(table_one: pd.DataFrame) -> list[str]:
         numbers = block[[c for c in ("MRP", "delay (%)", "episodes") if c in block]].astype(float)
         # The longest-trained rows decide; the paper's budget's rows stand in Table I.
         labels = [m for m in grid if "the paper's budget" not in m] or grid
-        claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
+        pairs = _of_set(comparisons, set_name)
+        if pairs is not None and set(labels) <= set(pairs["b"]):
+            claim = grid_claim_paired(pairs, labels, numbers)
+        else:
+            claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
         lines.append(f"On the {set_name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
     return lines
+
+
+def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
+                      max_delay: float = 5.0, forest: str = "D* Lite + RandomForest") -> str:
+    """Notebook 05: the paper's claim (Grid-SA-CADRL makes fewer MRP collisions than
+    D* Lite + RandomForest at no more than ``max_delay`` percent delay), seed by seed,
+    with fewer MRP only where the paired interval of the difference lies below zero.
+
+    ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows (``a`` the forest, ``b``
+    each seed's row); ``labels``: the seeds' rows to judge; ``table``: MRP and delay by
+    method, for the numbers quoted.
+    """
+    held, apart, more, slow = [], [], [], []
+    for label in labels:
+        row = comparisons[(comparisons["a"] == forest) & (comparisons["b"] == label)
+                          & (comparisons["statistic"] == "MRP")].iloc[0]
+        if not bool(row["differs"]):
+            apart.append(label)
+        elif row["difference"] > 0:
+            more.append(label)
+        elif float(table.loc[label, "delay (%)"]) > max_delay:
+            slow.append(label)
+        else:
+            held.append(label)
+    verdict = ("every seed" if len(held) == len(labels) else "no seed" if not held
+               else f"{len(held)} of {len(labels)} seeds")
+    seeds = f"{len(labels)} seed{'s' if len(labels) > 1 else ''}{_training(labels)}"
+    mrp = _span(table.loc[list(labels), "MRP"].astype(float))
+    delay = _span(table.loc[list(labels), "delay (%)"].astype(float))
+    f = table.loc[forest]
+    why = [f"{len(group)} {text}" for group, text in (
+        (more, "with more MRP than the forest"),
+        (apart, "whose MRP cannot be told apart from the forest's"),
+        (slow, f"with fewer MRP but more than {_n(max_delay)}% delay")) if group]
+    return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
+            f"MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. The paper's claim (fewer MRP "
+            f"collisions, by the paired test, at no more than {_n(max_delay)}% delay) holds "
+            f"for {verdict} here" + (f" ({'; '.join(why)})" if why else "") + ".")
 
 
 def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:
@@ -640,3 +823,111 @@ def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd
         rows.append(row)
     out = pd.DataFrame(rows)
     return out.astype(object).where(out.notna(), "")
+
+
+def authors_counts(block: pd.DataFrame, row: str = "Baseline") -> str:
+    """Notebook 05: the authors' collision count of one robot reconciled with crowdnav's
+    split of it and with the paper's printed number, in one sentence.
+
+    ``block``: :func:`crowdnav.ladder.authors_block` (``collisions``: their count; ``SR,
+    SP, MRP, held``: crowdnav's split of it; ``at start``; ``MRP (paper)``); ``row``: the
+    paper row whose method is named ``... (row)``.
+    """
+    name = next(m for m in block.index if m.endswith(f"({row})"))
+    r = block.loc[name]
+    split = [f"{_n(r[k])} {k}" for k in ("MRP", "SR", "SP", "held") if float(r[k]) > 0]
+    total = float(r["collisions"])
+    printed = float(r.get("MRP (paper)", np.nan))
+    gap = total - printed
+    paper_says = ("" if not np.isfinite(printed) else
+                  "; the paper printed the same number" if gap == 0 else
+                  f"; and the paper printed {_n(printed)}, {_n(abs(gap))} "
+                  f"{'fewer' if gap > 0 else 'more'} than its own code counts")
+    episodes = f" on {plural(int(r['episodes']))}" if "episodes" in r else ""
+    return (f"**One count, three numbers.** For the {row} robot ({name}), the authors' code "
+            f"counts {_n(total)} collisions{episodes} (their count, the README's headline); "
+            f"crowdnav's rule splits them into {' and '.join(split) or 'none'} and "
+            f"{_n(r['at start'])} at the start (the robot placed on an occupied cell before "
+            f"any move): the {_n(r['MRP'])} is this block's MRP column{paper_says}.")
+
+
+def formatted_comparisons(comparisons: pd.DataFrame) -> pd.DataFrame:
+    """:func:`crowdnav.stats.compare_pairs` for reading: one line per pair and statistic,
+    ``b - a`` as ``difference [low, high]`` and the verdict in words."""
+    out = pd.DataFrame({
+        **({"episode set": comparisons["episode set"]} if "episode set" in comparisons
+           else {}),
+        "a": comparisons["a"].map(_short), "b": comparisons["b"].map(_short),
+        "statistic": comparisons["statistic"],
+        "a's value": comparisons["value a"].map(_n), "b's value": comparisons["value b"].map(_n),
+        "b - a [95% interval]": [f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]" for d, lo, hi
+                                 in comparisons[["difference", "low", "high"]].to_numpy()],
+        "verdict": ["differs" if d else "cannot be told apart" for d in comparisons["differs"]],
+    })
+    return out.reset_index(drop=True)
+
+
+def draws_found(draws: pd.DataFrame) -> str:
+    """Notebook 05: how far the headline rows move between two draws of held-out
+    episodes, from :func:`crowdnav.stats.between_draws`."""
+    first, second = (c.removesuffix(" value") for c in draws.columns[2:4])
+    lines = []
+    for stat, rows in draws.groupby("statistic", sort=False):
+        unit = "%" if stat == "delay (%)" else ""
+        moved = rows[rows["differs"].astype(bool)]
+        biggest = rows.loc[rows["difference"].abs().astype(float).idxmax()]
+        lines.append(
+            f"{_WHAT.get(stat, stat)[0].upper()}{_WHAT.get(stat, stat)[1:]}: the largest move "
+            f"between the two draws is {_short(biggest['method'])}'s, "
+            f"{_n(biggest[f'{first} value'])}{unit} to {_n(biggest[f'{second} value'])}{unit} "
+            f"({_signed(biggest['difference'])}{unit} [{_signed(biggest['low'])}, "
+            f"{_signed(biggest['high'])}]); "
+            + (f"{len(moved)} of {len(rows)} rows differ between the draws beyond chance "
+               f"({', '.join(_short(m) for m in moved['method'])})" if len(moved) else
+               f"no row's two draws can be told apart ({len(rows)} rows)") + ".")
+    return bullets(lines)
+
+
+def formatted_draws(draws: pd.DataFrame) -> pd.DataFrame:
+    """:func:`crowdnav.stats.between_draws` for reading: each draw's value and the
+    difference as ``difference [low, high]``."""
+    values = [c for c in draws.columns if c.endswith(" value")]
+    out = draws[["method", "statistic"]].assign(method=draws["method"].map(_short))
+    for c in values:
+        out[c.removesuffix(" value")] = draws[c].map(_n)
+    out["difference [95% interval]"] = [
+        f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]"
+        for d, lo, hi in draws[["difference", "low", "high"]].to_numpy()]
+    return out.reset_index(drop=True)
+
+
+SHORT_COLUMNS = {"paper delay (%)": "paper delay (%)", "paper MRP": "paper MRP",
+                 "held-out: delay (%)": "held-out delay (%)", "held-out: MRP": "held-out MRP",
+                 "authors' protocol: delay (%)": "authors' code: delay (%)",
+                 "authors' protocol: their count": "authors' code: their count"}
+"""The README's short Table I: the paper, the held-out reading, the authors' code."""
+
+SHORT_LABELS = (
+    (r"^D\* Lite \+ Baseline$", "D* Lite + Baseline (3x3 block)"),
+    (r"^(.*?), converged at \d+ episodes, seed \d+$", r"\1, trained to its stopping rule"),
+    (r"^(.*?), NOT converged at \d+ episodes, seed \d+$", r"\1, stopped by its cap"),
+    (r"^(.*?), (\d+) episodes \(the paper's budget\), seed \d+$", r"\1, \2 episodes"),
+)
+"""Table I's method names as the README's short rows: the seeds of one training merged."""
+
+
+def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
+    """:func:`headline` for the README: short labels, the seeds of one training in one
+    row (``low-high`` over the seeds, and how many), the authors' 975 reading left to the
+    full table."""
+    labels = headline["method"].astype(str)
+    for pattern, short in SHORT_LABELS:
+        labels = labels.str.replace(pattern, short, regex=True)
+    rows = []
+    for label, part in headline.groupby(labels.to_numpy(), sort=False):
+        row = {"method": label + (f" ({len(part)} seeds)" if len(part) > 1 else "")}
+        for column, short in SHORT_COLUMNS.items():
+            values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
+            row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -50,15 +50,15 @@ from crowdnav.selection import (
     selection_table,
     unfiltered_records,
 )
-from crowdnav.stats import collisions_of, interval
+from crowdnav.stats import bootstrap, collisions_of, compare, interval
 
-__all__ = ["AUTHORS_LOOPS_FORMAT", "AUTHORS_LOOP_GUARD", "AUTHORS_LOOP_SIZES", "CHANGES",
+__all__ = ["AUTHORS_LOOPS_FORMAT", "AUTHORS_LOOP_GUARD", "AUTHORS_LOOP_SIZES", "CHANGES", "COUNTS",
            "DRAW_FREE", "LOOP_RUNGS", "OUTCOMES", "ROBOTS", "RUNGS", "RUNG_MARKS",
            "SELECTION_SETS", "SIMULATOR_RUNGS", "UNFILTERED_STEP_CAP", "Rung", "authors_block",
            "authors_loops", "collisions_of", "describe", "describe_selection", "interval",
            "loop_records", "method_name", "paper_values", "robot_rungs", "robot_unfiltered",
            "run_loop", "selection_table", "simulator_policies", "simulator_records",
-           "summarise", "table", "unfiltered_records"]
+           "steps", "summarise", "table", "unfiltered_records"]
 
 CHANGES = (
     ("authors' protocol", {}, "their code, regenerated exactly: their D* Lite and grid, raw "
@@ -406,25 +406,102 @@ def authors_block(loop: dict, n_resamples: int = 2000, seed: int = 0) -> pd.Data
     return out
 
 
+COUNTS = {"step": "their count", "pedestrian": "caused"}
+"""The ladder's collision count, by the collision rule of a rung's protocol: the authors'
+one count (the robot's cell occupied at the top of a step) where their loop runs, and the
+collisions the robot causes (SP + MRP, crowdnav's rule, the count of Table I's findings)
+where crowdnav's simulator runs.  Two named columns, never one that changes meaning."""
+
+
+def _count_of(rung: int) -> str:
+    return COUNTS[RUNGS[rung].protocol.collisions]
+
+
+def _row(recs, rung: int, n_resamples: int, seed: int) -> dict:
+    """A ladder row: delay and the rung's count with their intervals, and the split."""
+    values = interval(recs, n_resamples, seed=seed)
+    out = {k: values[k] for k in ("delay (%)", "delay (%) low", "delay (%) high")}
+    for count in COUNTS.values():
+        out.update({count: np.nan, f"{count} low": np.nan, f"{count} high": np.nan})
+    count = _count_of(rung)
+    if count == "their count":
+        out.update({count: values["collisions"], f"{count} low": values["collisions low"],
+                    f"{count} high": values["collisions high"]})
+    else:
+        low, high = bootstrap(recs, ("caused",), n_resamples, seed=seed,
+                              omit_nan=False)["caused"]
+        out.update({count: float(recs[["SP", "MRP"]].to_numpy().sum()),
+                    f"{count} low": low, f"{count} high": high})
+    out.update({"episodes": values["episodes"], "timeouts": values["timeouts"]})
+    # crowdnav's split only where crowdnav's rule counts (Table I's third block splits
+    # the authors' count itself, authors_block).
+    for key in ("SR", "SP", "MRP", "held"):
+        out[key] = values[key] if count == "caused" else np.nan
+    return out
+
+
 def summarise(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
     """The ladder table from ``{(rung, robot): records}``.
 
     Returns
     -------
     pandas.DataFrame
-        One row per rung and robot: ``rung, name, robot``, delay and
-        collisions with their intervals, ``episodes, timeouts`` and the
-        SR / SP / MRP / held split where the rung has it.
+        One row per rung and robot: ``rung, name, robot, method``, delay with its
+        interval, the two counts of :data:`COUNTS` with theirs (each only at the rungs
+        whose rule it is), ``episodes, timeouts``, and the SR / SP / MRP / held split
+        at the rungs of crowdnav's rule.
     """
     names = {r.number: r.name for r in RUNGS}
     rows = []
     for (rung, robot), recs in records.items():
         rows.append({"rung": rung, "name": names[rung], "robot": robot,
-                     **interval(recs, n_resamples, seed=seed)})
+                     **_row(recs, rung, n_resamples, seed)})
     out = pd.DataFrame(rows).sort_values(["rung", "robot"], key=_robot_order,
                                          kind="stable").reset_index(drop=True)
     out.insert(3, "method", [method_name(r, robot) for r, robot in zip(out["rung"], out["robot"])])
     return out
+
+
+def steps(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """What each rung changes, robot by robot: the difference from the rung before, with
+    its bootstrap interval (:func:`crowdnav.stats.compare`).
+
+    Paired, on the same episodes, except where the episode set changes (rung
+    :data:`RUNG_MARKS` "episodes"): there the two sides are different episodes, drawn
+    on their own (unpaired).  Where the collision rule changes, the two counts are
+    different quantities and are not compared (``compared`` says so); the delay is.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per rung (from the second on), robot and statistic (``delay (%)`` and
+        the rung's count): ``rung, robot, statistic, before, after, difference, low,
+        high, differs, paired, compared``.
+    """
+    rows = []
+    rungs = sorted({rung for rung, _ in records})
+    for before, after in zip(rungs, rungs[1:]):
+        paired = RUNGS[after].field != "episodes"
+        for robot in ROBOTS:
+            if (before, robot) not in records or (after, robot) not in records:
+                continue
+            a, b = records[(before, robot)], records[(after, robot)]
+            same_count = _count_of(before) == _count_of(after)
+            for stat in ("delay (%)", _count_of(after)):
+                row = {"rung": after, "robot": robot, "statistic": stat, "paired": paired,
+                       "compared": stat == "delay (%)" or same_count}
+                if row["compared"]:
+                    out = compare(a, b, (stat,), paired=paired, n_resamples=n_resamples,
+                                  seed=seed).loc[stat]
+                    row.update(before=out["a"], after=out["b"], difference=out["difference"],
+                               low=out["low"], high=out["high"], differs=bool(out["differs"]))
+                else:
+                    row.update(before=np.nan, after=np.nan, difference=np.nan, low=np.nan,
+                               high=np.nan, differs=False)
+                rows.append(row)
+    columns = ["rung", "robot", "statistic", "before", "after", "difference", "low", "high",
+               "differs", "paired", "compared"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def method_name(rung: int, robot: str) -> str:
@@ -449,55 +526,60 @@ def table() -> pd.DataFrame:
     return out
 
 
-def describe(ladder: pd.DataFrame, paper: bool = True) -> str:
-    """The ladder in sentences (Markdown), built from its table: rung 0 beside
-    the paper, then, rung by rung, only the changes that lie outside the
-    previous rung's bootstrap interval (in bold); the rungs where nothing
-    moved are named together in one line.  Rows of the last rung are named
-    after the predictor that ran (:func:`method_name`).  ``paper``: quote the
-    paper's values beside rung 0 (False at smoke scale, where a few episodes
-    are not comparable with them)."""
+def _change(row) -> str:
+    unit, digits = ("%", 2) if row["statistic"] == "delay (%)" else ("", 0)
+    name = "delay" if row["statistic"] == "delay (%)" else row["statistic"]
+    return (f"**{name} {row['before']:.{digits}f}{unit} → {row['after']:.{digits}f}{unit}** "
+            f"(difference {row['difference']:+.{digits}f}{unit}, "
+            f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}])")
+
+
+def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) -> str:
+    """The ladder in sentences (Markdown), built from its tables: rung 0 beside the
+    paper, then, rung by rung, only the changes whose interval on the difference
+    excludes zero (:func:`steps`: paired on the same episodes, unpaired where the
+    episode set changes), in bold; the rungs where nothing can be told apart from
+    chance are named together in one line.  Rows of the last rung are named after the
+    predictor that ran (:func:`method_name`).  ``paper``: quote the paper's values
+    beside rung 0 (False at smoke scale, where a few episodes are not comparable)."""
     reference = paper_values() if paper else {}
     rungs = sorted(set(ladder["rung"]))
     names = {r.number: r.name for r in RUNGS}
-
-    lines = []
     first = rungs[0]
     parts = []
     for robot in ROBOTS:
         row = ladder[(ladder.rung == first) & (ladder.robot == robot)]
         if len(row):
             row = row.iloc[0]
+            count = _count_of(first)
             beside = (f" (paper {reference[robot]['delay (%)']:.2f}% / "
                       f"{reference[robot]['collisions']:.0f})" if robot in reference else "")
-            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row['collisions']:.0f}{beside}")
-    lines.append(f"* **Rung {first}, {names[first]}** (delay / collisions): " + "; ".join(parts)
-                 + ".")
+            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row[count]:.0f}{beside}")
+    lines = [f"* **Rung {first}, {names[first]}** (delay / {_count_of(first)}): "
+             + "; ".join(parts) + "."]
     quiet = []
-    for before, after in zip(rungs, rungs[1:]):
+    for rung in rungs[1:]:
+        here = changes[changes["rung"] == rung]
         parts = []
         for robot in ROBOTS:
-            a = ladder[(ladder.rung == before) & (ladder.robot == robot)]
-            b = ladder[(ladder.rung == after) & (ladder.robot == robot)]
-            if a.empty or b.empty:
-                continue
-            a, b = a.iloc[0], b.iloc[0]
-            bits = []
-            for stat, unit, digits in (("delay (%)", "%", 2), ("collisions", "", 0)):
-                if not a[f"{stat} low"] <= b[stat] <= a[f"{stat} high"]:
-                    bits.append(f"**{stat.split()[0]} {a[stat]:.{digits}f}{unit} → "
-                                f"{b[stat]:.{digits}f}{unit}**")
-            if bits:
-                parts.append(f"{method_name(after, robot)}: " + ", ".join(bits))
-        mark = f" ({RUNG_MARKS[after]})" if after in RUNG_MARKS else ""
+            moved = here[(here["robot"] == robot) & here["differs"].astype(bool)]
+            if len(moved):
+                parts.append(f"{method_name(rung, robot)}: "
+                             + ", ".join(_change(r) for _, r in moved.iterrows()))
+        how = [RUNG_MARKS[rung]] if rung in RUNG_MARKS else []
+        if len(here) and not here["paired"].all():
+            how.append("different episodes on the two sides: compared unpaired")
+        if len(here) and not here["compared"].all():
+            how.append(f"{_count_of(rung - 1)} and {_count_of(rung)} are different counts: "
+                       "only the delay is compared")
+        mark = f" ({'; '.join(how)})" if how else ""
         if parts:
-            lines.append(f"* **Rung {after}, {names[after]}**{mark}: " + "; ".join(parts) + ".")
+            lines.append(f"* **Rung {rung}, {names[rung]}**{mark}: " + "; ".join(parts) + ".")
         else:
-            quiet.append(f"{after} ({names[after]}"
-                         + (f"; {RUNG_MARKS[after]})" if after in RUNG_MARKS else ")"))
+            quiet.append(f"{rung} ({names[rung]}{'; ' + '; '.join(how) if how else ''})")
     if quiet:
-        lines.append("* No value moves beyond the previous rung's interval at rung"
-                     f"{'s' if len(quiet) > 1 else ''} " + ", ".join(quiet) + ".")
+        lines.append("* No robot's delay or count can be told apart from the rung before at "
+                     f"rung{'s' if len(quiet) > 1 else ''} " + ", ".join(quiet) + ".")
     return "\n".join(lines)
 
 

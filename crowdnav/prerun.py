@@ -33,7 +33,8 @@ from crowdnav.predictors.precomputed import steps_for
 from crowdnav.sim import DEFAULT_STEP_CAP
 from crowdnav.training import manifest
 
-__all__ = ["FORMAT", "ablation_configs", "forecasts", "records", "run_all", "sizes"]
+__all__ = ["FORMAT", "ablation_configs", "forecasts", "held_out_steps", "records", "run_all",
+           "second_draw", "second_draw_robots", "sizes"]
 
 FORMAT = 2
 """Saved records' format."""
@@ -44,6 +45,29 @@ def sizes(smoke: bool) -> dict:
     first of the authors' episodes in GA3C-CADRL's ablation."""
     return {"held-out": 12 if smoke else 1000, "authors": experiment.AUTHORS_LOOP_SIZES[smoke][0],
             "ablation": 4 if smoke else 300}
+
+
+def second_draw(scene, n: int, seed: int = 0, data_home=None):
+    """Notebook 05's second draw of held-out episodes: the same generator with seed
+    ``seed + 1``, so that a row of Table I says how far it moves with the draw."""
+    return experiment.held_out_episodes(scene, n, seed=seed + 1, data_home=data_home)
+
+
+def second_draw_robots(grid_policies: dict) -> list:
+    """The deep-RL rows evaluated on :func:`second_draw`: GA3C-CADRL and the first
+    Grid-SA-CADRL seed trained to its stopping rule (the headline rows, one seed: the
+    spread between seeds is notebook 04's)."""
+    final = [name for name in grid_policies if "the paper's budget" not in name]
+    return ["GA3C-CADRL", *final[:1]]
+
+
+def held_out_steps(draws, scene, step_cap: int = DEFAULT_STEP_CAP) -> range:
+    """Every step at which an episode of any of ``draws`` can ask for a forecast: one
+    forecast table serves both draws of held-out episodes."""
+    spans = [steps_for(d, scene, step_cap) for d in draws if len(d)]
+    if not spans:
+        return range(0)
+    return range(min(s.start for s in spans), max(s.stop for s in spans))
 
 
 def ablation_configs() -> dict:
@@ -163,15 +187,21 @@ def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None)
     work += [("05 authors", name, policy, scene, authors)
              for name, policy in {"GA3C-CADRL": SACADRLPolicy(ga3c), **grid.policies,
                                   **ego_policies}.items()]
+    # Notebook 05 takes the second draw last: first in the list, the job's last.
+    second = second_draw(scene, n["held-out"], seed, data_home)
+    both = {"GA3C-CADRL": SACADRLPolicy(ga3c), **grid.policies}
+    work = [("05 second draw", name, both[name], scene, second)
+            for name in second_draw_robots(grid.policies)] + work
     # Last first: notebook 04 takes them first to last, evaluating itself any this job
     # has not reached, so the two meet once and neither waits for the other before.
     for group, name, policy, where, episodes in reversed(work):
         records(group, name, policy, where, episodes, smoke, n_jobs, seed)
         if group == "05 authors" and name == "GA3C-CADRL":  # notebook 05 forecasts first
             cnn = pinned.pinned_behavior_cnn("time split")
-            for set_name, among in {"held-out": held_out, "authors' 975": authors}.items():
-                forecasts(f"BehaviorCNN {set_name}", cnn, scene,
-                          steps_for(among, scene, DEFAULT_STEP_CAP), smoke)
+            tabled = {"held-out": held_out_steps([held_out, second], scene),
+                      "authors' 975": steps_for(authors, scene, DEFAULT_STEP_CAP)}
+            for set_name, steps in tabled.items():
+                forecasts(f"BehaviorCNN {set_name}", cnn, scene, steps, smoke)
 
 
 def run_reusing(policies: dict, scene, episodes, saved: dict | None = None, n_jobs: int = 1,

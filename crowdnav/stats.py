@@ -22,6 +22,8 @@ __all__ = [
     "Difference",
     "bootstrap",
     "compare",
+    "between_draws",
+    "compare_pairs",
     "differs",
     "collisions_of",
     "interval",
@@ -173,7 +175,8 @@ def resampled(records, weights, statistics) -> dict:
     ``delay (%)`` is the paper's ratio of sums over the reached episodes;
     ``mean delay per episode (%)`` the mean over reached episodes with a
     non-zero optimum; ``success rate`` the reached share; ``collisions``
-    :func:`collisions_of` summed; ``timeouts`` and any other name the total of
+    :func:`collisions_of` summed; ``caused`` SP + MRP summed; ``timeouts`` and
+    any other name the total of
     that column (``timeout``, ``SR``, ...).
     """
     reached = records["reached"].to_numpy(bool)
@@ -194,6 +197,8 @@ def resampled(records, weights, statistics) -> dict:
                 out[name] = weights @ reached / weights.sum(axis=1)
             elif name == "collisions":
                 out[name] = weights @ collisions_of(records).to_numpy(float)
+            elif name == "caused":  # the collisions the robot causes: SP + MRP
+                out[name] = weights @ records[["SP", "MRP"]].to_numpy(float).sum(axis=1)
             else:
                 column = "timeout" if name == "timeouts" else name
                 out[name] = weights @ records[column].to_numpy(float)
@@ -338,11 +343,12 @@ def _check_same_episodes(a, b, paired: bool) -> None:
         raise ValueError(f"a paired comparison needs the same episodes in the same order: "
                          f"got {len(a)} and {len(b)} episodes with different ids; compare "
                          "them with paired=False")
-    for column in ("start_step", "optimal_steps"):
-        if column in a and column in b and not np.array_equal(a[column].to_numpy(),
-                                                              b[column].to_numpy()):
-            raise ValueError(f"a paired comparison needs the same episodes: their "
-                             f"{column!r} differ; compare them with paired=False")
+    # Not the optimal steps: a protocol may measure the same episode's optimum anew
+    # (the ladder's rung 1).
+    if "start_step" in a and "start_step" in b and not np.array_equal(
+            a["start_step"].to_numpy(), b["start_step"].to_numpy()):
+        raise ValueError("a paired comparison needs the same episodes: their 'start_step' "
+                         "differ; compare them with paired=False")
 
 
 def _statistic(d: Difference, records, counted, weights) -> np.ndarray:
@@ -386,8 +392,8 @@ def compare(a, b, statistics=("caused", "MRP", "delay (%)"), paired: bool = True
     ----------
     a, b : pandas.DataFrame
         Per-episode records (crowdnav's simulator or the authors' loop).  Paired,
-        the same episodes in the same order (``episode``, ``start_step`` and
-        ``optimal_steps`` checked): ``ValueError`` otherwise.
+        the same episodes in the same order (``episode`` and ``start_step``
+        checked): ``ValueError`` otherwise.
     statistics : sequence of str
         Names of :data:`DIFFERENCES`.
     paired : bool
@@ -434,3 +440,53 @@ def compare(a, b, statistics=("caused", "MRP", "delay (%)"), paired: bool = True
 def differs(comparison: pd.DataFrame, statistic: str) -> bool:
     """Whether ``statistic``'s interval in a :func:`compare` table excludes zero."""
     return bool(comparison.loc[statistic, "differs"])
+
+
+def compare_pairs(records: dict, pairs, statistics=("caused", "MRP", "delay (%)",
+                                                    "success rate"),
+                  n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """:func:`compare` (paired) of each ``(a, b)`` of ``pairs`` whose two methods are both
+    in ``records``: one row per pair and statistic, ``a``, ``b`` the methods' names.
+
+    Parameters
+    ----------
+    records : dict of str to pandas.DataFrame
+        Per-episode records by method, all on the same episodes (Table I's block).
+    pairs : iterable of (str, str)
+    """
+    rows = []
+    for a, b in pairs:
+        if a in records and b in records:
+            out = compare(records[a], records[b], statistics, n_resamples=n_resamples,
+                          seed=seed)
+            rows.append(out.rename(columns={"a": "value a", "b": "value b"})
+                        .reset_index().assign(a=a, b=b))
+    columns = ["a", "b", "statistic", "value a", "value b", "difference", "low", "high",
+               "differs", "episodes", "left out"]
+    if not rows:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(rows, ignore_index=True)[columns]
+
+
+def between_draws(first: dict, second: dict, statistics=("caused", "MRP", "delay (%)"),
+                  names=("draw 1", "draw 2"), n_resamples: int = 2000,
+                  seed: int = 0) -> pd.DataFrame:
+    """How far each method's statistics move between two draws of episodes (two
+    generator seeds): :func:`compare`, unpaired, for each method in both ``first`` and
+    ``second``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per method and statistic: ``method, statistic, <names[0]> value,
+        <names[1]> value, difference, low, high, differs``.
+    """
+    rows = []
+    for method in [m for m in first if m in second]:
+        out = compare(first[method], second[method], statistics, paired=False,
+                      n_resamples=n_resamples, seed=seed)
+        for stat, r in out.iterrows():
+            rows.append({"method": method, "statistic": stat, f"{names[0]} value": r["a"],
+                         f"{names[1]} value": r["b"], "difference": r["difference"],
+                         "low": r["low"], "high": r["high"], "differs": r["differs"]})
+    return pd.DataFrame(rows)

@@ -1,33 +1,117 @@
-"""Copy generated tables into README.md and docs/results.md.
+"""Copy generated tables, sentences and numbers into README.md and docs/*.md.
 
-Every block between ``<!-- begin figures/NAME.md -->`` and ``<!-- end -->``
-is replaced by the current contents of ``figures/NAME.md`` (written by the
-notebooks), so the README never carries a typed number.  Run after
-``crowdnav reproduce``:
+Three kinds of block, each replaced by what ``figures/`` (written by the notebooks)
+holds now, so that no document carries a typed result:
+
+* ``<!-- begin figures/NAME.md -->`` ... ``<!-- end -->``: the table ``figures/NAME.md``;
+* ``<!-- begin generated:NAME -->`` ... ``<!-- end -->``: sentences that
+  :data:`GENERATED` builds from ``figures/`` (the README's verdicts);
+* ``<!-- value FILE | COLUMN=VALUE | ... | COLUMN [| digits=N] -->`` ... ``<!-- /value -->``:
+  one number, the cell of ``figures/FILE`` (a CSV) in the one row whose columns equal
+  the given values, written with ``N`` significant digits (3 unless told).
+
+Run after ``crowdnav reproduce``::
 
     python scripts/update_readme.py
 
-``tests/test_readme.py`` fails when a block is out of date.
+``tests/test_readme.py`` fails when a block is out of date, when a selector names no
+row or several, and when a result number of the documents stands outside a block.
 """
 
 import re
 import sys
 from pathlib import Path
 
+import pandas as pd
+
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from crowdnav import findings  # noqa: E402  (the checkout's crowdnav, not an installed one)
+from crowdnav.plotting import format_number  # noqa: E402
+
 BLOCK = re.compile(r"(<!-- begin (figures/[\w.-]+\.md) -->\n)(.*?)(<!-- end -->)", re.S)
+GENERATED_BLOCK = re.compile(r"(<!-- begin generated:([\w-]+) -->\n)(.*?)(<!-- end -->)", re.S)
+VALUE = re.compile(r"(<!-- value ([^>]*?) -->)(.*?)(<!-- /value -->)", re.S)
+
+DOCUMENTS = ("README.md", "docs/results.md", "docs/running.md", "docs/training.md",
+             "docs/glossary.md", "docs/exercises.md", "docs/design.md")
+"""The documents whose tables, sentences and numbers are copied from figures/."""
 
 
-def render(text: str) -> str:
-    def fill(match):
-        table = (ROOT / match.group(2)).read_text()
-        return f"{match.group(1)}{table}{match.group(4)}"
-
-    return BLOCK.sub(fill, text)
+def _figures(root: Path = ROOT) -> Path:
+    return root / "figures"
 
 
-DOCUMENTS = ("README.md", "docs/results.md")
-"""The documents whose tables are copied from figures/."""
+def _read_csv(name: str, root: Path = ROOT) -> pd.DataFrame:
+    path = _figures(root) / name
+    if path.suffix != ".csv" or not path.is_file():
+        raise ValueError(f"a value names {name!r}: no such CSV in figures/")
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+def value(selector: str, root: Path = ROOT) -> str:
+    """The text of one ``<!-- value ... -->`` block: ``FILE | COL=VAL | ... | COLUMN``
+    with an optional last ``digits=N``."""
+    parts = [p.strip() for p in selector.split("|")]
+    digits = 3
+    if parts and parts[-1].startswith("digits="):
+        digits = int(parts.pop()[len("digits="):])
+    if len(parts) < 2:
+        raise ValueError(f"value {selector!r}: expected 'FILE | COL=VAL ... | COLUMN'")
+    name, *filters, column = parts
+    table = _read_csv(name, root)
+    rows = table
+    for f in filters:
+        key, _, wanted = f.partition("=")
+        if key not in table:
+            raise ValueError(f"value {selector!r}: figures/{name} has no column {key!r}")
+        rows = rows[rows[key].astype(str) == wanted]
+    if len(rows) != 1:
+        raise ValueError(f"value {selector!r}: {len(rows)} rows of figures/{name} match, "
+                         "expected exactly one")
+    if column not in rows:
+        raise ValueError(f"value {selector!r}: figures/{name} has no column {column!r}")
+    cell = rows[column].iloc[0]
+    try:
+        return str(format_number(float(cell), digits))
+    except (TypeError, ValueError):
+        return str(cell)
+
+
+def _verdicts(root: Path) -> str:
+    """The README's verdicts: D* Lite's learned predictors paired against each other and
+    the deep-RL robots against D* Lite + RandomForest, on the held-out episodes."""
+    pairs = _read_csv("05_paired.csv", root)
+    held = pairs[pairs["episode set"] == "held-out"]
+    lines = findings.pairs_found(held[held["a"] == "D* Lite + ConstantVelocity"], ("caused",))
+    rl = held[(held["a"] == "D* Lite + RandomForest")
+              & ~held["b"].str.contains("the paper's budget")]
+    lines += findings.pairs_found(rl, ("MRP",), rl=True)
+    lines += findings.pairs_found(rl[rl["b"] == "GA3C-CADRL"], ("MRP",))
+    return findings.bullets(lines) + "\n"
+
+
+GENERATED = {"verdicts": _verdicts}
+"""Sentences built from figures/ by name (``<!-- begin generated:NAME -->``)."""
+
+
+def render(text: str, root: Path = ROOT) -> str:
+    def table(match):
+        return f"{match.group(1)}{(root / match.group(2)).read_text()}{match.group(4)}"
+
+    def generated(match):
+        if match.group(2) not in GENERATED:
+            raise ValueError(f"no generated block {match.group(2)!r}: known are "
+                             f"{sorted(GENERATED)}")
+        return f"{match.group(1)}{GENERATED[match.group(2)](root)}{match.group(4)}"
+
+    def number(match):
+        return f"{match.group(1)}{value(match.group(2), root)}{match.group(4)}"
+
+    text = BLOCK.sub(table, text)
+    text = GENERATED_BLOCK.sub(generated, text)
+    return VALUE.sub(number, text)
 
 
 def main() -> int:

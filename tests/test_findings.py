@@ -145,17 +145,99 @@ def test_planning_findings_name_the_extremes_whatever_the_order():
     assert "times fewer cells" in lines[4]
 
 
-def test_results_findings_count_the_rungs_that_move():
+def _comparison(a, b, statistic, va, vb, low, high):
+    return {"a": a, "b": b, "statistic": statistic, "value a": va, "value b": vb,
+            "difference": vb - va, "low": low, "high": high, "differs": low > 0 or high < 0,
+            "episodes": 1000, "left out": 0}
+
+
+def test_a_paired_comparison_states_a_difference_only_beyond_zero():
+    apart = _comparison("D* Lite + ConstantVelocity", "D* Lite + RandomForest", "caused",
+                        757, 720, -101, 27)
+    text = findings.compared(pd.Series(apart))
+    assert text.startswith("RandomForest and ConstantVelocity cannot be told apart")
+    assert "720 against 757, difference -37 [-101, +27]" in text
+    beyond = findings.compared(pd.Series({**apart, "low": -80.0, "high": -5.0,
+                                          "differs": True}))
+    assert beyond.startswith("RandomForest has less caused collisions") and "apart" not in beyond
+    more = findings.compared(pd.Series(_comparison("D* Lite + RandomForest", "GA3C-CADRL",
+                                                   "MRP", 586, 1912, 1100, 1500)))
+    assert more.startswith("GA3C-CADRL has more MRP than RandomForest")
+
+
+def test_results_findings_use_the_paired_tests():
     table = pd.read_csv(FIGURES / "05_table_one_numbers.csv", index_col=[0, 1])
-    ladder = pd.read_csv(FIGURES / "05_ladder.csv")
-    lines = _bullets(findings.results_found(table, ladder))
+    grid = [m for m in table.loc["held-out"].index if m.startswith("Grid-SA-CADRL")
+            and "budget" not in m]
+    rows = [_comparison("D* Lite + ConstantVelocity", "D* Lite + RandomForest", "caused",
+                        757, 720, -101, 27)]
+    rows += [_comparison("D* Lite + RandomForest", g, "MRP", 586, 1000, 300, 500) for g in grid]
+    comparisons = pd.DataFrame(rows).assign(**{"episode set": "held-out"})
+    changes = pd.DataFrame({"rung": [1, 1, 2], "robot": ["Perfect", "Baseline", "Perfect"],
+                            "statistic": "their count", "differs": [False, True, False]})
+    lines = _bullets(findings.results_found(table, changes, comparisons))
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
-    flat = ladder.assign(**{"collisions low": -1e9, "collisions high": 1e9})
-    assert "0 of 10 changes" in findings.results_found(table, flat)
+    assert any("RandomForest and ConstantVelocity cannot be told apart" in line
+               for line in lines)
+    assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
     claims = [line for line in lines if "The paper's claim" in line]
-    assert any(line.startswith("* On the held-out episodes: Grid-SA-CADRL (3 seeds, converged")
-               for line in claims)
+    held = next(line for line in claims if line.startswith("* On the held-out episodes"))
+    assert "by the paired test" in held and "holds for no seed here (3 with more MRP" in held
+    # The authors' 975 block has no paired rows here: the plain comparison, no scale caveat.
     assert any("authors' 975 episodes (in-sample" in line for line in claims)
+    flat = changes.assign(differs=False)
+    assert "0 of 2 changes" in findings.results_found(table, flat, comparisons)
+
+
+def test_the_grid_claim_needs_the_paired_interval_below_zero():
+    labels = ["Grid-SA-CADRL, converged at 9001 episodes, seed 0",
+              "Grid-SA-CADRL, converged at 9001 episodes, seed 1"]
+    table = pd.DataFrame({"MRP": [500.0, 560.0, 586.0], "delay (%)": [4.0, 4.0, 8.5]},
+                         index=labels + ["D* Lite + RandomForest"])
+    pairs = pd.DataFrame([
+        _comparison("D* Lite + RandomForest", labels[0], "MRP", 586, 500, -140, -30),
+        _comparison("D* Lite + RandomForest", labels[1], "MRP", 586, 560, -80, 30)])
+    text = findings.grid_claim_paired(pairs, labels, table)
+    assert "holds for 1 of 2 seeds here (1 whose MRP cannot be told apart" in text
+    slow = table.assign(**{"delay (%)": [6.0, 4.0, 8.5]})
+    assert "1 with fewer MRP but more than 5% delay" in findings.grid_claim_paired(
+        pairs, labels, slow)
+
+
+def test_the_horizon_changes_are_stated_only_when_paired_intervals_exclude_zero():
+    table = pd.DataFrame({"predictor": ["RandomForest"] * 2, "horizon": [1, 5],
+                          "delay (%)": [6.58, 8.48], "MRP": [678, 586], "held": [6, 12]})
+    changes = {"RandomForest": pd.DataFrame(
+        {"low": [0.9, -150.0, -4.0], "high": [2.9, -30.0, 15.0], "differs": [True, True, False]},
+        index=["delay (%)", "MRP", "held"])}
+    text = findings.horizon(table, changes)
+    assert "delay grows from 6.58% to 8.48% (difference [+0.9, +2.9])" in text
+    assert "MRP falls from 678 to 586" in text
+    assert "waiting among people) cannot be told apart (6 and 12" in text
+    changes["RandomForest"]["differs"] = False
+    assert "grows" not in findings.horizon(table, changes)
+
+
+def test_the_authors_counts_are_reconciled_in_one_sentence():
+    block = pd.DataFrame({"collisions": [144], "MRP": [122], "SR": [0], "SP": [0], "held": [0],
+                          "at start": [22], "MRP (paper)": [143.0]},
+                         index=["dummy (Baseline)"])
+    text = findings.authors_counts(block)
+    assert "counts 144 collisions" in text and "122 MRP and 22 at the start" in text
+    assert "and the paper printed 143, 1 fewer than its own code counts" in text
+    assert "printed" not in findings.authors_counts(block.drop(columns="MRP (paper)"))
+
+
+def test_the_draws_say_how_far_a_row_moves():
+    draws = pd.DataFrame({"method": ["D* Lite + Perfect", "D* Lite + RandomForest"],
+                          "statistic": "MRP", "seed 0 value": [0.0, 586.0],
+                          "seed 1 value": [0.0, 650.0], "difference": [0.0, 64.0],
+                          "low": [0.0, -20.0], "high": [0.0, 150.0], "differs": [False, False]})
+    text = findings.draws_found(draws)
+    assert "largest move between the two draws is RandomForest's, 586 to 650" in text
+    assert "no row's two draws can be told apart (2 rows)" in text
+    moved = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]))
+    assert "1 of 2 rows differ between the draws beyond chance (RandomForest)" in moved
 
 
 def test_prediction_and_feature_findings_are_bullets_from_the_tables():

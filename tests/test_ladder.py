@@ -31,17 +31,48 @@ def test_interval_is_the_ratio_of_sums_with_a_bracketing_interval():
     assert out["delay (%) low"] < out["delay (%) high"]
 
 
-def test_describe_marks_a_change_outside_the_previous_interval():
-    rows = []
-    for rung, (delay, hits) in enumerate([(1.0, 10), (1.05, 60)]):
-        for robot in ladder.ROBOTS:
-            rows.append({"rung": rung, "name": ladder.RUNGS[rung].name, "robot": robot,
-                         "delay (%)": delay, "delay (%) low": delay - 0.5,
-                         "delay (%) high": delay + 0.5, "collisions": hits,
-                         "collisions low": hits - 5, "collisions high": hits + 5})
-    text = ladder.describe(pd.DataFrame(rows))
-    assert "paper 1.44%" in text and "Rung 1, optimal on their grid" in text
-    assert "**collisions 10 → 60**" in text and "**delay" not in text
+def _loop_runs(rng, n=300, extra=0.0):
+    optimal = rng.integers(5, 30, n)
+    hardness = rng.gamma(0.5, 1.0, n)
+    return _records(optimal + rng.integers(0, 3, n), optimal,
+                    rng.poisson(hardness + extra)).rename_axis("episode")
+
+
+def _simulator_runs(loop, rng):
+    n = len(loop)
+    return loop.drop(columns="collisions").reset_index().assign(
+        SR=0, SP=rng.poisson(0.2, n), MRP=rng.poisson(0.5, n), held=0, swaps=0)
+
+
+def test_steps_are_paired_and_describe_states_only_what_differs():
+    rng = np.random.default_rng(0)
+    base = {robot: _loop_runs(rng) for robot in ladder.ROBOTS}
+    records = {(0, robot): recs for robot, recs in base.items()}
+    # Rung 1: the same runs but Baseline, with one more collision in every third episode.
+    records.update({(1, robot): recs for robot, recs in base.items()})
+    baseline = base["Baseline"].copy()
+    baseline.loc[::3, "collisions"] += 1
+    records[(1, "Baseline")] = baseline
+    # Rung 7 changes the collision rule: crowdnav's simulator counts.
+    records.update({(7, robot): _simulator_runs(base[robot], rng) for robot in ladder.ROBOTS})
+    table = ladder.summarise(records, n_resamples=300)
+    changes = ladder.steps(records, n_resamples=300)
+    # Two named counts, each only at the rungs of its rule.
+    at0, at7 = table[table.rung == 0], table[table.rung == 7]
+    assert at0["their count"].notna().all() and at0["caused"].isna().all()
+    assert at7["caused"].notna().all() and at7["their count"].isna().all()
+    assert at0["MRP"].isna().all() and (at7["caused"] == at7["SP"] + at7["MRP"]).all()
+    one = changes[(changes.rung == 1) & (changes.statistic == "their count")].set_index("robot")
+    assert one.loc["Baseline", "differs"] and one.loc["Baseline", "difference"] == 100
+    assert not one.drop(index="Baseline")["differs"].any()
+    assert changes[changes.rung == 1]["paired"].all()
+    seven = changes[changes.rung == 7]
+    assert set(seven["statistic"]) == {"delay (%)", "caused"}
+    assert not seven.loc[seven.statistic == "caused", "compared"].any()
+    text = ladder.describe(table, changes)
+    assert "Rung 1, optimal on their grid**: Baseline: **their count" in text
+    assert "Perfect: **" not in text.split("Rung 1")[1].split("\n")[0]
+    assert "only the delay is compared" in text
 
 
 @pytest.fixture(scope="module")

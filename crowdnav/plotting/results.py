@@ -26,11 +26,13 @@ def _error_bars(results, stat):
 def results_bars(axes, results, title: str = ""):
     """Delay and collisions per method, from :func:`crowdnav.results.table`.
 
-    ``axes``: two axes.  Left, the delay with its 95% interval and the paper's
-    delay as a white diamond; right, SR, SP and MRP side by side with their
-    intervals, on a log scale (they span four orders of magnitude), with the
-    paper's counts as white diamonds (a marker, not a whisker, so that it is
-    not read as an error bar).  Rows without paper values get no diamond.
+    ``axes``: two axes.  Left, the delay with its 95% interval and the paper's delay as
+    a white diamond, on a log axis: the delays run from about 1% to some 200%, and on a
+    linear axis the largest squeezes the others flat.  Right, SR, SP and MRP side by side
+    with their intervals, on an axis linear up to 1 and logarithmic above (they span four
+    orders of magnitude, and 0 must stay visible: the paper's zeros are diamonds at 0,
+    left of the axis' start, not on its edge).  A point and its whisker, not a bar, so
+    that neither axis needs a base.  Rows without paper values get no diamond.
     """
     paper_marker = {"marker": "D", "color": "black", "mfc": "white", "mew": 1.2,
                     "linestyle": "none", "zorder": 3}
@@ -38,12 +40,14 @@ def results_bars(axes, results, title: str = ""):
     y = np.arange(len(names))
     ax = axes[0]
     values, err = _error_bars(results, "delay (%)")
-    ax.barh(y, values, xerr=err, color="#4C72B0", alpha=0.85, capsize=2)
+    ax.errorbar(values, y, xerr=err, fmt="o", color="#4C72B0", ms=5, capsize=2)
     ax.plot(results["delay (%) (paper)"].to_numpy(float), y, ms=6, label="paper",
             **paper_marker)
+    ax.set_xscale("log")
     ax.set_yticks(y, names)
     ax.invert_yaxis()
-    ax.set(xlabel="delay (%)", title=title)
+    ax.set(xlabel="delay (%), log scale", title=title)
+    ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="lower right")
     ax = axes[1]
     kinds = [("SR", "#55A868"), ("SP", "#C44E52"), ("MRP", "#8172B2")]
@@ -51,14 +55,16 @@ def results_bars(axes, results, title: str = ""):
     for i, (kind, color) in enumerate(kinds):
         offset = (i - 1) * width
         values, err = _error_bars(results, kind)
-        ax.barh(y + offset, values + 1, xerr=err, height=width, color=color, label=kind,
-                capsize=1.5)
-        ax.plot(results[f"{kind} (paper)"].to_numpy(float) + 1, y + offset, ms=4,
+        ax.errorbar(values, y + offset, xerr=err, fmt="s", color=color, ms=4, capsize=1.5,
+                    label=kind)
+        ax.plot(results[f"{kind} (paper)"].to_numpy(float), y + offset, ms=4,
                 label="paper" if i == 0 else None, **paper_marker)
-    ax.set_xscale("log")
+    ax.set_xscale("symlog", linthresh=1)
+    ax.set_xlim(left=-0.6)
     ax.set_yticks(y, [""] * len(names))
     ax.invert_yaxis()
-    ax.set(xlabel="collisions + 1 (white diamonds: the paper)")
+    ax.set(xlabel="collisions (linear up to 1, log above; white diamonds: the paper)")
+    ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return axes
 
@@ -109,52 +115,91 @@ def horizon_lines(ax, results, stat: str):
     return ax
 
 
-def ladder_lines(axes, ladder, paper: dict | None = None, stats=("delay (%)", "collisions"),
-                 marks: dict | None = None):
-    """The ladder from the authors' protocol to crowdnav's: each statistic
-    per rung, one line per robot, with its bootstrap interval.
+LADDER_COUNTS = ("their count", "caused")
+"""The ladder's two collision counts (:data:`crowdnav.ladder.COUNTS`): drawn in one panel,
+solid and dashed, never joined across the rung where the rule changes."""
+
+
+def _moved(changes, robot: str, stat: str) -> set:
+    """The rungs where ``robot``'s ``stat`` differs from the rung before (paired test)."""
+    if changes is None:
+        return set()
+    rows = changes[(changes["robot"] == robot) & (changes["statistic"] == stat)
+                   & changes["differs"].astype(bool)]
+    return set(rows["rung"].astype(int))
+
+
+def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = None,
+                 changes=None):
+    """The ladder from the authors' protocol to crowdnav's: delay (left) and collisions
+    (right) per rung, one colour per robot, with each value's bootstrap interval.
 
     Parameters
     ----------
-    axes : sequence of matplotlib Axes
-        One per statistic.
+    axes : sequence of two matplotlib Axes
     ladder : pandas.DataFrame
-        :func:`crowdnav.ladder.summarise` rows (``rung, name, robot`` and
-        each statistic with ``low`` / ``high``).
+        :func:`crowdnav.ladder.summarise` rows (``rung, name, robot``, ``delay (%)`` and
+        the two counts of :data:`LADDER_COUNTS`, each with ``low`` / ``high``).
     paper : dict, optional
-        Robot -> {statistic: the paper's value}, drawn as a dotted line in
-        the robot's colour.
+        Robot -> {``delay (%)``, ``collisions``: the paper's value}, drawn as a dotted
+        line in the robot's colour (the paper's count is the authors' count).
     marks : dict, optional
-        ``{rung: text}``: a dashed line just before each such rung, with its
-        text (:data:`crowdnav.ladder.RUNG_MARKS`).
+        ``{rung: text}``: a dashed line just before each such rung, its text above the
+        panel (:data:`crowdnav.ladder.RUNG_MARKS`).
+    changes : pandas.DataFrame, optional
+        :func:`crowdnav.ladder.steps`: a filled marker where a value differs from the
+        rung before by the paired test, a hollow one where the two cannot be told apart.
     """
     names = ladder.drop_duplicates("rung").set_index("rung")["name"]
-    for ax, stat in zip(axes, stats):
+    panels = (("delay (%)", ("delay (%)",)), ("collisions", LADDER_COUNTS))
+    for ax, (title, columns) in zip(axes, panels):
         for i, (robot, rows) in enumerate(ladder.groupby("robot", sort=False)):
             rows = rows.sort_values("rung")
-            # A robot whose last rung runs a real predictor says so in the legend.
+            color = f"C{i}"
             others = [m for m in dict.fromkeys(rows.get("method", rows["robot"])) if m != robot]
             label = robot + (f" (rung {int(rows['rung'].max())}: {others[-1].split(' (')[0]})"
                              if others else "")
-            x = rows["rung"].astype(int) + (i - 1.5) * 0.08  # side by side, not on top
-            line = ax.errorbar(x, rows[stat].astype(float),
-                               yerr=[rows[stat] - rows[f"{stat} low"],
-                                     rows[f"{stat} high"] - rows[stat]],
-                               fmt="-o", ms=4, capsize=2, label=label)
-            if paper and stat in paper.get(robot, {}):
-                ax.axhline(paper[robot][stat], ls=":", lw=1, color=line[0].get_color())
+            for k, stat in enumerate(columns):
+                part = rows[rows[stat].notna()]
+                if part.empty:
+                    continue
+                x = part["rung"].astype(int).to_numpy() + (i - 1.5) * 0.08  # side by side
+                y = part[stat].astype(float).to_numpy()
+                ax.errorbar(x, y, yerr=[y - part[f"{stat} low"].astype(float),
+                                        part[f"{stat} high"].astype(float) - y],
+                            fmt="none", ecolor=color, capsize=2, lw=0.9)
+                ax.plot(x, y, ls="-" if k == 0 else "--", color=color, lw=1.2,
+                        label=label if k == 0 else None)
+                moved = np.isin(part["rung"].astype(int), sorted(_moved(changes, robot, stat)))
+                ax.plot(x[moved], y[moved], "o", color=color, ms=5)
+                ax.plot(x[~moved], y[~moved], "o", mfc="white", mec=color, ms=5)
+            if paper and title in ("delay (%)", "collisions") and robot in paper:
+                key = "delay (%)" if title == "delay (%)" else "collisions"
+                if key in paper[robot]:
+                    ax.axhline(paper[robot][key], ls=":", lw=1, color=color)
         for rung, text in (marks or {}).items():
             if rung in names.index:
                 ax.axvline(rung - 0.5, color="0.4", ls="--", lw=0.9)
-                ax.text(rung - 0.45, 1.0, text, transform=ax.get_xaxis_transform(), fontsize=7,
-                        va="top", ha="left", rotation=90, color="0.3")
-        ax.set_xticks(names.index, [f"{r} {n}" for r, n in names.items()], rotation=40,
-                      ha="right", fontsize=8)
-        ax.set_ylabel(stat)
-        ax.set_yscale("symlog", linthresh=10 if stat != "delay (%)" else 2)
-        ax.set_ylim(bottom=min(0.0, float(ladder[f"{stat} low"].min())))
+                ax.text(rung - 0.5, 1.01, text.replace(" changes here", "\nchanges"),
+                        transform=ax.get_xaxis_transform(), fontsize=7, va="bottom",
+                        ha="center", color="0.3")
+        ax.set_xticks(names.index, [str(r) for r in names.index])
+        ax.set_xlabel("rung (the table above names each)")
+        if title == "delay (%)":
+            ax.set_yscale("log")
+            ax.set_ylabel("delay (%), log scale")
+        else:
+            # Perfect prediction causes no collision at crowdnav's rungs: a log axis
+            # cannot show 0, so the axis is linear up to 10 and says so.
+            ax.set_yscale("symlog", linthresh=10)
+            ax.set_ylim(bottom=0)
+            ax.set_ylabel("collisions (linear below 10, log above)\n"
+                          "solid: their count (rungs of their loop); "
+                          "dashed: caused, SP + MRP")
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8, title="dotted: the paper", title_fontsize=8)
+    axes[0].legend(fontsize=8, title="dotted: the paper; filled: differs from the rung "
+                   "before\n(paired bootstrap), hollow: cannot be told apart",
+                   title_fontsize=7)
     return axes
 
 
