@@ -32,7 +32,7 @@ from crowdnav.plotting import format_number  # noqa: E402
 
 BLOCK = re.compile(r"(<!-- begin (figures/[\w.-]+\.md) -->\n)(.*?)(<!-- end -->)", re.S)
 GENERATED_BLOCK = re.compile(r"(<!-- begin generated:([\w-]+) -->\n)(.*?)(<!-- end -->)", re.S)
-VALUE = re.compile(r"(<!-- value ([^>]*?) -->)(.*?)(<!-- /value -->)", re.S)
+VALUE = re.compile(r"(<!-- value (.+?) -->)(.*?)(<!-- /value -->)", re.S)
 
 DOCUMENTS = ("README.md", "docs/results.md", "docs/running.md", "docs/training.md",
              "docs/glossary.md", "docs/exercises.md", "docs/design.md")
@@ -92,7 +92,21 @@ def _verdicts(root: Path) -> str:
     return findings.bullets(lines) + "\n"
 
 
-GENERATED = {"verdicts": _verdicts}
+def _grid_claim(root: Path) -> str:
+    """The paper's Grid-SA-CADRL claim on the held-out episodes, by the paired test."""
+    table = _read_csv("05_table_one_numbers.csv", root).set_index(["episode set", "method"])
+    pairs = _read_csv("05_paired.csv", root)
+    held = table.loc[["held-out"]]
+    lines = findings._grid_claims(held, pairs)
+    return findings.bullets(line.split(": ", 1)[1] for line in lines) + "\n"
+
+
+def _draws(root: Path) -> str:
+    """How far the headline rows move between two draws of held-out episodes."""
+    return findings.draws_found(_read_csv("05_episode_draws.csv", root)) + "\n"
+
+
+GENERATED = {"verdicts": _verdicts, "grid-claim": _grid_claim, "draws": _draws}
 """Sentences built from figures/ by name (``<!-- begin generated:NAME -->``)."""
 
 

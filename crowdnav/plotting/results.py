@@ -4,6 +4,8 @@ prediction-quality sweep), with their intervals and the paper's values."""
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.ticker import NullFormatter
 
 from crowdnav.plotting.style import STYLE
 
@@ -43,10 +45,16 @@ def results_bars(axes, results, title: str = ""):
     ax.errorbar(values, y, xerr=err, fmt="o", color="#4C72B0", ms=5, capsize=2)
     ax.plot(results["delay (%) (paper)"].to_numpy(float), y, ms=6, label="paper",
             **paper_marker)
-    ax.set_xscale("log")
+    if np.nanmin(values - err[0]) > 0:
+        ax.set_xscale("log")
+        scale = "log scale"
+    else:  # a zero delay (or interval) cannot sit on a log axis
+        ax.set_xscale("symlog", linthresh=1)
+        scale = "linear up to 1, log above"
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_yticks(y, names)
     ax.invert_yaxis()
-    ax.set(xlabel="delay (%), log scale", title=title)
+    ax.set(xlabel=f"delay (%), {scale}", title=title)
     ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="lower right")
     ax = axes[1]
@@ -185,21 +193,29 @@ def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = N
                         ha="center", color="0.3")
         ax.set_xticks(names.index, [str(r) for r in names.index])
         ax.set_xlabel("rung (the table above names each)")
-        if title == "delay (%)":
+        lowest = float(np.nanmin(ladder[[f"{c} low" for c in columns]].to_numpy(float)))
+        if title == "delay (%)" and lowest > 0:
             ax.set_yscale("log")
             ax.set_ylabel("delay (%), log scale")
         else:
             # Perfect prediction causes no collision at crowdnav's rungs: a log axis
             # cannot show 0, so the axis is linear up to 10 and says so.
-            ax.set_yscale("symlog", linthresh=10)
+            step = 1 if title == "delay (%)" else 10
+            ax.set_yscale("symlog", linthresh=step)
             ax.set_ylim(bottom=0)
-            ax.set_ylabel("collisions (linear below 10, log above)\n"
-                          "solid: their count (rungs of their loop); "
-                          "dashed: caused, SP + MRP")
+            ax.set_ylabel(f"{title} (linear below {step}, log above)")
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8, title="dotted: the paper; filled: differs from the rung "
-                   "before\n(paired bootstrap), hollow: cannot be told apart",
-                   title_fontsize=7)
+    axes[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2,
+                   frameon=False, title="dotted line: the paper's value", title_fontsize=8)
+    styles = [Line2D([], [], color="0.3", ls="-", label="their count (the authors' loop)"),
+              Line2D([], [], color="0.3", ls="--", label="caused, SP + MRP (crowdnav's "
+                     "simulator)"),
+              Line2D([], [], color="0.3", ls="none", marker="o", label="differs from the "
+                     "rung before (paired bootstrap)"),
+              Line2D([], [], color="0.3", ls="none", marker="o", mfc="white",
+                     label="cannot be told apart from it")]
+    axes[1].legend(handles=styles, fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.16),
+                   ncol=2, frameon=False)
     return axes
 
 
