@@ -487,8 +487,8 @@ def data(counts: pd.DataFrame, sweep: pd.DataFrame, splits: pd.DataFrame,
         f"A pedestrian moves {_n(step_x['crowdnav'])} px across and "
         f"{_n(step_y['crowdnav'])} px up or down per step on average (the paper: "
         f"{_n(step_x['paper'])} by {_n(step_y['paper'])}), "
-        "along each image axis apart: each under one 30 px cell, and much less far from the "
-        "camera (the step's length, both axes at once, is notebook 02's).",
+        "along each image axis apart: each under one 30 px cell, and smaller still far from "
+        "the camera. The step's length, both axes at once, is longer: notebook 02 measures it.",
         f"With `min_visitors` = {min_visitors}, {_n(chosen['walkable cells'], 6)} cells "
         f"({_n(chosen['walkable (%)'], 3)}% of the grid) are walkable; over the sweep the count "
         f"ranges {_n(cells.min(), 6)}-{_n(cells.max(), 6)} cells.",
@@ -889,16 +889,17 @@ def draws_found(draws: pd.DataFrame) -> str:
 
 
 def formatted_draws(draws: pd.DataFrame) -> pd.DataFrame:
-    """:func:`crowdnav.stats.between_draws` for reading: each draw's value and the
-    difference as ``difference [low, high]``."""
-    values = [c for c in draws.columns if c.endswith(" value")]
-    out = draws[["method", "statistic"]].assign(method=draws["method"].map(_short))
-    for c in values:
-        out[c.removesuffix(" value")] = draws[c].map(_n)
-    out["difference [95% interval]"] = [
-        f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]"
-        for d, lo, hi in draws[["difference", "low", "high"]].to_numpy()]
-    return out.reset_index(drop=True)
+    """:func:`crowdnav.stats.between_draws` for reading: one row per method, one column per
+    statistic, each cell ``first → second, difference [low, high]``."""
+    first, second = [c for c in draws.columns if c.endswith(" value")][:2]
+    cells = {}
+    for _, r in draws.iterrows():
+        cells.setdefault(_short(r["method"]), {})[r["statistic"]] = (
+            f"{_n(r[first])} → {_n(r[second])}, {_signed(r['difference'])} "
+            f"[{_signed(r['low'])}, {_signed(r['high'])}]")
+    out = pd.DataFrame(cells).T
+    out.columns = [_WHAT.get(c, c) for c in out.columns]
+    return out.rename_axis(f"{first.removesuffix(' value')} → {second.removesuffix(' value')}")
 
 
 SHORT_COLUMNS = {"paper delay (%)": "paper delay (%)", "paper MRP": "paper MRP",
@@ -931,3 +932,41 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def rl_summary(comparisons: pd.DataFrame, forest: str = "D* Lite + RandomForest",
+               statistic: str = "MRP") -> str:
+    """The deep-RL rows against ``forest`` in one sentence (the README's verdicts): for
+    each robot, trained to its stopping rule, on how many seeds its ``statistic`` is
+    above, below or not told apart from the forest's by the paired test.
+
+    ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows with ``a`` = ``forest``.
+    """
+    rows = comparisons[(comparisons["a"] == forest) & (comparisons["statistic"] == statistic)
+                       & comparisons["b"].str.startswith((*RL_PREFIXES, "GA3C-CADRL"))
+                       & ~comparisons["b"].str.contains("the paper's budget")]
+    if rows.empty:
+        return ""
+    labels = rows["b"].astype(str)
+    for pattern, short in SHORT_LABELS:
+        labels = labels.str.replace(pattern, short, regex=True)
+    parts = []
+    for label, part in rows.groupby(labels.to_numpy(), sort=False):
+        differs = part["differs"].astype(bool)
+        counts = {"more": int((differs & (part["difference"] > 0)).sum()),
+                  "fewer": int((differs & (part["difference"] < 0)).sum()),
+                  "cannot be told apart": int((~differs).sum())}
+        n = len(part)
+        values = _span(part["value b"].astype(float))
+        name = label + (f" ({n} seeds)" if n > 1 else "")
+        whole = [k for k, v in counts.items() if v == n]
+        if whole and whole[0] == "cannot be told apart":
+            parts.append(f"{name} cannot be told apart from it ({values})")
+        elif whole:
+            parts.append(f"{name} makes {whole[0]} {statistic} ({values})")
+        else:
+            split = ", ".join(f"{k} on {v}" for k, v in counts.items() if v)
+            parts.append(f"{name}: {statistic} {split} ({values})")
+    value = _n(float(rows["value a"].iloc[0]))
+    return (f"Against {forest} ({statistic} {value}), by the paired test: "
+            + "; ".join(parts) + ".")

@@ -80,16 +80,13 @@ def value(selector: str, root: Path = ROOT) -> str:
 
 
 def _verdicts(root: Path) -> str:
-    """The README's verdicts: D* Lite's learned predictors paired against each other and
-    the deep-RL robots against D* Lite + RandomForest, on the held-out episodes."""
+    """The README's verdicts, on the held-out episodes: D* Lite's learned predictors paired
+    against constant velocity, and the deep-RL robots against D* Lite + RandomForest."""
     pairs = _read_csv("05_paired.csv", root)
     held = pairs[pairs["episode set"] == "held-out"]
     lines = findings.pairs_found(held[held["a"] == "D* Lite + ConstantVelocity"], ("caused",))
-    rl = held[(held["a"] == "D* Lite + RandomForest")
-              & ~held["b"].str.contains("the paper's budget")]
-    lines += findings.pairs_found(rl, ("MRP",), rl=True)
-    lines += findings.pairs_found(rl[rl["b"] == "GA3C-CADRL"], ("MRP",))
-    return findings.bullets(lines) + "\n"
+    lines.append(findings.rl_summary(held))
+    return findings.bullets(line for line in lines if line) + "\n"
 
 
 def _grid_claim(root: Path) -> str:

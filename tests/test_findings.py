@@ -295,3 +295,22 @@ def test_perfect_prediction_names_only_what_it_leaves():
     rows = pd.DataFrame({"SR": [0], "swaps": [3]}, index=["Perfect"])
     text = findings._perfect_leaves(rows)
     assert "3 swaps" in text and "trading places" in text and "waiting robot" not in text
+
+
+def test_the_rl_summary_counts_the_seeds_by_the_paired_test():
+    forest = "D* Lite + RandomForest"
+    seeds = [f"Grid-SA-CADRL, converged at {n} episodes, seed {k}"
+             for k, n in enumerate((13000, 8000, 15001))]
+    rows = [_comparison(forest, s, "MRP", 586, v, lo, hi)
+            for s, v, lo, hi in zip(seeds, (1027, 1002, 954), (350, 300, 280), (500, 480, 450))]
+    rows.append(_comparison(forest, "GA3C-CADRL", "MRP", 586, 600, -40, 70))
+    rows.append(_comparison(forest, "Grid-SA-CADRL, 1000 episodes (the paper's budget), seed 0",
+                            "MRP", 586, 1681, 1000, 1200))
+    text = findings.rl_summary(pd.DataFrame(rows))
+    assert text.startswith("Against D* Lite + RandomForest (MRP 586), by the paired test")
+    assert ("Grid-SA-CADRL, trained to its stopping rule (3 seeds) makes more MRP (954-1027)"
+            in text)
+    assert "GA3C-CADRL cannot be told apart from it (600)" in text
+    assert "1681" not in text  # the paper's budget's snapshot is not the verdict
+    rows[0] = _comparison(forest, seeds[0], "MRP", 586, 600, -30, 60)
+    assert "MRP more on 2, cannot be told apart on 1" in findings.rl_summary(pd.DataFrame(rows))

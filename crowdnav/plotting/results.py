@@ -47,10 +47,10 @@ def results_bars(axes, results, title: str = ""):
             **paper_marker)
     if np.nanmin(values - err[0]) > 0:
         ax.set_xscale("log")
-        scale = "log scale"
+        scale = "log axis"
     else:  # a zero delay (or interval) cannot sit on a log axis
         ax.set_xscale("symlog", linthresh=1)
-        scale = "linear up to 1, log above"
+        scale = "linear to 1, then log"
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_yticks(y, names)
     ax.invert_yaxis()
@@ -71,7 +71,7 @@ def results_bars(axes, results, title: str = ""):
     ax.set_xlim(left=-0.6)
     ax.set_yticks(y, [""] * len(names))
     ax.invert_yaxis()
-    ax.set(xlabel="collisions (linear up to 1, log above; white diamonds: the paper)")
+    ax.set(xlabel="SR, SP, MRP (linear to 1, then log)")
     ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return axes
