@@ -10,6 +10,7 @@ Each descriptive function takes :class:`crowdnav.data.Trajectories` loaded with
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -164,9 +165,20 @@ def collisions_of(records) -> pd.Series:
 
 def resample_weights(n: int, n_resamples: int = 2000, seed: int = 0) -> np.ndarray:
     """``(n_resamples, n)`` multinomial counts: how often each of ``n`` episodes is
-    drawn in each resample of ``n`` draws with replacement."""
+    drawn in each resample of ``n`` draws with replacement.
+
+    Read-only, and kept for the last few ``(n, n_resamples, seed)``: every table of a
+    notebook resamples the same episode count with the same seed, and drawing the
+    matrix costs more than using it."""
+    return _weights(int(n), int(n_resamples), int(seed))
+
+
+@functools.lru_cache(maxsize=4)
+def _weights(n: int, n_resamples: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    return rng.multinomial(n, np.full(n, 1 / n), size=int(n_resamples)).astype(float)
+    out = rng.multinomial(n, np.full(n, 1 / n), size=n_resamples).astype(float)
+    out.flags.writeable = False
+    return out
 
 
 def resampled(records, weights, statistics) -> dict:
