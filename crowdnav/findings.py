@@ -175,8 +175,9 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
         steps = paired[paired["a"].isin(oracle.index) & paired["b"].isin(oracle.index)
                        & (paired["statistic"] == "MRP")]
         fell = int((steps["differs"].astype(bool) & (steps["difference"] < 0)).sum())
-        steady = (f"beyond chance at {fell} of {len(steps)} steps of p, by the paired test; "
-                  "at the others the neighbouring p cannot be told apart")
+        steady = (f"beyond chance at {fell} of {len(steps)} steps of p, by the paired test"
+                  + ("" if fell == len(steps) else
+                     "; at the others the neighbouring p cannot be told apart"))
     lines = [f"The oracle's MRP goes from {_n(mrp[0])} at p = {_n(oracle['p'].iloc[0])} to "
              f"{_n(mrp[-1])} at p = {_n(oracle['p'].iloc[-1])} "
              f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its delay "
