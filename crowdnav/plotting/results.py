@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.lines import Line2D
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from crowdnav.plotting.style import STYLE
 
@@ -47,6 +47,10 @@ def results_bars(axes, results, title: str = ""):
             **paper_marker)
     if np.nanmin(values - err[0]) > 0:
         ax.set_xscale("log")
+        # Ticks at 1, 2, 5 of each decade, as plain numbers: a block whose delays all lie
+        # within one decade still shows a scale.
+        ax.xaxis.set_major_locator(LogLocator(subs=(1, 2, 5)))
+        ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
         scale = "log axis"
     else:  # a zero delay (or interval) cannot sit on a log axis
         ax.set_xscale("symlog", linthresh=1)
