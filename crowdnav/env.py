@@ -19,9 +19,16 @@ it always pays; with ``-0.25`` against a progress bonus (the earlier
 weights) a trained robot learned to stop waiting, not to avoid people.
 ``terminated`` is reaching the goal; ``truncated`` is the end of the
 recording or the step cap.
+
+The RL robots' wrappers add a progress term, :class:`Shaping`: potential-based
+shaping (Ng, Harada, Russell, ICML 1999, theorem 1) with the potential
+``Phi(s) = -weight * d(s)``, ``d`` the shortest walkable path to the goal in
+steps.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -30,7 +37,7 @@ from gymnasium import spaces
 from crowdnav import grid
 from crowdnav.sim import DEFAULT_STEP_CAP, Simulator
 
-__all__ = ["CrowdNavEnv", "REWARD_WEIGHTS", "reward"]
+__all__ = ["CrowdNavEnv", "REWARD_WEIGHTS", "SHAPING_FORMS", "Shaping", "reward"]
 
 REWARD_WEIGHTS = {"goal": 1.0, "caused": -0.5, "suffered": -0.1, "step": -0.01}
 """Default reward weights (module docstring)."""
@@ -41,6 +48,59 @@ def reward(hits, reached: bool, weights=None) -> float:
     w = {**REWARD_WEIGHTS, **(weights or {})}
     return float(w["step"] + w["caused"] * (hits.SP + hits.MRP + hits.swaps)
                  + w["suffered"] * (hits.SR + hits.held) + w["goal"] * bool(reached))
+
+
+SHAPING_FORMS = {
+    "potential": "gamma * Phi(s') - Phi(s): Ng, Harada and Russell's form, policy-invariant",
+    "undiscounted": "Phi(s') - Phi(s) = weight * (d(s) - d(s')): the form the models pinned "
+                    "before it were trained with; with a discount below 1 it is not "
+                    "policy-invariant and charges (1 - gamma) * weight * d per step of waiting",
+}
+"""The progress term's forms (:class:`Shaping`), by name."""
+
+
+@dataclass(frozen=True)
+class Shaping:
+    """The progress term added to the step reward, ``F(s, s')``.
+
+    With ``form="potential"``, ``F = gamma * Phi(s') - Phi(s)`` and
+    ``Phi(s) = -weight * d(s)``: along any trajectory the discounted sum
+    ``sum_t gamma^t F_t`` telescopes to ``gamma^T Phi(s_T) - Phi(s_0)``, so
+    the term changes no policy's ranking (Ng, Harada, Russell 1999,
+    theorem 1; ``Phi`` is 0 at the goal, the absorbing state).  A step of
+    waiting earns ``(1 - gamma) * weight * d``, which is what the discount
+    takes from the progress still to come.  ``form="undiscounted"`` drops
+    the ``gamma`` (:data:`SHAPING_FORMS`).
+
+    Attributes
+    ----------
+    weight : float
+        Reward per step of progress along the shortest walkable path.
+    gamma : float
+        The learner's discount per step.
+    form : str
+        One of :data:`SHAPING_FORMS`.
+    """
+
+    weight: float = 0.05
+    gamma: float = 0.97
+    form: str = "potential"
+
+    def __post_init__(self):
+        if self.form not in SHAPING_FORMS:
+            raise ValueError(f"shaping form must be one of {sorted(SHAPING_FORMS)}, "
+                             f"got {self.form!r}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+
+    def potential(self, d: float) -> float:
+        """``Phi`` of a state ``d`` steps from the goal."""
+        return -self.weight * float(d)
+
+    def __call__(self, d_before: float, d_after: float) -> float:
+        """The term for a step from ``d_before`` to ``d_after`` steps from the goal."""
+        discount = self.gamma if self.form == "potential" else 1.0
+        return discount * self.potential(d_after) - self.potential(d_before)
 
 
 class CrowdNavEnv(gym.Env):

@@ -46,7 +46,8 @@ def test_goal_relative_env_follows_gymnasium_and_rewards_progress(write_annotati
     check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=1)
     assert obs.shape == (75,) and "episode_index" in info and "episode" not in info
+    d = env.policy.steps_to_goal(env.unwrapped.sim.robot)
     _, r, *_ = env.step(1)  # straight at the goal, nobody in the way: one step closer
-    assert np.isclose(r, REWARD_WEIGHTS["step"] + 0.05)
-    _, r, *_ = env.step(0)  # standing still earns nothing but the step cost
-    assert np.isclose(r, REWARD_WEIGHTS["step"])
+    assert np.isclose(r, REWARD_WEIGHTS["step"] + 0.05 * (d - 0.97 * (d - 1)))
+    _, r, *_ = env.step(0)  # standing still: the step cost, less what the discount takes
+    assert np.isclose(r, REWARD_WEIGHTS["step"] + 0.05 * (1 - 0.97) * (d - 1))

@@ -34,6 +34,7 @@ import torch
 from torch import nn
 
 from crowdnav import cache, grid
+from crowdnav.env import Shaping
 from crowdnav.planning.reference import distances_to
 from crowdnav.policies import sb3
 from crowdnav.policies.base import Policy
@@ -191,9 +192,10 @@ class EgoGridEnv(gym.Wrapper):
     """A :class:`~crowdnav.env.CrowdNavEnv` seen through the ego window, with the
     same potential-based progress term as Grid-SA-CADRL's environment."""
 
-    def __init__(self, env, shaping: float = 0.05):
+    def __init__(self, env, shaping: Shaping | float = 0.05):
         super().__init__(env)
-        self.policy, self.shaping = EgoGridPolicy(), float(shaping)
+        self.policy = EgoGridPolicy()
+        self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(float(shaping))
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (CHANNELS, SIDE, SIDE), np.float32)
         self.action_space = gym.spaces.Discrete(len(grid.MOVES))
 
@@ -208,7 +210,7 @@ class EgoGridEnv(gym.Wrapper):
         before = sim.robot
         _, r, terminated, truncated, info = self.env.step(int(action))
         d = self.policy.steps_to_goal
-        r += self.shaping * (d(before) - d(sim.robot))
+        r += self.shaping(d(before), d(sim.robot))
         return self.policy.observe(sim.state()), float(r), terminated, truncated, sb3.renamed(info)
 
 
@@ -259,7 +261,7 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings, seed: int):
     (``checkpoint_prefix`` is unused: this robot starts from its prior, not from
     cadrl_ros)."""
     vec = sb3.make_vec_env(scene, episodes, settings,
-                           lambda env: EgoGridEnv(env, settings.shaping), seed)
+                           lambda env: EgoGridEnv(env, settings.progress_term()), seed)
     return sb3.make_model(_sb3_policy_class(), vec, settings, seed)
 
 

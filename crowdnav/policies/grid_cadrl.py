@@ -33,7 +33,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from crowdnav import cache, grid
-from crowdnav.env import REWARD_WEIGHTS
+from crowdnav.env import REWARD_WEIGHTS, Shaping
 from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import sb3
 from crowdnav.policies.base import Policy, action_towards
@@ -196,16 +196,18 @@ class GoalRelativeEnv(gym.Wrapper):
 
     Observations are cadrl_ros's 75 values (:meth:`GridSACADRLPolicy.observe`),
     actions the 9 goal-relative grid actions (:meth:`GridSACADRLPolicy.move`),
-    and the reward gains the potential-based progress term ``shaping *
-    (d(s) - d(s'))``, with ``d`` the shortest walkable path to the goal in
-    steps: it rewards progress without changing which policies are optimal
-    (Ng, Harada, Russell, ICML 1999), so a fresh grid head learns from the
-    first episodes instead of waiting for a random walk to hit the goal.
+    and the reward gains the potential-based progress term
+    :class:`~crowdnav.env.Shaping` (a float is its weight), with ``d`` the
+    shortest walkable path to the goal in steps: it rewards progress without
+    changing which policies are optimal (Ng, Harada, Russell, ICML 1999), so
+    a fresh grid head learns from the first episodes instead of waiting for
+    a random walk to hit the goal.
     """
 
-    def __init__(self, env, policy: GridSACADRLPolicy, shaping: float = 0.05):
+    def __init__(self, env, policy: GridSACADRLPolicy, shaping: Shaping | float = 0.05):
         super().__init__(env)
-        self.policy, self.shaping = policy, float(shaping)
+        self.policy = policy
+        self.shaping = shaping if isinstance(shaping, Shaping) else Shaping(float(shaping))
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (INPUT_SIZE,), np.float32)
         self.action_space = gym.spaces.Discrete(len(grid.MOVES))
 
@@ -223,7 +225,7 @@ class GoalRelativeEnv(gym.Wrapper):
         before = sim.robot
         _, r, terminated, truncated, info = self.env.step(self.policy.move(before, int(action)))
         d = self.policy.steps_to_goal
-        r += self.shaping * (d(before) - d(sim.robot))
+        r += self.shaping(d(before), d(sim.robot))
         return self._observe(), float(r), terminated, truncated, sb3.renamed(info)
 
 
@@ -306,6 +308,10 @@ class PPOSettings:
     """Mini-batch size (at most the rollout: :attr:`rollout_batch`)."""
     shaping: float = 0.05
     """Weight of the progress term (:class:`GoalRelativeEnv`)."""
+    shaping_form: str = "potential"
+    """The progress term's form (:data:`crowdnav.env.SHAPING_FORMS`).  Settings
+    recorded without it (the models pinned before it) were trained with
+    ``"undiscounted"`` (:meth:`from_metadata`)."""
     step_cap: int = 100
     """Steps before an episode times out."""
     reward: tuple = tuple(sorted(REWARD_WEIGHTS.items()))
@@ -325,6 +331,19 @@ class PPOSettings:
         meta["batch_size"] = self.rollout_batch
         return meta
 
+    def progress_term(self) -> Shaping:
+        """The progress term these settings train with, at their discount."""
+        return Shaping(self.shaping, self.gamma, self.shaping_form)
+
+    @classmethod
+    def from_metadata(cls, meta: dict) -> PPOSettings:
+        """The settings that :meth:`metadata` recorded (a MANIFEST entry's
+        ``settings["ppo"]``); a record without ``shaping_form`` predates it
+        and names the undiscounted form its model was trained with."""
+        meta = {"shaping_form": "undiscounted", **meta}
+        meta["reward"] = tuple(sorted(dict(meta["reward"]).items()))
+        return cls(**meta)
+
     def with_reward(self, **weights) -> PPOSettings:
         """These settings with some of the reward's weights replaced."""
         unknown = set(weights) - set(dict(self.reward))
@@ -342,7 +361,7 @@ def make_ppo(scene, episodes, checkpoint_prefix, settings: PPOSettings, seed: in
 
     def wrap(env):
         net = GridNetwork(GA3CNetwork())  # only its observer is used
-        return GoalRelativeEnv(env, GridSACADRLPolicy(net), settings.shaping)
+        return GoalRelativeEnv(env, GridSACADRLPolicy(net), settings.progress_term())
 
     vec = sb3.make_vec_env(scene, episodes, settings, wrap, seed)
     model = sb3.make_model(_sb3_policy_class(), vec, settings, seed)
