@@ -168,3 +168,33 @@ def test_train_refuses_options_that_do_not_apply(capsys):
     assert main(["train", "behavior-cnn", "--seeds", "1", "2"]) == 2
     assert "--seeds applies to the RL robots only" in capsys.readouterr().err
 
+
+
+def test_behavior_cnn_schedule_and_weight_decay_resume_to_the_same_weights(small_windows,
+                                                                           tmp_path):
+    # A rate no epoch can improve with: the plateau schedule halves it after
+    # three stale epochs, and a run interrupted after the halving resumes
+    # with the halved rate and the same weights.
+    params = dict(lr=1e-3, weight_decay=1e-2, schedule="plateau", min_delta=0.99,
+                  patience=10, epochs=5)
+    straight = _fit(small_windows, **params)
+    rates = straight.history["learning rate"].tolist()
+    assert rates == [1e-3] * 4 + [5e-4]
+    checkpoint = tmp_path / "cnn.pt"
+
+    def interrupt(row):
+        if row["epoch"] == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _fit(small_windows, checkpoint, interrupt, **params)
+    resumed = _fit(small_windows, checkpoint, **params)
+    assert resumed.history["learning rate"].tolist() == rates
+    for name, value in straight.network.state_dict().items():
+        assert torch.equal(value, resumed.network.state_dict()[name]), name
+    # Weight decay changes the weights; an unknown schedule is refused.
+    plain = _fit(small_windows, **{**params, "weight_decay": 0.0})
+    assert not torch.equal(plain.network.state_dict()["upsample.weight"],
+                           straight.network.state_dict()["upsample.weight"])
+    with pytest.raises(ValueError, match="schedule"):
+        BehaviorCNN(schedule="cosine")

@@ -41,7 +41,8 @@ from crowdnav import cache, grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import Predictor
 
-__all__ = ["BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss", "scene_windows"]
+__all__ = ["SCHEDULES", "BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss",
+           "scene_windows"]
 
 MODEL_FORMAT = 2
 """Saved weights' format; 2: trained on one thread, channels-last."""
@@ -154,6 +155,32 @@ def scene_windows(step) -> list[np.ndarray]:
     return np.split(order, cuts) if len(order) else []
 
 
+SCHEDULES = {
+    "constant": None,
+    "plateau": {"factor": 0.5, "patience": 2},
+}
+"""The learning-rate schedules, by name: ``None`` keeps the rate; otherwise
+the arguments of :class:`torch.optim.lr_scheduler.ReduceLROnPlateau` on the
+validation loss (the rate halves after a third epoch in a row without a
+better loss by ``min_delta``, two epochs before a patience of five stops the
+run), which needs no horizon, so a capped run resumed with a larger cap
+follows the same schedule."""
+
+
+def _optimiser(network, p):
+    # Adam when there is no decay: the optimiser the pinned models were trained with.
+    kind = torch.optim.AdamW if p["weight_decay"] else torch.optim.Adam
+    return kind(network.parameters(), lr=p["lr"], weight_decay=p["weight_decay"])
+
+
+def _scheduler(optimiser, p):
+    plateau = SCHEDULES[p["schedule"]]
+    if plateau is None:
+        return None
+    return torch.optim.lr_scheduler.ReduceLROnPlateau(
+        optimiser, mode="min", threshold=p["min_delta"], threshold_mode="rel", **plateau)
+
+
 class BehaviorCNN(Predictor):
     """Behavior-CNN as a predictor: one displacement volume per step, the whole scene at once.
 
@@ -174,6 +201,12 @@ class BehaviorCNN(Predictor):
         The relative margin a validation loss must beat the best by to count
         as better (0.01: one percent lower).
     seed : int, default 0
+    weight_decay : float, default 0
+        Decoupled weight decay (AdamW, Loshchilov and Hutter, ICLR 2019); 0 is
+        plain Adam (Kingma and Ba 2015), the optimiser of the models pinned
+        before it.
+    schedule : str, default "constant"
+        The learning rate's schedule over epochs, one of :data:`SCHEDULES`.
     """
 
     name = "BehaviorCNN"
@@ -184,7 +217,11 @@ class BehaviorCNN(Predictor):
 
     def __init__(self, filters: int = 64, epochs: int = 6, batch_size: int = 16,
                  lr: float = 1e-3, patience: int = 2, min_delta: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0, weight_decay: float = 0.0, schedule: str = "constant"):
+        if schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {sorted(SCHEDULES)}, got {schedule!r}")
+        if weight_decay < 0:
+            raise ValueError(f"weight_decay must be >= 0, got {weight_decay!r}")
         self.filters = int(filters)
         self.epochs = int(epochs)
         self.batch_size = int(batch_size)
@@ -192,6 +229,8 @@ class BehaviorCNN(Predictor):
         self.patience = int(patience)
         self.min_delta = float(min_delta)
         self.seed = int(seed)
+        self.weight_decay = float(weight_decay)
+        self.schedule = str(schedule)
         self.network = BehaviorCNNNetwork(filters)
         self.metadata: dict = {}
         self.history = None
@@ -260,7 +299,8 @@ class BehaviorCNN(Predictor):
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         self.network = BehaviorCNNNetwork(p["filters"]).to(memory_format=torch.channels_last)
-        optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
+        optimiser = _optimiser(self.network, p)
+        scheduler = _scheduler(optimiser, p)
         train_scenes = scene_windows(train.step)
         val_scenes = scene_windows(val.step) if val is not None else []
         state = {"best": np.inf, "best_state": None, "stale": 0, "rows": [], "epoch": 0,
@@ -269,6 +309,8 @@ class BehaviorCNN(Predictor):
         if saved is not None:
             self.network.load_state_dict(saved["network"])
             optimiser.load_state_dict(saved["optimiser"])
+            if scheduler is not None:
+                scheduler.load_state_dict(saved["scheduler"])
             rng.bit_generator.state = saved["rng"]
             torch.set_rng_state(saved["torch_rng"])
             state = {k: saved[k] for k in state}
@@ -308,6 +350,10 @@ class BehaviorCNN(Predictor):
                 row = {"epoch": state["epoch"], "train loss": float(np.mean(losses)),
                        "validation loss": val_loss, "seconds": state["wall_seconds"],
                        "processor seconds": state["cpu_seconds"]}
+                if scheduler is not None:
+                    row["learning rate"] = optimiser.param_groups[0]["lr"]
+                    if val_scenes:
+                        scheduler.step(val_loss)
                 state["rows"].append(row)
                 if val_scenes:
                     if val_loss < state["best"] * (1 - p["min_delta"]):
@@ -323,6 +369,7 @@ class BehaviorCNN(Predictor):
                     cache.save_torch({
                         **key, **state, "network": self.network.state_dict(),
                         "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
+                        "scheduler": None if scheduler is None else scheduler.state_dict(),
                         "torch_rng": torch.get_rng_state()}, checkpoint)
                 if bar is not None:
                     bar.update(1)

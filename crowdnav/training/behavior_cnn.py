@@ -32,14 +32,20 @@ class BehaviorCNNTraining:
     ----------
     protocol : str
         ``"random split"`` or ``"time split"`` (notebook 03).
-    filters, batch_size, lr, seed
-        As :class:`~crowdnav.predictors.BehaviorCNN`; the learning rate is
-        the one measured in notebook 03's four-epoch runs, where the
-        validation loss fell every epoch.
+    filters, batch_size, lr, weight_decay, schedule, seed
+        As :class:`~crowdnav.predictors.BehaviorCNN` (the paper's network);
+        ``seed`` draws the initial weights and the order of the scenes.  The
+        learning rate is the best of a sweep over 3e-4, 1e-3 and 3e-3 at ten
+        epochs on the time split (``docs/training.md``); the weight decay is
+        AdamW's usual 1e-2, not swept.
+    split_seed : int
+        The random split's seed (the time split has none): the same split
+        for every ``seed``, so the seeds are compared on the same test windows.
     patience, min_delta
         The stopping rule: stop when the validation loss has not beaten the
         best so far by more than ``min_delta`` (relative) for ``patience``
-        epochs in a row; keep the best epoch.
+        epochs in a row; keep the best epoch.  The models pinned before
+        these settings had a patience of 3 at 1%, Adam at a constant 1e-3.
     max_epochs, max_hours
         The caps: a run stopped by either is reported as not converged.
         ``max_hours`` is processor time (one thread), over resumptions.
@@ -49,11 +55,14 @@ class BehaviorCNNTraining:
     filters: int = 64
     batch_size: int = 16
     lr: float = 1e-3
-    patience: int = 3
-    min_delta: float = 0.01
+    weight_decay: float = 1e-2
+    schedule: str = "plateau"
+    patience: int = 5
+    min_delta: float = 0.005
     max_epochs: int = 60
     max_hours: float = 2.0
     seed: int = 0
+    split_seed: int = 0
 
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
@@ -63,13 +72,15 @@ class BehaviorCNNTraining:
 
     @property
     def name(self) -> str:
-        """The model's name in ``models/``."""
-        return "behavior_cnn_" + self.protocol.replace(" ", "_")
+        """The model's name in ``models/``: one per protocol and seed (the
+        pinned ``behavior_cnn_<protocol>`` models came from the earlier settings)."""
+        return "behavior_cnn_" + self.protocol.replace(" ", "_") + f"_seed{self.seed}"
 
     def model_params(self) -> dict:
         return {"filters": self.filters, "epochs": self.max_epochs,
                 "batch_size": self.batch_size, "lr": self.lr, "patience": self.patience,
-                "min_delta": self.min_delta, "seed": self.seed}
+                "min_delta": self.min_delta, "seed": self.seed,
+                "weight_decay": self.weight_decay, "schedule": self.schedule}
 
 
 def protocol_windows(protocol: str, data_home=None, seed: int = 0,
@@ -111,7 +122,7 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
     from crowdnav.predictors.behavior_cnn import BehaviorCNN  # torch: seconds to import
 
     out_dir = Path(out_dir or manifest.default_models_dir())
-    train, val, digest = protocol_windows(config.protocol, data_home, config.seed)
+    train, val, digest = protocol_windows(config.protocol, data_home, config.split_seed)
     # The caps apart: a capped run resumed with a larger cap goes on.
     fixed = {k: v for k, v in dataclasses.asdict(config).items()
              if k not in ("max_epochs", "max_hours")}
