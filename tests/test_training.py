@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -11,11 +10,9 @@ from crowdnav import features, pinned, splits
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import BehaviorCNN
 from crowdnav.training import manifest
-from crowdnav.training.ppo import (
-    PPOTraining,
-    converged,
-    train_seed,
-)
+from crowdnav.training.ppo import PPOTraining, train_seed
+from crowdnav.training.stopping import PairedStop
+from crowdnav.training.validation import DenseValidation
 
 
 @pytest.fixture(scope="module")
@@ -71,27 +68,12 @@ def test_a_corrupt_checkpoint_is_rebuilt(small_windows, tmp_path):
     assert model.metadata["epochs_run"] == 1 and model.metadata["resumed"] == 0
 
 
-def _log(mrp, delay, half=(10.0, 2.0), every=1000):
-    return pd.DataFrame({"episodes": np.arange(len(mrp)) * every, "MRP": mrp,
-                         "delay (%)": delay, "MRP half-width": half[0],
-                         "delay half-width": half[1]})
-
-
-def test_grid_stopping_rule():
-    flat = _log([90, 80, 70, 60, 61, 60, 59, 60, 61], [20, 18, 16, 15, 15, 15, 15, 15, 15])
-    assert converged(flat, min_episodes=8000)
-    assert not converged(flat.head(8), min_episodes=8000)  # below the floor
-    falling = _log([90, 85, 80, 75, 70, 65, 60, 55, 50], [15] * 9)
-    assert not converged(falling, min_episodes=4000)  # the last quarter moved MRP by 15
-    wandering = _log([60] * 6 + [60, 60, 60], [15, 15, 15, 15, 15, 15, 15, 19, 19])
-    assert not converged(wandering, min_episodes=4000)  # delay moved 4 > 2
-
-
 @pytest.fixture(scope="module")
 def tiny_grid(real_data_home):
     return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
-                n_pool=12, n_validation=4, validate_every=4, min_episodes=8, paper_budget=4,
-                seed=1)
+                n_pool=12, n_validation=4, validate_every=4, paper_budget=4, seed=1,
+                dense=DenseValidation(n=6, step_cap=20),
+                stopping=PairedStop(min_steps=100, n_resamples=200))
 
 
 def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp_path,
@@ -115,7 +97,13 @@ def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp
     assert list(log["episodes"][:2]) == [0, 4] and log["episodes"].iloc[-1] >= 12
     entries = manifest.read_manifest(tmp_path / "b")
     assert set(entries) == {"grid_sacadrl_seed1", "grid_sacadrl_seed1_4"}
-    assert entries["grid_sacadrl_seed1"]["stopped"]["reason"] in ("converged", "max episodes")
+    stopped = entries["grid_sacadrl_seed1"]["stopped"]
+    assert stopped["reason"] in ("converged", "max episodes")
+    # The best checkpoint is kept: the one the rule's last row names.
+    best = int(log["best evaluation"].iloc[-1])
+    assert stopped["best at steps"] == log["timesteps"].iloc[best]
+    assert stopped["episodes"] == log["episodes"].iloc[best]
+    assert stopped["stopped at episodes"] == log["episodes"].iloc[-1]
     # Reproduction reads them back, checked, labelled by where they stopped.
     models = pinned.pinned_robots("grid-sacadrl", tmp_path / "b")
     assert list(models.groups) == [

@@ -2,18 +2,20 @@
 
 Each seed is an independent job.  Training runs in *segments* of
 ``validate_every`` episodes; after each one the greedy policy is scored on a
-fixed validation set (:data:`PPOTraining.n_validation` episodes of the
-time split's validation window, the same for every seed), and the state --
-the weights, the optimiser, the log -- is saved in the model cache.  Every
+fixed validation set at test-like density (:mod:`crowdnav.training.validation`,
+the same for every seed), and the state -- the weights, the optimiser, the
+log, the stopping rule's memory -- is saved in the model cache.  Every
 segment starts from a seed derived from ``(seed, segment)``, with the
 environments reset, so a run that was interrupted and resumed ends with the
 same weights as one that never was.
 
-The stopping rule (:func:`converged`): from ``min_episodes`` on, stop when the
-last quarter of training moved neither validation MRP nor delay by as much
-as the half-width of their 95% bootstrap intervals on the validation set.
-The caps (``max_episodes``, ``max_hours`` of processor time) stop a run that
-never settles; it is then reported as not converged.
+The stopping rule (:mod:`crowdnav.training.stopping`): a paired, per-episode
+comparison of the current checkpoint with the best one a quarter of training
+ago, on caused collisions and on delay; from 2 M environment steps on, stop
+when the 95% upper bounds of further improvement are below 3%.  The best
+checkpoint is the one kept.  The caps (``max_episodes``, ``max_hours`` of
+processor time) stop a run that never settles; it is then reported as not
+converged, with the rule's last verdict (still falling, or not shown flat).
 """
 
 from __future__ import annotations
@@ -37,8 +39,10 @@ from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.sim import EpisodeSet, Simulator, load_scene
 from crowdnav.splits import time_split
 from crowdnav.training import manifest
+from crowdnav.training.stopping import PairedStop, Tracker
+from crowdnav.training.validation import DenseValidation, dense_validation
 
-__all__ = ["ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
+__all__ = ["ROBOTS", "PPOTraining", "check_numbers", "default_config",
            "train_seed", "train_seeds", "training_pool", "validation_episodes"]
 
 
@@ -82,10 +86,14 @@ class PPOTraining:
     split's training window, the same for every seed."""
     n_validation: int = 300
     validation_seed: int = 2
-    """The fixed validation set, in the validation window."""
+    """The episodes of the MANIFEST's check, in the validation window."""
     validate_every: int = 1000
-    min_episodes: int = 8000
-    """The stopping rule's step and floor (:func:`converged`)."""
+    """Training episodes between two validations."""
+    dense: DenseValidation = field(default_factory=DenseValidation)
+    """The validation set the stopping rule sees (:mod:`crowdnav.training.validation`)."""
+    stopping: PairedStop = field(default_factory=PairedStop)
+    """The stopping rule (:mod:`crowdnav.training.stopping`); its ``exchange``
+    is read off the reward's weights at training."""
     max_episodes: int = 60000
     max_hours: float = 2.0
     """The caps (processor time): a run stopped by one is reported as not converged."""
@@ -97,8 +105,9 @@ class PPOTraining:
             raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {self.robot!r}")
         if self.validate_every < 1 or self.paper_budget % self.validate_every:
             raise ValueError("validate_every must be positive and divide paper_budget")
-        if self.min_episodes < 2 * self.validate_every:
-            raise ValueError("min_episodes must cover at least two validations")
+        if self.dense.step_cap != self.ppo.step_cap:
+            raise ValueError(f"the dense validation's step cap {self.dense.step_cap} is not "
+                             f"the training's {self.ppo.step_cap}")
 
     @property
     def name(self) -> str:
@@ -110,30 +119,6 @@ class PPOTraining:
         for cap in ("max_episodes", "max_hours"):
             out.pop(cap)
         return out
-
-
-def converged(log: pd.DataFrame, min_episodes: int) -> bool:
-    """The stopping rule on a training log (one row per validation).
-
-    At the last row's ``n`` episodes (at least ``min_episodes``): the mean of
-    validation MRP over the rows of the last quarter, ``(0.75 n, n]``, and the
-    mean over the quarter before, ``(0.5 n, 0.75 n]``, differ by less than
-    the half-width of the last row's MRP interval; the same for delay.
-    """
-    if log.empty:
-        return False
-    n = float(log["episodes"].iloc[-1])
-    if n < min_episodes:
-        return False
-    last = log[(log["episodes"] > 0.75 * n) & (log["episodes"] <= n)]
-    before = log[(log["episodes"] > 0.5 * n) & (log["episodes"] <= 0.75 * n)]
-    if last.empty or before.empty:
-        return False
-    row = log.iloc[-1]
-    for stat, half in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
-        if not abs(last[stat].mean() - before[stat].mean()) < row[half]:
-            return False
-    return True
 
 
 def training_pool(scene, config: PPOTraining, data_home=None) -> EpisodeSet:
@@ -153,7 +138,7 @@ def validation_episodes(scene, config: PPOTraining, data_home=None,
                                seed=config.validation_seed, window=window)
 
 
-def _validation_row(policy, scene, validation, step_cap: int) -> dict:
+def _validation_row(policy, scene, validation, step_cap: int) -> tuple[dict, pd.DataFrame]:
     records = evaluate(policy, scene, validation, n_jobs=1, step_cap=step_cap)
     s = summarise(records)
     interval = bootstrap(records, n_resamples=1000, seed=0)
@@ -161,7 +146,7 @@ def _validation_row(policy, scene, validation, step_cap: int) -> dict:
                              "held", "swaps")}
     for stat, name in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
         row[name] = float(interval.loc[stat, "high"] - interval.loc[stat, "low"]) / 2
-    return row
+    return row, records
 
 
 CHECK_EPISODES = 4
@@ -208,6 +193,10 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     commit = manifest.current_commit()  # the code that trains, not the code at the end
     pool = training_pool(scene, config, data_home)
     validation = validation_episodes(scene, config, data_home)
+    dense_scene, dense, _ = dense_validation(scene, config.dense, data_home)
+    tracker = Tracker(dataclasses.replace(config.stopping,
+                                          exchange=PairedStop.for_reward(
+                                              dict(config.ppo.reward)).exchange))
     digest = scene.trajectories.digest
     key = {**config.key(), "data": digest}
     checkpoint = (data.models_dir() / "checkpoints"
@@ -219,12 +208,14 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     model = robot.make_ppo(scene, pool, prefix, config.ppo, config.seed)
     saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
-             "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0}
+             "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0,
+             "rule": tracker.state()}
     if saved is not None:
         model.policy.load_state_dict(saved["policy"])
         model.policy.optimizer.load_state_dict(saved["optimizer"])
         model.num_timesteps = saved["timesteps"]
         state = {k: saved[k] for k in state}
+        tracker.restore(state["rule"])
         state["resumed"] += 1
         if state["stopped"] != "converged":
             state["stopped"] = None
@@ -234,9 +225,19 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     def greedy():
         return robot.greedy_from_sb3(model)
 
+    def validate(row):
+        policy = greedy()
+        scores, records = _validation_row(policy, dense_scene, dense, step_cap)
+        row = {**row, **scores}
+        decision = tracker.update(records, model.num_timesteps, policy.network.state_dict(),
+                                  row)
+        state["rows"].append({**row, **decision.row()})
+        return decision
+
     def save():
         state["cpu_seconds"] = time.process_time() - cpu0
         state["wall_seconds"] = time.perf_counter() - wall0
+        state["rule"] = tracker.state()
         cache.save_torch({"key": key, **state, "timesteps": model.num_timesteps,
                           "policy": model.policy.state_dict(),
                           "optimizer": model.policy.optimizer.state_dict()}, checkpoint)
@@ -258,9 +259,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                desc=f"{robot.POLICY.name} seed {config.seed}", disable=not progress)
     try:
         if not state["rows"]:
-            state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
-                                  "processor seconds": 0.0,
-                                  **_validation_row(greedy(), scene, validation, step_cap)})
+            validate({"episodes": 0, "timesteps": 0, "seconds": 0.0, "processor seconds": 0.0})
             save()
         while state["stopped"] is None:
             if state["episodes"] >= config.max_episodes:
@@ -277,17 +276,16 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
             model.learn(total_timesteps=10**9, callback=segment, reset_num_timesteps=False)
             state["segment"] += 1
             n = max(segment.finished, 1)
-            row = {"episodes": state["episodes"], "timesteps": model.num_timesteps,
-                   "seconds": time.perf_counter() - wall0,
-                   "processor seconds": time.process_time() - cpu0,
-                   "caused per episode": segment.caused / n,
-                   "suffered per episode": segment.suffered / n,
-                   **_validation_row(greedy(), scene, validation, step_cap)}
-            state["rows"].append(row)
+            decision = validate({"episodes": state["episodes"], "timesteps": model.num_timesteps,
+                                 "seconds": time.perf_counter() - wall0,
+                                 "processor seconds": time.process_time() - cpu0,
+                                 "caused per episode": segment.caused / n,
+                                 "suffered per episode": segment.suffered / n})
+            row = state["rows"][-1]
             if state["snapshot"] is None and state["episodes"] >= config.paper_budget:
                 state["snapshot"] = {"episodes": state["episodes"],
                                      "network": greedy().network.state_dict()}
-            if converged(pd.DataFrame(state["rows"]), config.min_episodes):
+            if decision.stop:
                 state["stopped"] = "converged"
             bar.set_postfix(MRP=row["MRP"], delay=f"{row['delay (%)']:.1f}")
             save()
@@ -303,26 +301,34 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     base = {**robot.model_metadata(), "algorithm": "PPO (stable-baselines3)",
             "seed": config.seed, "settings": {**config.key(), "ppo": config.ppo.metadata()},
             "episodes_seed": config.pool_seed, "validation_seed": config.validation_seed}
-    final = greedy()
+    # The best checkpoint is the one kept, not the last.
+    final = robot.policy_from_state(tracker.best_weights)
+    best, last = tracker.best_row, state["rows"][-1]
     snapshot = (None if state["snapshot"] is None
                 else robot.policy_from_state(state["snapshot"]["network"]))
     items = {}
     settings = {**dataclasses.asdict(config), "ppo": config.ppo.metadata()}
     for name, policy, episodes, stopped in (
-            (config.name, final, state["episodes"], state["stopped"]),
+            (config.name, final, best["episodes"], state["stopped"]),
             (f"{config.name}_{config.paper_budget}", snapshot,
              None if snapshot is None else state["snapshot"]["episodes"], "the paper's budget")):
         if policy is None:
             continue
         policy.metadata = {**base, "n_episodes": episodes, "stopped": stopped}
         path = policy.save(out_dir / f"{name}.pt")
-        row = log[log["episodes"] == episodes].iloc[-1].to_dict()
+        row = best if name == config.name else \
+            log[log["episodes"] == episodes].iloc[-1].to_dict()
+        where = {"episodes": int(episodes), "reason": stopped, "converged": stopped == "converged"}
+        if name == config.name:
+            where.update({"stopped at episodes": int(last["episodes"]),
+                          "stopped at steps": int(last["timesteps"]),
+                          "best at steps": int(best["timesteps"]), "rule": last["rule"]})
         items[name] = manifest.entry(
             path, command=f"crowdnav train {config.robot} --seeds {config.seed}",
             seed=config.seed, data_digest=digest, settings=settings,
-            wall_seconds=row["seconds"], processor_seconds=row["processor seconds"],
-            stopped={"episodes": int(episodes), "reason": stopped,
-                     "converged": stopped == "converged"},
+            wall_seconds=(last if name == config.name else row)["seconds"],
+            processor_seconds=(last if name == config.name else row)["processor seconds"],
+            stopped=where,
             validation={k: row[k] for k in ("delay (%)", "MRP", "SP", "SR", "success rate",
                                             "MRP half-width", "delay half-width")},
             commit=commit, check=check_numbers(policy, scene, validation, step_cap),

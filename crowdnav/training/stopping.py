@@ -41,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["Evaluation", "PairedStop", "decide", "episode_costs", "further_improvement"]
+__all__ = ["Decision", "Evaluation", "PairedStop", "Tracker", "decide", "episode_costs",
+           "further_improvement"]
 
 COMPONENTS = ("caused", "delay")
 """The two components of further improvement the rule bounds."""
@@ -212,3 +213,35 @@ def decide(history, rule: PairedStop = PairedStop()) -> Decision:
     return Decision(False, best, reference, bounds,
                     f"not shown flat: an upper bound of further improvement is at least "
                     f"{rule.threshold:.0%}" if bounds else "no reference a quarter back yet")
+
+
+class Tracker:
+    """The rule's memory across a training run: every evaluation's per-episode
+    costs and the best checkpoint's weights, saved in the trainer's checkpoint
+    (:meth:`state`, :meth:`restore`) so a resumed run decides as an
+    uninterrupted one."""
+
+    def __init__(self, rule: PairedStop = PairedStop()):
+        self.rule = rule
+        self.history: list[Evaluation] = []
+        self.best_weights = None
+        self.best_row: dict | None = None
+
+    def update(self, records: pd.DataFrame, steps: int, weights, row: dict) -> Decision:
+        """Add one evaluation (``records`` of the checkpoint after ``steps``
+        environment steps, its ``weights`` and its log ``row``); keep it if it
+        is the best so far."""
+        self.history.append(episode_costs(records, steps))
+        decision = decide(self.history, self.rule)
+        if decision.best == len(self.history) - 1:
+            self.best_weights, self.best_row = weights, dict(row)
+        return decision
+
+    def state(self) -> dict:
+        return {"history": [(e.steps, e.caused, e.lost) for e in self.history],
+                "best_weights": self.best_weights, "best_row": self.best_row}
+
+    def restore(self, state: dict) -> Tracker:
+        self.history = [Evaluation(s, c, lost) for s, c, lost in state["history"]]
+        self.best_weights, self.best_row = state["best_weights"], state["best_row"]
+        return self
