@@ -25,7 +25,7 @@ LOSS_RTOL = 1e-4
 
 
 def test_every_learned_model_is_pinned():
-    assert CNNS == ["behavior_cnn_random_split", "behavior_cnn_time_split"]
+    assert {"behavior_cnn_random_split", "behavior_cnn_time_split"} <= set(CNNS)
     for kind in ppo.ROBOTS:
         prefix = kind.replace("-", "_")
         seeds = sorted({e["seed"] for e in ENTRIES.values() if e["kind"] == kind})
@@ -40,11 +40,18 @@ def test_every_learned_model_is_pinned():
 
 @pytest.mark.parametrize("name", CNNS)
 def test_pinned_behavior_cnn_gives_its_recorded_loss(name, real_data_home):
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN
+
     item = ENTRIES[name]
+    # The split's seed: the seed itself for the models trained before split_seed.
+    split_seed = item["settings"].get("split_seed", item["seed"])
     val, digest = cnn_training.protocol_windows(item["protocol"], real_data_home,
-                                                item["seed"], parts=("val",))
+                                                split_seed, parts=("val",))
     assert digest == item["data_digest"]
-    model = pinned_behavior_cnn(item["protocol"])
+    # The model reproduction loads for its protocol, or a further seed beside it.
+    reproduced = name == "behavior_cnn_" + item["protocol"].replace(" ", "_")
+    model = (pinned_behavior_cnn(item["protocol"]) if reproduced
+             else BehaviorCNN.load(manifest.verify_file(name)))
     check = cnn_training.check_numbers(model, val)
     assert check["validation_steps"] == item["check"]["validation_steps"]
     assert check["loss"] == pytest.approx(item["check"]["loss"], rel=LOSS_RTOL)

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from crowdnav import cache, data, features, splits
+from crowdnav import cache, data, features, metrics, splits
 from crowdnav.training import manifest
 
 __all__ = ["PROTOCOLS", "BehaviorCNNTraining", "check_numbers", "protocol_windows",
-           "train_behavior_cnn"]
+           "test_nmse", "train_behavior_cnn"]
 
 PROTOCOLS = ("random split", "time split")
 
@@ -108,6 +108,13 @@ def check_numbers(model, val) -> dict:
     scenes = scene_windows(val.step)[:CHECK_SCENES]
     steps = [int(val.step[s[0]]) for s in scenes]
     return {"validation_steps": steps, "loss": float(model._loss(val, scenes))}
+
+
+def test_nmse(model, protocol: str, data_home=None, split_seed: int = 0) -> float:
+    """The paper's NMSE (:func:`crowdnav.metrics.nmse`) of ``model`` on the
+    protocol's test windows, as notebook 03 scores it."""
+    test, _ = protocol_windows(protocol, data_home, split_seed, parts=("test",))
+    return metrics.nmse(test.future, model.predict(test.past, step=test.step))
 
 
 def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None,
