@@ -2,7 +2,7 @@
 
 Each run trains one seed for ``--episodes`` episodes and scores the greedy
 policy every ``--every`` episodes on the first ``--validation`` episodes of
-the robot's fixed validation set; every other setting is the robot's default
+the robot's dense validation set; every other setting is the robot's default
 (:func:`crowdnav.training.ppo.default_config`).  The logs go, one
 row per validation, into ``models/tuning/ROBOT_learning_rates.csv``, which
 ``docs/training.md`` cites for the learning rate that ``crowdnav train`` uses.
@@ -35,10 +35,12 @@ def main(argv=None) -> int:
     rows = []
     for lr in args.lr:
         base = training.default_config(args.robot, args.seed)
+        # Scored on the first episodes of the dense validation set; never stopped by the rule.
         config = dataclasses.replace(
-            base, ppo=dataclasses.replace(base.ppo, lr=lr), n_validation=args.validation,
-            validate_every=args.every, paper_budget=args.every,
-            min_episodes=10 * args.episodes, max_episodes=args.episodes)
+            base, ppo=dataclasses.replace(base.ppo, lr=lr),
+            dense=dataclasses.replace(base.dense, n=args.validation),
+            stopping=dataclasses.replace(base.stopping, min_steps=2**62),
+            validate_every=args.every, paper_budget=args.every, max_episodes=args.episodes)
         with tempfile.TemporaryDirectory() as scratch:
             training.train_seed(config, out_dir=scratch, progress=True)
             log = pd.read_csv(Path(scratch) / f"{config.name}.csv")
