@@ -1,0 +1,228 @@
+"""``SocialGRU`` trained to its stopping rule, and its occupancy threshold chosen.
+
+The sequence predictor of :mod:`crowdnav.predictors.social_gru` on notebook
+03's protocols: every training window, the validation windows for early
+stopping, the histories and pooling grids read off the whole annotated
+recording (up to each window's current step only).  Resumable as
+:mod:`crowdnav.training.behavior_cnn` is: the state is saved in the model
+cache after every epoch and the same call continues from there.
+
+The occupancy threshold ``tau`` is chosen on the time split's validation
+window (:func:`choose_tau`), never on the held-out test window.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from crowdnav import cache, data, sim, splits
+from crowdnav.training import manifest
+from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
+
+__all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "recording", "tau_sweep",
+           "train_social_gru"]
+
+
+@dataclass(frozen=True)
+class SocialGRUTraining:
+    """Everything that decides a SocialGRU training run (also its cache key).
+
+    Attributes
+    ----------
+    protocol : str
+        ``"random split"`` or ``"time split"`` (notebook 03).
+    hidden, pool_embed, batch_size, lr, seed
+        As :class:`~crowdnav.predictors.social_gru.SocialGRU`.
+    patience, min_delta
+        The stopping rule: the learning rate halves after every epoch whose
+        validation loss does not beat the best by ``min_delta``; ``patience``
+        such epochs in a row stop the run; the best epoch is kept.
+    max_epochs, max_hours
+        The caps (processor time, one thread, over resumptions): a run
+        stopped by either is not converged.
+    """
+
+    protocol: str = "time split"
+    hidden: int = 64
+    pool_embed: int = 32
+    batch_size: int = 256
+    lr: float = 2e-3
+    patience: int = 3
+    min_delta: float = 0.002
+    max_epochs: int = 30
+    max_hours: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
+        if self.patience < 1 or self.max_epochs < 1 or self.max_hours <= 0:
+            raise ValueError("patience, max_epochs and max_hours must be positive")
+
+    @property
+    def name(self) -> str:
+        """The model's name in ``models/``."""
+        return f"social_gru_{self.protocol.replace(' ', '_')}_seed{self.seed}"
+
+    def model_params(self) -> dict:
+        return {"hidden": self.hidden, "pool_embed": self.pool_embed, "epochs": self.max_epochs,
+                "batch_size": self.batch_size, "lr": self.lr, "patience": self.patience,
+                "min_delta": self.min_delta, "seed": self.seed}
+
+
+def recording(data_home=None):
+    """What the histories are read from: every annotated trajectory, gap-filled
+    (the replayed scene's pedestrians, :func:`crowdnav.sim.load_scene`)."""
+    return data.load_grand_central(data_home, min_length=1)
+
+
+CHECK_WINDOWS = 2048
+"""Validation windows (the first) whose loss the MANIFEST records as a check."""
+
+
+def check_numbers(model, val, rec) -> dict:
+    """The loss of ``model`` on the first :data:`CHECK_WINDOWS` validation windows."""
+    from crowdnav.predictors.social_gru import Recording
+
+    part = val.subset(np.arange(min(CHECK_WINDOWS, len(val))))
+    return {"n_windows": len(part), "loss": float(model._loss(model._arrays(part, Recording(rec)
+                                                                            )))}
+
+
+def train_social_gru(config: SocialGRUTraining, data_home=None, out_dir=None,
+                     progress: bool = True) -> dict:
+    """Train (or resume) one SocialGRU to its stopping rule; write it to ``out_dir``.
+
+    Returns
+    -------
+    dict
+        Its MANIFEST entry.
+    """
+    from crowdnav.predictors.social_gru import Recording, SocialGRU  # torch: seconds
+
+    out_dir = Path(out_dir or manifest.default_models_dir())
+    train, val, digest = protocol_windows(config.protocol, data_home, config.seed)
+    rec = recording(data_home)
+    fixed = {k: v for k, v in dataclasses.asdict(config).items()
+             if k not in ("max_epochs", "max_hours")}
+    key = manifest.text_digest(repr(fixed) + digest)[:16]
+    checkpoint = data.models_dir() / "checkpoints" / f"{config.name}-{key}.pt"
+    log_path = checkpoint.with_suffix(".csv")
+    started = time.perf_counter()
+    commit = manifest.current_commit()
+
+    def log(row):
+        frame = pd.read_csv(log_path) if log_path.exists() and row["epoch"] > 1 else None
+        frame = pd.concat([frame, pd.DataFrame([row])]) if frame is not None else \
+            pd.DataFrame([row])
+        cache.write_text(log_path, frame.drop_duplicates("epoch", keep="last").to_csv(
+            index=False))
+
+    model = SocialGRU(**config.model_params()).fit_windows(
+        train, val, Recording(rec), digest=digest, progress=progress, checkpoint=checkpoint,
+        max_seconds=config.max_hours * 3600, on_epoch=log)
+    meta = model.metadata
+    weights = model.save(out_dir / f"{config.name}.pt")
+    log_file = cache.write_text(out_dir / f"{config.name}.csv", model.history.to_csv(index=False))
+    item = manifest.entry(
+        weights, command=f"python -m crowdnav.training.social_gru --protocol "
+        f"'{config.protocol}' --seed {config.seed}", seed=config.seed, data_digest=digest,
+        settings=dataclasses.asdict(config), wall_seconds=meta["fit_seconds"],
+        processor_seconds=meta["processor_seconds"],
+        stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
+                 "reason": meta["stopped"], "converged": meta["converged"]},
+        validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
+        commit=commit, check=check_numbers(model, val, rec), log=log_file.name,
+        kind="social-gru", protocol=config.protocol, n_windows=len(train),
+        resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
+    manifest.record(config.name, item, out_dir)
+    return item
+
+
+TAUS = tuple(np.round(np.arange(0.05, 0.96, 0.05), 2))
+"""The thresholds swept."""
+
+
+@dataclass(frozen=True)
+class TauRule:
+    """How ``tau`` is chosen on validation: the lowest threshold (the most
+    cells caught) whose false alarms at ``t+1`` are at most ``max_false_alarms``
+    (the share of marked cells that are empty, as
+    :func:`crowdnav.results.occupancy_agreement` counts it)."""
+
+    max_false_alarms: float = 0.15
+
+    def choose(self, sweep: pd.DataFrame) -> float:
+        ok = sweep[sweep["false alarms"] <= self.max_false_alarms]
+        if ok.empty:
+            return float(sweep["tau"].max())
+        return float(ok["tau"].min())
+
+
+def tau_sweep(model, scene, steps, taus=TAUS, ahead: int = 1) -> pd.DataFrame:
+    """Hit rate and false alarms at ``t+ahead`` of ``model`` thresholded at each
+    of ``taus``, against :class:`~crowdnav.predictors.Perfect`'s occupancy, over
+    ``steps``: the measure of :func:`crowdnav.results.occupancy_agreement`."""
+    from crowdnav.predictors import Perfect
+
+    truth = np.unpackbits(Perfect().fit(scene.trajectories).occupancy_table(scene, steps),
+                          axis=1).reshape(len(steps), 5, -1)[:, ahead - 1].astype(bool)
+    taus = np.asarray(taus, dtype=np.float64)
+    hits = np.zeros(len(taus))
+    marked = np.zeros(len(taus))
+    for lo, p in model.probability_table(scene, steps):
+        layer = p[:, ahead - 1].reshape(len(p), -1)
+        o = truth[lo:lo + len(p)]
+        for i, tau in enumerate(taus):
+            f = layer >= tau
+            hits[i] += (f & o).sum()
+            marked[i] += f.sum()
+    occupied = truth.sum()
+    return pd.DataFrame({"tau": taus, "hit rate": hits / occupied,
+                         "false alarms": np.where(marked > 0, (marked - hits) / np.maximum(
+                             marked, 1), np.nan),
+                         "marked per step": marked / len(steps),
+                         "occupied per step": occupied / len(steps)})
+
+
+def validation_steps(data_home=None) -> np.ndarray:
+    """The time split's validation window, as steps."""
+    window = splits.time_split(data_home).window("val")
+    return np.arange(window[0], window[1])
+
+
+def choose_tau(model, scene=None, data_home=None, rule: TauRule = TauRule()) -> tuple:
+    """``tau`` by ``rule`` on the validation window; returns it and the sweep."""
+    scene = scene or sim.load_scene(data_home)
+    if model._recording is None:
+        model.observe(scene.trajectories)
+    sweep = tau_sweep(model, scene, validation_steps(data_home))
+    return rule.choose(sweep), sweep
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Train SocialGRU to its stopping rule.")
+    parser.add_argument("--protocol", default="time split", choices=PROTOCOLS)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-hours", type=float, default=1.0)
+    parser.add_argument("--max-epochs", type=int, default=30)
+    parser.add_argument("--hidden", type=int, default=64)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args(argv)
+    config = SocialGRUTraining(protocol=args.protocol, seed=args.seed, hidden=args.hidden,
+                               max_hours=args.max_hours, max_epochs=args.max_epochs)
+    item = train_social_gru(config, out_dir=args.out, progress=False)
+    print(config.name, item["stopped"], f"{item['processor_seconds'] / 60:.1f} processor-min")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,164 @@
+"""SocialGRU: the sequence predictor with an occupancy pooling grid, and its
+calibrated occupancy forecast."""
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from crowdnav import grid
+from crowdnav.data import load_grand_central
+from crowdnav.features import make_windows, scene_history
+from crowdnav.predictors.base import histories_of_steps, pack
+from crowdnav.predictors.checks import check_forecaster
+from crowdnav.predictors.social_gru import (
+    HISTORY,
+    POOL,
+    Recording,
+    SocialGRU,
+    cell_probabilities,
+    inputs_from_past,
+    inputs_from_recording,
+)
+from crowdnav.sim import Scene
+from crowdnav.training.social_gru import SocialGRUTraining, TauRule, tau_sweep
+
+
+def _write(folder, walkers):
+    folder.mkdir(parents=True)
+    for i, points in enumerate(walkers, 1):
+        (folder / f"{i:06d}.txt").write_text("".join(f"{x} {y} {20 * s}\n" for x, y, s in points))
+    return load_grand_central(folder.parents[1], min_length=1, cache=False)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A walker, one standing still, one who shares the stander's cell from
+    step 12, and one arriving late."""
+    folder = tmp_path_factory.mktemp("home") / "grand-central" / "Annotation"
+    return _write(folder, [
+        [(100 + 30 * i, 300, i) for i in range(40)],
+        [(900, 600, i) for i in range(40)],
+        [(1500 - 25 * i, 200 + 20 * i, 10 + i) for i in range(25)],
+        [(905 if i >= 12 else 800 + 9 * i, 605, i) for i in range(40)],
+    ])
+
+
+def small(**kw):
+    return SocialGRU(hidden=8, pool_embed=4, epochs=1, batch_size=16, **kw)
+
+
+def test_keeps_the_contract(recording):
+    check_forecaster(small(), recording, step=20)
+    check_forecaster(small(tau=0.3), recording, step=20)
+
+
+def test_reads_eight_steps_back_and_nothing_after(recording):
+    model = small().fit(recording)
+    ids, past = scene_history(recording, 20)
+    base = model.predict(past, ped_id=ids, step=20)
+    walker = int(np.flatnonzero(ids == recording.ped_id[0])[0])
+    for row, changes in ((20 - HISTORY + 1, True), (20 - HISTORY, False), (25, False)):
+        moved = dataclasses.replace(recording, xy=recording.xy.copy())
+        moved.xy[row] += (60.0, 30.0)  # the walker's row at that step (it starts at step 0)
+        other = model.observe(moved).predict(past, ped_id=ids, step=20)
+        assert (not np.allclose(other[walker], base[walker])) == changes, row
+    model.observe(recording)
+    # Without the recording (no ids) it reads the 5 steps of the contract alone.
+    alone = model.predict(past)
+    assert alone.shape == base.shape and not np.allclose(alone[walker], base[walker])
+
+
+def test_the_pooling_grid_counts_the_others_sharing_a_cell_too(recording):
+    rec = Recording(recording)
+    ids, past = scene_history(recording, 20)
+    xy, pools, known = inputs_from_recording(rec, ids, np.full(len(ids), 20))
+    assert known.all() and pools.shape == (len(ids), HISTORY, POOL * POOL)
+    np.testing.assert_array_equal(xy[:, -5:], past)
+    centre = (POOL * POOL) // 2
+    stander = int(np.flatnonzero(ids == recording.ped_id[1])[0])
+    sharer = int(np.flatnonzero(ids == recording.ped_id[3])[0])
+    assert pools[stander, -1, centre] == 1 and pools[sharer, -1, centre] == 1
+    assert pools[stander, -1].sum() == 1  # nobody else within four cells
+    walker = int(np.flatnonzero(ids == recording.ped_id[0])[0])
+    assert pools[walker, -1].sum() == 0
+    # From the histories alone the same grids at the 5 steps the contract gives.
+    xy5, pools5 = inputs_from_past(past, np.full(len(ids), 20))
+    np.testing.assert_array_equal(pools5[:, -5:], pools[:, -5:])
+
+
+def test_cell_probabilities_sum_up_and_join_pedestrians():
+    current = np.array([[915.0, 495.0]])
+    mean = np.zeros((1, 5, 2))
+    p = cell_probabilities(current, mean, np.full((1, 5, 2), 0.01), [0], 1)[0]
+    assert p.shape == (5, *grid.SHAPE)
+    assert p[0, 16, 30] == pytest.approx(1.0) and p[0].sum() == pytest.approx(1.0)
+    wide = cell_probabilities(current, mean, np.full((1, 5, 2), 0.8), [0], 1)[0]
+    assert wide[2].sum() == pytest.approx(1.0, abs=1e-4) and wide[2, 16, 30] < 0.5
+    two = cell_probabilities(np.repeat(current, 2, 0), np.zeros((2, 5, 2)),
+                             np.full((2, 5, 2), 0.8), [0, 0], 1)[0]
+    np.testing.assert_allclose(two, 1 - (1 - wide) ** 2, atol=1e-12)
+
+
+@pytest.mark.parametrize("tau", [None, 0.2])
+def test_the_table_in_blocks_is_the_step_by_step_answer(recording, tau, monkeypatch):
+    monkeypatch.setattr("crowdnav.predictors.social_gru.TABLE_BLOCK", 7)
+    model = small(tau=tau).fit(recording)
+    scene = Scene(recording, walkable=np.ones(grid.SHAPE, bool))
+    steps = np.arange(5, 30)
+    table = model.occupancy_table(scene, steps)
+    for i, t in enumerate(steps):
+        ids, past = scene_history(recording, int(t))
+        expected = model.occupancy(past, ped_id=ids, step=int(t))
+        np.testing.assert_array_equal(table[i], pack(expected[None])[0])
+
+
+def test_saved_as_tensors_and_read_with_weights_only(recording, tmp_path):
+    model = small().fit(recording)
+    path = model.save(tmp_path / "m.pt")
+    raw = torch.load(path, weights_only=True)
+    assert set(raw) >= {"metadata", "state_dict"}
+    back = SocialGRU.load(path, tau=0.4).observe(recording)
+    assert back.tau == 0.4 and back.model_params() == model.model_params()
+    ids, past = scene_history(recording, 20)
+    np.testing.assert_array_equal(back.predict(past, ids, 20), model.predict(past, ids, 20))
+
+
+def test_training_resumes_to_the_same_weights(recording, tmp_path):
+    windows = make_windows(recording)
+    rec = Recording(recording)
+    half = windows.subset(np.arange(0, len(windows), 2))
+    rest = windows.subset(np.arange(1, len(windows), 2))
+    whole = SocialGRU(hidden=8, pool_embed=4, epochs=3, batch_size=8).fit_windows(half, rest, rec)
+    cut = SocialGRU(hidden=8, pool_embed=4, epochs=2, batch_size=8).fit_windows(
+        half, rest, rec, checkpoint=tmp_path / "c.pt")
+    assert cut.metadata["stopped"] == "max epochs"
+    resumed = SocialGRU(hidden=8, pool_embed=4, epochs=3, batch_size=8).fit_windows(
+        half, rest, rec, checkpoint=tmp_path / "c.pt")
+    assert resumed.metadata["resumed"] == 1 and resumed.metadata["epochs_run"] == 3
+    for a, b in zip(whole.network.state_dict().values(), resumed.network.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # The schedule: the learning rate halves after each epoch that does not beat the best.
+    lrs = whole.history["learning rate"].to_numpy()
+    assert lrs[0] == whole.lr and (np.diff(lrs) <= 0).all()
+
+
+def test_tau_rule_and_sweep(recording):
+    sweep = pd.DataFrame({"tau": [0.1, 0.3, 0.5], "false alarms": [0.4, 0.12, 0.05]})
+    assert TauRule(0.15).choose(sweep) == 0.3 and TauRule(0.01).choose(sweep) == 0.5
+    model = small().fit(recording)
+    scene = Scene(recording, walkable=np.ones(grid.SHAPE, bool))
+    out = tau_sweep(model, scene, np.arange(5, 30), taus=(0.05, 0.5, 0.95))
+    assert (np.diff(out["hit rate"]) <= 0).all() and (np.diff(out["marked per step"]) <= 0).all()
+    with pytest.raises(ValueError, match="protocol"):
+        SocialGRUTraining(protocol="by eye")
+    with pytest.raises(ValueError, match="tau"):
+        SocialGRU(tau=1.5)
+
+
+def test_histories_of_steps_feed_the_same_inputs(recording):
+    index, ids, past = histories_of_steps(recording, np.array([20]))
+    xy, _, known = inputs_from_recording(Recording(recording), ids, np.full(len(ids), 20))
+    np.testing.assert_array_equal(xy[:, -5:], past)
