@@ -32,7 +32,7 @@ __all__ = ["PREDICTORS", "episodes_by_name", "extension_class", "held_out_episod
            "AUTHORS_LOOP_SIZES", "authors_loops", "cnn_path", "forest_path", "grid_sacadrl"]
 
 PREDICTORS = ("perfect", "baseline", "constant-velocity", "random-forest", "behavior-cnn",
-              "none")
+              "social-gru", "none")
 
 
 def held_out_episodes(scene: Scene, n: int = 1000, seed: int = 0, data_home=None,
@@ -61,6 +61,10 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
     if name == "behavior-cnn":  # the pinned one of models/ unless a file is given
         return load_model(predictors.BehaviorCNN.load, model_path or manifest.verify_file(
             "behavior_cnn_time_split"), name, "03", given=model_path is not None)
+    if name == "social-gru":  # not in the paper: the pinned seed 0 of models/
+        from crowdnav.training.social_gru import pinned_social_gru  # torch: seconds to import
+
+        return pinned_social_gru("time split", 0, scene)
     if name == "none":
         return None
     if ":" in name:

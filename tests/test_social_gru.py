@@ -23,6 +23,8 @@ from crowdnav.predictors.social_gru import (
     inputs_from_recording,
 )
 from crowdnav.sim import Scene
+from crowdnav.training import manifest
+from crowdnav.training.behavior_cnn import protocol_windows
 from crowdnav.training.social_gru import SocialGRUTraining, TauRule, tau_sweep
 
 
@@ -162,3 +164,20 @@ def test_histories_of_steps_feed_the_same_inputs(recording):
     index, ids, past = histories_of_steps(recording, np.array([20]))
     xy, _, known = inputs_from_recording(Recording(recording), ids, np.full(len(ids), 20))
     np.testing.assert_array_equal(xy[:, -5:], past)
+
+
+PINNED = sorted(n for n, e in manifest.read_manifest().items() if e["kind"] == "social-gru")
+
+
+@pytest.mark.parametrize("name", PINNED)
+def test_pinned_social_gru_gives_its_recorded_loss(name, real_data_home):
+    from crowdnav.training import social_gru as training
+
+    item = manifest.read_manifest()[name]
+    model = training.pinned_social_gru(item["protocol"], item["seed"])
+    assert model.metadata["stopped"] == item["stopped"]["reason"]
+    (val,) = protocol_windows(item["protocol"], real_data_home, training.SPLIT_SEED,
+                              parts=("val",))[:1]
+    got = training.check_numbers(model, val, training.recording(real_data_home))
+    assert got["n_windows"] == item["check"]["n_windows"]
+    assert got["loss"] == pytest.approx(item["check"]["loss"], rel=1e-5)

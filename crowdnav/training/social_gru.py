@@ -25,8 +25,8 @@ from crowdnav import cache, data, sim, splits
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
 
-__all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "recording", "tau_sweep",
-           "train_social_gru"]
+__all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "pinned_social_gru",
+           "recording", "tau_sweep", "train_social_gru"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,9 @@ def recording(data_home=None):
     return data.load_grand_central(data_home, min_length=1)
 
 
+SPLIT_SEED = 0
+"""The random split's seed: notebook 03's."""
+
 CHECK_WINDOWS = 2048
 """Validation windows (the first) whose loss the MANIFEST records as a check."""
 
@@ -107,7 +110,9 @@ def train_social_gru(config: SocialGRUTraining, data_home=None, out_dir=None,
     from crowdnav.predictors.social_gru import Recording, SocialGRU  # torch: seconds
 
     out_dir = Path(out_dir or manifest.default_models_dir())
-    train, val, digest = protocol_windows(config.protocol, data_home, config.seed)
+    # Notebook 03's split (seed 0) for every seed: the seeds differ in the network's
+    # start and the order of the batches, and are tested on the same windows.
+    train, val, digest = protocol_windows(config.protocol, data_home, SPLIT_SEED)
     rec = recording(data_home)
     fixed = {k: v for k, v in dataclasses.asdict(config).items()
              if k not in ("max_epochs", "max_hours")}
@@ -204,6 +209,20 @@ def choose_tau(model, scene=None, data_home=None, rule: TauRule = TauRule()) -> 
         model.observe(scene.trajectories)
     sweep = tau_sweep(model, scene, validation_steps(data_home))
     return rule.choose(sweep), sweep
+
+
+def pinned_social_gru(protocol: str = "time split", seed: int = 0, scene=None,
+                      tau: float | None = None, models_dir=None):
+    """The pinned SocialGRU of ``models/`` (sha256 checked), observing ``scene``'s
+    recording when one is given."""
+    from crowdnav.predictors.social_gru import SocialGRU
+
+    name = SocialGRUTraining(protocol=protocol, seed=seed).name
+    model = SocialGRU.load(manifest.verify_file(name, models_dir), tau=tau)
+    model.metadata["training"] = (
+        f"{'converged' if model.metadata['converged'] else 'not converged'}, epoch "
+        f"{model.metadata['best_epoch']} of {model.metadata['epochs_run']}")
+    return model.observe(None if scene is None else scene.trajectories)
 
 
 def main(argv=None) -> int:
