@@ -27,7 +27,8 @@ from crowdnav import experiment, results, sim, stats
 from crowdnav.episodes import EpisodeSet
 from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import DStarLitePolicy
-from crowdnav.predictors import ConstantVelocity, Perfect, RandomForest, precompute
+from crowdnav.predictors import ConstantVelocity, Perfect, Precomputed, RandomForest, precompute
+from crowdnav.predictors.base import PACKED_BYTES, pack
 from crowdnav.predictors.precomputed import steps_for
 from crowdnav.predictors.social_gru import SocialGRU
 from crowdnav.training import manifest
@@ -103,21 +104,32 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None) -
         tau, sweep = training.choose_tau(model, scene)
         sweep.to_csv(out_dir / f"validation sweep seed{seed}.csv", index=False)
         summary["tau"][seed] = tau
-        taus = [tau, *SWEEP] if seed == 0 else [tau]
-        for label_tau in [None, *dict.fromkeys(taus)]:
-            model.set_params(tau=label_tau)
-            label = f"SocialGRU seed{seed}" + ("" if label_tau is None else f" tau={label_tau:g}")
-            for set_name in (sets if label_tau in (None, tau) else ["held-out"]):
-                table = precompute(model, scene, steps[set_name])
-                if set_name == "held-out":
-                    summary["agreement"][label] = results.occupancy_agreement(
-                        table, truth, steps["held-out"])
-                    print(label, summary["agreement"][label], flush=True)
-                run(set_name, label, table)
-                for other in ("RandomForest", "ConstantVelocity"):
-                    if (set_name, other) in records:
-                        summary["paired"][f"{set_name} | {label} - {other}"] = paired(
-                            records[(set_name, label)], records[(set_name, other)])
+        # The mean paths and the chosen tau on both sets; seed 0 also the sweep, on the
+        # held-out episodes, from one table of chances thresholded at each tau.
+        tables = {}
+        for set_name in sets:
+            tables[(set_name, None)] = precompute(model, scene, steps[set_name])
+            taus = list(dict.fromkeys([tau, *(SWEEP if seed == 0 and set_name == "held-out"
+                                               else ())]))
+            asked = np.asarray(steps[set_name])
+            packed = {t: np.zeros((len(asked), PACKED_BYTES), np.uint8) for t in taus}
+            for lo, chances in model.probability_table(scene, asked):
+                for t in taus:
+                    packed[t][lo:lo + len(chances)] = pack(chances >= t)
+            for t in taus:
+                tables[(set_name, t)] = Precomputed(packed[t], int(asked[0]),
+                                                    f"SocialGRU tau={t:g}")
+        for (set_name, t), table in tables.items():
+            label = f"SocialGRU seed{seed}" + ("" if t is None else f" tau={t:g}")
+            if set_name == "held-out":
+                summary["agreement"][label] = results.occupancy_agreement(
+                    table, truth, steps["held-out"])
+                print(label, summary["agreement"][label], flush=True)
+            run(set_name, label, table)
+            for other in ("RandomForest", "ConstantVelocity"):
+                if (set_name, other) in records:
+                    summary["paired"][f"{set_name} | {label} - {other}"] = paired(
+                        records[(set_name, label)], records[(set_name, other)])
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
 

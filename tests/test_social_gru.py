@@ -11,7 +11,7 @@ import torch
 from crowdnav import grid
 from crowdnav.data import load_grand_central
 from crowdnav.features import make_windows, scene_history
-from crowdnav.predictors.base import histories_of_steps, pack
+from crowdnav.predictors.base import histories_of_steps, occupancy_from_paths, pack
 from crowdnav.predictors.checks import check_forecaster
 from crowdnav.predictors.social_gru import (
     HISTORY,
@@ -21,6 +21,7 @@ from crowdnav.predictors.social_gru import (
     cell_probabilities,
     inputs_from_past,
     inputs_from_recording,
+    path_probabilities,
 )
 from crowdnav.sim import Scene
 from crowdnav.training import manifest
@@ -104,10 +105,10 @@ def test_cell_probabilities_sum_up_and_join_pedestrians():
     np.testing.assert_allclose(two, 1 - (1 - wide) ** 2, atol=1e-12)
 
 
-@pytest.mark.parametrize("tau", [None, 0.2])
-def test_the_table_in_blocks_is_the_step_by_step_answer(recording, tau, monkeypatch):
+@pytest.mark.parametrize("tau, chance", [(None, "paths"), (0.2, "paths"), (0.2, "cells")])
+def test_the_table_in_blocks_is_the_step_by_step_answer(recording, tau, chance, monkeypatch):
     monkeypatch.setattr("crowdnav.predictors.social_gru.TABLE_BLOCK", 7)
-    model = small(tau=tau).fit(recording)
+    model = small(tau=tau, chance=chance).fit(recording)
     scene = Scene(recording, walkable=np.ones(grid.SHAPE, bool))
     steps = np.arange(5, 30)
     table = model.occupancy_table(scene, steps)
@@ -148,8 +149,12 @@ def test_training_resumes_to_the_same_weights(recording, tmp_path):
 
 
 def test_tau_rule_and_sweep(recording):
-    sweep = pd.DataFrame({"tau": [0.1, 0.3, 0.5], "false alarms": [0.4, 0.12, 0.05]})
-    assert TauRule(0.15).choose(sweep) == 0.3 and TauRule(0.01).choose(sweep) == 0.5
+    # 100 occupied cells a step; misses 10, 30, 60 and false alarms 40, 12, 4.
+    sweep = pd.DataFrame({"tau": [0.1, 0.3, 0.5], "hit rate": [0.9, 0.7, 0.4],
+                          "marked per step": [130.0, 82.0, 44.0], "occupied per step": 100.0})
+    np.testing.assert_allclose(TauRule().cost(sweep), [50, 42, 64])
+    assert TauRule().choose(sweep) == 0.3 and TauRule(false_alarm=0.1).choose(sweep) == 0.1
+    assert TauRule(miss=0.1).choose(sweep) == 0.5
     model = small().fit(recording)
     scene = Scene(recording, walkable=np.ones(grid.SHAPE, bool))
     out = tau_sweep(model, scene, np.arange(5, 30), taus=(0.05, 0.5, 0.95))
@@ -181,3 +186,18 @@ def test_pinned_social_gru_gives_its_recorded_loss(name, real_data_home):
     got = training.check_numbers(model, val, training.recording(real_data_home))
     assert got["n_windows"] == item["check"]["n_windows"]
     assert got["loss"] == pytest.approx(item["check"]["loss"], rel=1e-5)
+
+
+def test_path_chances_mark_what_the_paths_mark():
+    current = np.array([[915.0, 495.0], [305.0, 305.0]])
+    mean = np.zeros((2, 5, 2))
+    mean[0, :, 0] = 2.0 * np.arange(1, 6)  # two cells a step to the right
+    sure = path_probabilities(current, mean, np.full((2, 5, 2), 1e-6), [0, 0], 1)[0]
+    expected = occupancy_from_paths(current, current[:, None] + 30 * mean)
+    np.testing.assert_array_equal(sure > 0.5, expected)
+    assert set(np.unique(sure)) <= {0.0, 1.0} or np.allclose(sure[sure > 0], 1)
+    # Wider: some paths stray, so the chances spread over more cells, each below one.
+    wide = path_probabilities(current, mean, np.full((2, 5, 2), 0.7), [0, 0], 1)[0]
+    assert (wide > 0).sum() > (sure > 0).sum() and wide.max() < 1
+    np.testing.assert_array_equal(path_probabilities(current[:0], mean[:0], mean[:0], [], 2),
+                                  np.zeros((2, 5, *grid.SHAPE)))

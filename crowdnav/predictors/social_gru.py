@@ -21,6 +21,14 @@ the :data:`POOL` x :data:`POOL` cells centred on its own cell, each holding
 the number of *other* pedestrians in it (at most :data:`POOL_CAP`).  Only
 steps up to ``t`` are read: nothing of the future.
 
+The occupancy forecast
+----------------------
+A cell's chance at ``t+k`` is, by default, the chance that someone's path
+marks it as the truth is marked (:func:`path_probabilities`: the segment from
+``t+k-1`` to ``t+k``, so a jump of two cells marks the cell in between),
+from fixed draws of the Gaussians; :func:`cell_probabilities` is the
+chance that someone stands in it at ``t+k``.
+
 Pedestrians that share a cell
 -----------------------------
 Each pedestrian is its own sequence, so two in one cell are both forecast
@@ -56,8 +64,8 @@ from crowdnav.predictors.base import (
     pack,
 )
 
-__all__ = ["HISTORY", "POOL", "Recording", "SocialGRU", "SocialGRUNetwork", "cell_probabilities",
-           "gaussian_nll"]
+__all__ = ["CHANCES", "HISTORY", "POOL", "Recording", "SocialGRU", "SocialGRUNetwork",
+           "cell_probabilities", "gaussian_nll", "path_probabilities"]
 
 MODEL_FORMAT = 1
 HISTORY = 8
@@ -256,6 +264,69 @@ def cell_probabilities(current, mean, sigma, step_index, n_steps: int) -> np.nda
     return (-np.expm1(empty)).reshape(int(n_steps), N_FUTURE, *grid.SHAPE)
 
 
+N_DRAWS = 32
+"""Paths drawn per pedestrian by :func:`path_probabilities`."""
+DRAWS = np.random.default_rng(20160627).standard_normal((N_DRAWS, 2))
+"""The fixed standard normal draws behind every path probability: the same
+for every pedestrian and step, so a forecast is a function of the step alone
+(asked step by step or in blocks, bit for bit)."""
+PEOPLE_CHUNK = 4096
+
+
+def path_probabilities(current, mean, sigma, step_index, n_steps: int,
+                       draws=DRAWS) -> np.ndarray:
+    """The chance that some pedestrian's path marks each cell at ``t+1 .. t+5``,
+    cells marked as :func:`~crowdnav.predictors.base.occupancy_from_paths` marks
+    them (and as :class:`~crowdnav.predictors.Perfect`'s truth is marked).
+
+    Each pedestrian walks ``len(draws)`` paths ``current + 30 (mean_k + z
+    sigma_k)``, one fixed draw ``z`` per path for all five steps (a forecast's
+    errors grow together along a path); a cell's chance for that pedestrian
+    is the share of its paths whose segment ``k`` marks it (a jump of two
+    cells marks the cell in between), and the pedestrians are joined as in
+    :func:`cell_probabilities`.
+
+    Returns
+    -------
+    ndarray of float64, shape (n_steps, 5, 36, 64)
+    """
+    cells_per_layer = grid.N_ROWS * grid.N_COLS
+    size = int(n_steps) * N_FUTURE * cells_per_layer
+    empty = np.zeros(size)
+    current = np.asarray(current, dtype=np.float64)
+    mean, sigma = np.asarray(mean, np.float64), np.asarray(sigma, np.float64)
+    step_index = np.asarray(step_index, dtype=np.int64)
+    n_draws = len(draws)
+    for lo in range(0, len(current), PEOPLE_CHUNK):
+        c = current[lo:lo + PEOPLE_CHUNK]
+        n = len(c)
+        paths = c[:, None, None] + grid.CELL_PX * (
+            mean[lo:lo + n, None] + sigma[lo:lo + n, None] * draws[None, :, None, :])
+        points = np.concatenate([np.broadcast_to(c[:, None, None], (n, n_draws, 1, 2)), paths],
+                                axis=2)  # (n, draws, 6, 2)
+        cells = grid.px_to_cell(points)
+        seg, path = grid.rasterise_segments(cells[:, :, :-1].reshape(-1, 2),
+                                            cells[:, :, 1:].reshape(-1, 2))
+        # Not the cell a segment leaves, unless it stays there (occupancy_from_paths).
+        first = np.r_[True, seg[1:] != seg[:-1]]
+        single = np.bincount(seg, minlength=n * n_draws * N_FUTURE) == 1
+        keep = ~first | single[seg]
+        seg, path = seg[keep], path[keep]
+        who, k = seg // (n_draws * N_FUTURE), seg % N_FUTURE
+        layer = step_index[lo:lo + n][who] * N_FUTURE + k
+        flat = layer * cells_per_layer + path[:, 0] * grid.N_COLS + path[:, 1]
+        # Per pedestrian and cell: how many of its paths mark it.
+        key, count = np.unique(who * size + flat, return_counts=True)
+        p = np.minimum(count / n_draws, 1 - 1e-12)
+        empty += np.bincount(key % size, weights=np.log1p(-p), minlength=size)
+    return (-np.expm1(empty)).reshape(int(n_steps), N_FUTURE, *grid.SHAPE)
+
+
+CHANCES = {"paths": path_probabilities, "cells": cell_probabilities}
+"""How a cell's chance is read off the Gaussians: of being marked by the path
+(as the truth is marked), or of holding the pedestrian at ``t+k``."""
+
+
 class SocialGRU(Predictor):
     """The O-LSTM-style sequence predictor (see the module docstring).
 
@@ -285,8 +356,11 @@ class SocialGRU(Predictor):
     seed : int, default 0
     tau : float or None, default None
         None: occupancy is the mean paths rasterised, as for every point
-        predictor.  A number: a cell is marked at ``t+k`` when the chance
-        that someone is in it (:func:`cell_probabilities`) is at least ``tau``.
+        predictor.  A number: a cell is marked at ``t+k`` when its chance
+        (see ``chance``) is at least ``tau``.
+    chance : str, default "paths"
+        A key of :data:`CHANCES`: :func:`path_probabilities` (someone's path
+        marks the cell) or :func:`cell_probabilities` (someone is in it at ``t+k``).
     """
 
     name = "SocialGRU"
@@ -294,12 +368,13 @@ class SocialGRU(Predictor):
     by_step = True
     """``predict`` reads each step's pedestrians together (their pooling grids),
     so the table of many steps is built in blocks of steps."""
-    runtime_params = ("tau",)
+    runtime_params = ("tau", "chance")
     """How the forecast is thresholded, not what is learned."""
 
     def __init__(self, hidden: int = 64, pool_embed: int = 32, epochs: int = 30,
                  batch_size: int = 256, lr: float = 2e-3, patience: int = 3,
-                 min_delta: float = 0.002, seed: int = 0, tau: float | None = None):
+                 min_delta: float = 0.002, seed: int = 0, tau: float | None = None,
+                 chance: str = "paths"):
         self.hidden = int(hidden)
         self.pool_embed = int(pool_embed)
         self.epochs = int(epochs)
@@ -311,6 +386,9 @@ class SocialGRU(Predictor):
         if tau is not None and not 0 < float(tau) <= 1:
             raise ValueError(f"tau must be in (0, 1] or None, got {tau!r}")
         self.tau = None if tau is None else float(tau)
+        if chance not in CHANCES:
+            raise ValueError(f"chance must be one of {sorted(CHANCES)}, got {chance!r}")
+        self.chance = chance
         if self.hidden < 1 or self.pool_embed < 1 or self.batch_size < 1 or self.epochs < 1:
             raise ValueError("hidden, pool_embed, batch_size and epochs must be positive")
         self.network = SocialGRUNetwork(self.hidden, self.pool_embed)
@@ -375,7 +453,8 @@ class SocialGRU(Predictor):
         self._check_fitted()
         past = check_past(past)
         mean, sigma = self._forward(*self._inputs(past, ped_id, step))
-        return cell_probabilities(past[:, -1], mean, sigma, np.zeros(len(past), np.int64), 1)[0]
+        return CHANCES[self.chance](past[:, -1], mean, sigma, np.zeros(len(past), np.int64),
+                                    1)[0]
 
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
         if self.tau is None:
@@ -393,7 +472,7 @@ class SocialGRU(Predictor):
             block = steps[lo:lo + TABLE_BLOCK]
             index, ids, past = histories_of_steps(scene.trajectories, block)
             mean, sigma = self._forward(*self._inputs(past, ids, block[index]))
-            yield lo, cell_probabilities(past[:, -1], mean, sigma, index, len(block))
+            yield lo, CHANCES[self.chance](past[:, -1], mean, sigma, index, len(block))
 
     def occupancy_table(self, scene, steps) -> np.ndarray:
         """:meth:`occupancy` at every step of ``steps``, in blocks of
@@ -584,7 +663,8 @@ class SocialGRU(Predictor):
                                 state_dict=self.network.state_dict(), history=history)
 
     @classmethod
-    def load(cls, path, expect: dict | None = None, tau: float | None = None) -> SocialGRU:
+    def load(cls, path, expect: dict | None = None, tau: float | None = None,
+             chance: str = "paths") -> SocialGRU:
         """Weights written by :meth:`save` (read with ``weights_only=True``);
         refused (``ValueError``) when their format or ``expect``-ed metadata differ.
         Observe a recording (:meth:`observe`) before predicting."""
@@ -593,7 +673,7 @@ class SocialGRU(Predictor):
             raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
                              f"{MODEL_FORMAT}; retrain it")
         cache.check_metadata(path, meta, expect)
-        model = cls(**meta["params"], tau=tau)
+        model = cls(**meta["params"], tau=tau, chance=chance)
         model.network.load_state_dict(saved["state_dict"])
         model.network.eval()
         model.metadata, model._fitted = meta, True

@@ -156,18 +156,25 @@ TAUS = tuple(np.round(np.arange(0.05, 0.96, 0.05), 2))
 
 @dataclass(frozen=True)
 class TauRule:
-    """How ``tau`` is chosen on validation: the lowest threshold (the most
-    cells caught) whose false alarms at ``t+1`` are at most ``max_false_alarms``
-    (the share of marked cells that are empty, as
-    :func:`crowdnav.results.occupancy_agreement` counts it)."""
+    """How ``tau`` is chosen on validation: the threshold of the least cost of
+    the cells it gets wrong at ``t+1``, ``miss`` for each occupied cell left
+    unmarked and ``false_alarm`` for each empty cell marked.
 
-    max_false_alarms: float = 0.15
+    Equal costs (the default) follow notebook 05's noisy-oracle sweep, where
+    false alarms cost D* Lite about as much as misses; for calibrated chances
+    their least cost lies at ``tau = 0.5``.
+    """
+
+    miss: float = 1.0
+    false_alarm: float = 1.0
+
+    def cost(self, sweep: pd.DataFrame) -> pd.Series:
+        hits = sweep["hit rate"] * sweep["occupied per step"]
+        return (self.miss * (sweep["occupied per step"] - hits)
+                + self.false_alarm * (sweep["marked per step"] - hits))
 
     def choose(self, sweep: pd.DataFrame) -> float:
-        ok = sweep[sweep["false alarms"] <= self.max_false_alarms]
-        if ok.empty:
-            return float(sweep["tau"].max())
-        return float(ok["tau"].min())
+        return float(sweep["tau"].iloc[int(np.argmin(self.cost(sweep).to_numpy()))])
 
 
 def tau_sweep(model, scene, steps, taus=TAUS, ahead: int = 1) -> pd.DataFrame:
