@@ -25,7 +25,7 @@ import torch
 
 from crowdnav import experiment, results, sim, stats
 from crowdnav.episodes import EpisodeSet
-from crowdnav.evaluate import evaluate, summarise
+from crowdnav.evaluate import evaluate, saved_records, summarise
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import ConstantVelocity, Perfect, Precomputed, RandomForest, precompute
 from crowdnav.predictors.base import PACKED_BYTES, pack
@@ -58,7 +58,8 @@ def paired(a, b, n_resamples: int = 2000, seed: int = 0, level: float = 0.95) ->
     return out
 
 
-def main(out: str, forest_path: str | None = None, n: int = 1000, models=None) -> None:
+def main(out: str, forest_path: str | None = None, n: int = 1000, models=None,
+         seeds=SEEDS) -> None:
     torch.set_num_threads(1)
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -72,19 +73,30 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None) -
     baselines = {"ConstantVelocity": ConstantVelocity()}
     if forest_path:
         baselines["RandomForest"] = RandomForest.load(forest_path)
-    records, summary = {}, {"agreement": {}, "tau": {}, "paired": {}, "summaries": {}}
+    kept = out_dir / "summary.json"
+    summary = json.loads(kept.read_text()) if kept.exists() else {
+        "agreement": {}, "tau": {}, "paired": {}, "summaries": {}}
+    records = {}
 
     def run(set_name, label, table):
-        rec = evaluate(DStarLitePolicy(table, horizon=HORIZON[set_name]), scene,
-                       sets[set_name], n_jobs=1, seed=0)
+        path = out_dir / f"records {set_name} {label}.csv"
+        kept = saved_records(path, sets[set_name]) if path.exists() else None
+        rec = kept if kept is not None else evaluate(
+            DStarLitePolicy(table, horizon=HORIZON[set_name]), scene, sets[set_name], n_jobs=1,
+            seed=0)
         records[(set_name, label)] = rec
-        rec.to_csv(out_dir / f"records {set_name} {label}.csv", index=False)
+        rec.to_csv(path, index=False)
         summary["summaries"][f"{set_name} | {label}"] = {
             k: float(v) for k, v in summarise(rec).items()}
         print(set_name, label, summarise(rec), flush=True)
 
     for name, predictor in baselines.items():
         for set_name in sets:
+            done = out_dir / f"records {set_name} {name}.csv"
+            if done.exists() and name in summary["agreement"]:
+                records[(set_name, name)] = saved_records(done, sets[set_name])
+                if records[(set_name, name)] is not None:
+                    continue
             table = precompute(predictor, scene, steps[set_name])
             run(set_name, name, table)
             if set_name == "held-out":
@@ -95,7 +107,7 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None) -
     if "RandomForest" not in baselines and saved.exists() and np.array_equal(
             shown.start_step, sets["held-out"].start_step):
         records[("held-out", "RandomForest")] = pd.read_csv(saved)
-    for seed in SEEDS:
+    for seed in seeds:
         path = Path(models or manifest.default_models_dir()) / \
             f"social_gru_time_split_seed{seed}.pt"
         if not path.exists():
@@ -142,5 +154,6 @@ if __name__ == "__main__":
     parser.add_argument("--forest", default=None)
     parser.add_argument("--n", type=int, default=1000)
     parser.add_argument("--models", default=None, help="folder of the weights (models/)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     args = parser.parse_args()
-    main(args.out, args.forest, args.n, args.models)
+    main(args.out, args.forest, args.n, args.models, args.seeds)
