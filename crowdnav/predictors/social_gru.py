@@ -153,7 +153,9 @@ def pool_windows(padded, grid_index, cells, itself) -> np.ndarray:
 
 def inputs_from_recording(recording: Recording, ped_id, step):
     """The model's inputs for pedestrians ``ped_id`` at ``step`` (arrays), read
-    off the recording; None for the ones it does not have."""
+    off the recording: positions ``(n, 8, 2)``, pooling grids ``(n, 8, 81)``,
+    and whether the recording has each pedestrian (the others' rows are
+    meaningless)."""
     index, known = recording.find(ped_id)
     step = np.asarray(step, dtype=np.int64)
     xy, present = recording.history(index, step)
