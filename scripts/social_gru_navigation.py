@@ -35,7 +35,7 @@ from crowdnav.training import manifest
 from crowdnav.training import social_gru as training
 
 SEEDS = (0, 1, 2)
-SWEEP = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7)
 HORIZON = {"held-out": 5, "authors' 975": 1}  # as notebook 05
 
 
@@ -102,6 +102,11 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None,
             if set_name == "held-out":
                 summary["agreement"][name] = results.occupancy_agreement(
                     table, truth, steps["held-out"])
+    cv_saved = figures / "04_records_ConstantVelocity.csv"
+    if cv_saved.exists() and ("held-out", "ConstantVelocity") in records:
+        # The committed figures' records of the same episodes, remade here: the same simulator.
+        summary["ConstantVelocity as figures/"] = bool(pd.read_csv(cv_saved).equals(
+            records[("held-out", "ConstantVelocity")]))
     saved = figures / "04_records_RandomForest.csv"
     shown = EpisodeSet.load(figures / "04_held_out_episodes.csv")
     if "RandomForest" not in baselines and saved.exists() and np.array_equal(
