@@ -89,6 +89,7 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None,
         summary["summaries"][f"{set_name} | {label}"] = {
             k: float(v) for k, v in summarise(rec).items()}
         print(set_name, label, summarise(rec), flush=True)
+        kept.write_text(json.dumps(summary, indent=1, default=float))  # partial results too
 
     for name, predictor in baselines.items():
         for set_name in sets:
