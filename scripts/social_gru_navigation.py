@@ -80,8 +80,8 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, models=None,
 
     def run(set_name, label, table):
         path = out_dir / f"records {set_name} {label}.csv"
-        kept = saved_records(path, sets[set_name]) if path.exists() else None
-        rec = kept if kept is not None else evaluate(
+        earlier = saved_records(path, sets[set_name]) if path.exists() else None
+        rec = earlier if earlier is not None else evaluate(
             DStarLitePolicy(table, horizon=HORIZON[set_name]), scene, sets[set_name], n_jobs=1,
             seed=0)
         records[(set_name, label)] = rec
