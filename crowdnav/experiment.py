@@ -25,6 +25,7 @@ from crowdnav.predictors import Baseline, ConstantVelocity, Perfect, Predictor, 
 from crowdnav.sim import Scene, load_scene
 from crowdnav.splits import time_split
 from crowdnav.training import manifest
+from crowdnav.training.social_gru import pinned_social_gru
 
 __all__ = ["PREDICTORS", "episodes_by_name", "extension_class", "held_out_episodes",
            "load_extension", "load_scene", "make_predictor", "time_split",
@@ -62,8 +63,6 @@ def make_predictor(name: str, scene: Scene, data_home=None, model_path=None, rad
         return load_model(predictors.BehaviorCNN.load, model_path or manifest.verify_file(
             "behavior_cnn_time_split"), name, "03", given=model_path is not None)
     if name == "social-gru":  # not in the paper: the pinned seed 0 of models/
-        from crowdnav.training.social_gru import pinned_social_gru  # torch: seconds to import
-
         return pinned_social_gru("time split", 0, scene)
     if name == "none":
         return None

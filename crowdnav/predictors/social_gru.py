@@ -52,7 +52,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from crowdnav import cache, grid
-from crowdnav.features import N_FUTURE, N_PAST, check_past
+from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import (
     PACKED_BYTES,
     TABLE_BLOCK,
@@ -503,8 +503,6 @@ class SocialGRU(Predictor):
     def fit(self, trajectories) -> SocialGRU:
         """Train on every window of ``trajectories`` for ``epochs`` epochs (no
         validation) and observe them."""
-        from crowdnav.features import make_windows
-
         self.observe(trajectories)
         return self.fit_windows(make_windows(trajectories), None, self._recording,
                                 digest=trajectories.digest)

@@ -13,6 +13,7 @@ window (:func:`choose_tau`), never on the held-out test window.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from crowdnav import cache, data, sim, splits
+from crowdnav.predictors import Perfect
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
 
@@ -181,8 +183,6 @@ def tau_sweep(model, scene, steps, taus=TAUS, ahead: int = 1) -> pd.DataFrame:
     """Hit rate and false alarms at ``t+ahead`` of ``model`` thresholded at each
     of ``taus``, against :class:`~crowdnav.predictors.Perfect`'s occupancy, over
     ``steps``: the measure of :func:`crowdnav.results.occupancy_agreement`."""
-    from crowdnav.predictors import Perfect
-
     truth = np.unpackbits(Perfect().fit(scene.trajectories).occupancy_table(scene, steps),
                           axis=1).reshape(len(steps), 5, -1)[:, ahead - 1].astype(bool)
     taus = np.asarray(taus, dtype=np.float64)
@@ -233,8 +233,6 @@ def pinned_social_gru(protocol: str = "time split", seed: int = 0, scene=None,
 
 
 def main(argv=None) -> int:
-    import argparse
-
     parser = argparse.ArgumentParser(description="Train SocialGRU to its stopping rule.")
     parser.add_argument("--protocol", default="time split", choices=PROTOCOLS)
     parser.add_argument("--seed", type=int, default=0)
