@@ -35,7 +35,7 @@ from crowdnav.training import manifest
 from crowdnav.training import social_gru as training
 
 SEEDS = (0, 1, 2)
-SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7)
+SWEEP = (0.3, 0.4, 0.45, 0.5, 0.6, 0.7)
 HORIZON = {"held-out": 5, "authors' 975": 1}  # as notebook 05
 
 
