@@ -203,9 +203,6 @@ def _evaluate(args) -> int:
             raise UsageError(f"{', '.join(given)} {verb} only to --policy dstar, "
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
-    if args.radius is not None and args.predictor != "baseline":
-        _note("evaluate", "--radius is ignored: only --predictor baseline blocks a radius, "
-              f"not {args.predictor}")
     args.horizon = 5 if args.horizon is None else args.horizon
     if not 1 <= args.horizon <= 5:
         raise UsageError(f"--horizon must be 1..5 (steps of prediction), got {args.horizon}")

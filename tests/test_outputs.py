@@ -526,16 +526,14 @@ def test_train_options_of_the_other_kind_of_model_are_refused(monkeypatch, capsy
     assert "--protocol applies to behavior-cnn only" in line
 
 
-def test_radius_with_a_predictor_that_blocks_none_is_said(monkeypatch, capsys):
+def test_radius_is_passed_on_without_a_note(monkeypatch, capsys):
+    # The refusal of a radius for a predictor without one is the library's
+    # (tests/test_arguments.py): the command adds no line of its own before it.
     monkeypatch.setattr(experiment, "load_scene", lambda *a: sys.exit(7))
-    with pytest.raises(SystemExit):
-        cli.main(["evaluate", "--radius", "3", "--predictor", "perfect"])
-    assert capsys.readouterr().err.strip() == ("crowdnav evaluate: note: --radius is ignored: "
-                                               "only --predictor baseline blocks a radius, "
-                                               "not perfect")
-    with pytest.raises(SystemExit):
-        cli.main(["evaluate", "--radius", "3", "--predictor", "baseline"])
-    assert capsys.readouterr().err == ""
+    for predictor in ("perfect", "baseline"):
+        with pytest.raises(SystemExit):
+            cli.main(["evaluate", "--radius", "3", "--predictor", predictor])
+        assert capsys.readouterr().err == ""
 
 
 def test_fetch_force_with_check_is_said_to_do_nothing(tmp_path, monkeypatch, capsys):
