@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from crowdnav import experiment, sim
+from crowdnav import cache, experiment, sim
 from crowdnav.evaluate import evaluate
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.predictors import Baseline, ConstantVelocity, NoisyOracle, Perfect, precompute
@@ -65,7 +65,13 @@ def learned(name):
              if p.exists()]
     if not found:
         pytest.skip(f"no trained {name} at {path} (notebook 03 trains it)")
-    model = (RandomForest if name == "RandomForest" else BehaviorCNN).load(found[0])
+    try:
+        model = (RandomForest if name == "RandomForest" else BehaviorCNN).load(found[0])
+    except cache.UntrustedFile as err:
+        # A forest an older crowdnav wrote, before it recorded what it wrote: the
+        # library does not unpickle it (notebook 03 rebuilds it with one warning,
+        # tests/test_trust_models.py), so it is no trained model for these records.
+        pytest.skip(f"the {name} at {found[0]} is not trusted ({err}); notebook 03 rebuilds it")
     model.slow = True
     return model
 
