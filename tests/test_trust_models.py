@@ -496,10 +496,15 @@ def small_windows(grand_central):
 @pytest.fixture(scope="module")
 def tiny_grid(real_data_home):
     from crowdnav.policies.grid_cadrl import PPOSettings
+    from crowdnav.training.stopping import PairedStop
+    from crowdnav.training.validation import DenseValidation
 
+    # The stopping rule's small settings as in tests/test_training.py (the
+    # paired rule replaced the unpaired one and its min_episodes).
     return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
-                n_pool=12, n_validation=4, validate_every=4, min_episodes=8, paper_budget=4,
-                seed=1)
+                n_pool=12, n_validation=4, validate_every=4, paper_budget=4, seed=1,
+                dense=DenseValidation(n=6, step_cap=20),
+                stopping=PairedStop(min_steps=100, n_resamples=200))
 
 
 def test_merge_takes_another_branchs_new_models_and_upgrade_resaves_them(tmp_path):
