@@ -311,13 +311,16 @@ def test_parameters_come_from_init_and_are_checked_there():
 
 
 def test_metadata_params_are_those_it_always_had(scene):
-    """The cache keys: a forest's leave n_jobs out; Behavior-CNN's are all seven, in order."""
+    """The cache keys: a forest's leave n_jobs out; Behavior-CNN's are all nine, in order
+    (weight decay and the schedule change the weights, so a network cached without them
+    is retrained)."""
     forest = RandomForest(n_estimators=3, min_samples_leaf=2, n_jobs=1).fit(scene)
     assert forest.metadata["params"] == {"n_estimators": 3, "min_samples_leaf": 2,
                                          "max_features": 1.0, "seed": 0}
     assert forest.metadata["params"] == forest.model_params()  # the cache key of notebook 03
     assert list(BehaviorCNN().model_params()) == ["filters", "epochs", "batch_size", "lr",
-                                                  "patience", "min_delta", "seed"]
+                                                  "patience", "min_delta", "seed",
+                                                  "weight_decay", "schedule"]
 
 
 def test_a_predictor_must_name_its_parameters():
