@@ -26,6 +26,7 @@ but what the last two steps show, like the GA3C-CADRL robots.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -52,22 +53,54 @@ _NEIGHBOURS = (RADIUS + _MOVES[:, 0], RADIUS + _MOVES[:, 1])
 """Each move's cell in the window: where the path prior reads channel 3."""
 
 
+@dataclass(frozen=True)
+class MovePrior:
+    """A fixed logit bonus per move read from one channel of the window:
+    ``scale`` times the channel at each move's cell.
+
+    The ego-grid robot's is the path prior (:data:`PATH_PRIOR`); the residual
+    robot over D* Lite (:mod:`crowdnav.policies.forecast_grid`) reads the
+    planner's next cell instead.
+    """
+
+    channel: int
+    scale: float
+
+    def torch(self, window: torch.Tensor) -> torch.Tensor:
+        """The bonus ``(n, 9)`` of windows ``(n, channels, SIDE, SIDE)``."""
+        rows, cols = (torch.as_tensor(i) for i in _NEIGHBOURS)
+        return self.scale * window[:, self.channel, rows, cols]
+
+    def numpy(self, window: np.ndarray) -> np.ndarray:
+        """The bonus ``(9,)`` of one window ``(channels, SIDE, SIDE)``."""
+        return self.scale * window[self.channel, _NEIGHBOURS[0], _NEIGHBOURS[1]]
+
+
+PATH_PRIOR = MovePrior(channel=3, scale=-PRIOR * RADIUS)
+"""``-PRIOR * R *`` channel 3 at each move's cell: 0 for staying, ``+PRIOR`` a step closer."""
+
+
 def ego_prior(window: torch.Tensor) -> torch.Tensor:
-    """The path prior ``(n, 9)`` of windows ``(n, 4, SIDE, SIDE)``: ``-PRIOR * R *``
-    channel 3 at each move's cell (0 for staying, ``+PRIOR`` a step closer)."""
-    rows, cols = (torch.as_tensor(i) for i in _NEIGHBOURS)
-    return -PRIOR * RADIUS * window[:, 3, rows, cols]
+    """The path prior ``(n, 9)`` of windows ``(n, 4, SIDE, SIDE)`` (:data:`PATH_PRIOR`)."""
+    return PATH_PRIOR.torch(window)
 
 
 class EgoGridNetwork(nn.Module):
     """Two 3x3 convolutions (16, 32 filters, the second of stride 2), a 128-unit
     layer, and the policy (9, plus the path prior) and value heads; the policy
-    head starts at zero, so the untrained policy is the prior."""
+    head starts at zero, so the untrained policy is the prior.
 
-    def __init__(self, hidden: int = 128):
+    ``channels`` and ``prior`` default to the ego-grid robot's window and path
+    prior; the robots that also see forecasts take more channels and, over
+    D* Lite, another prior (:mod:`crowdnav.policies.forecast_grid`).
+    """
+
+    def __init__(self, hidden: int = 128, channels: int = CHANNELS,
+                 prior: MovePrior = PATH_PRIOR):
         super().__init__()
+        self.channels, self.prior = int(channels), prior
         self.body = nn.Sequential(
-            nn.Conv2d(CHANNELS, 16, 3, padding=1), nn.ReLU(),
+            nn.Conv2d(self.channels, 16, 3, padding=1), nn.ReLU(),
             nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(), nn.Flatten(),
             nn.Linear(32 * ((SIDE + 1) // 2) ** 2, hidden), nn.ReLU())
         self.policy_head = nn.Linear(hidden, len(grid.MOVES))
@@ -78,7 +111,7 @@ class EgoGridNetwork(nn.Module):
     def forward(self, window):
         """Move logits ``(n, 9)`` (prior included) and values ``(n,)``."""
         h = self.body(window)
-        return self.policy_head(h) + ego_prior(window), self.value_head(h).squeeze(1)
+        return self.policy_head(h) + self.prior.torch(window), self.value_head(h).squeeze(1)
 
 
 class NumpyForward:
@@ -91,6 +124,7 @@ class NumpyForward:
 
     def __init__(self, network: EgoGridNetwork):
         sd = {k: v.detach().numpy().astype(np.float32) for k, v in network.state_dict().items()}
+        self.prior = network.prior
         self.w1, self.b1 = sd["body.0.weight"].reshape(16, -1).T, sd["body.0.bias"]
         self.w2, self.b2 = sd["body.2.weight"].reshape(32, -1).T, sd["body.2.bias"]
         self.w3, self.b3 = sd["body.5.weight"].T, sd["body.5.bias"]
@@ -110,8 +144,7 @@ class NumpyForward:
         cols, n, m = self._columns(h, 2)
         h = np.maximum(cols @ self.w2 + self.b2, 0).T.reshape(-1)  # (32, 6, 6) flattened
         h = np.maximum(h @ self.w3 + self.b3, 0)
-        prior = -PRIOR * RADIUS * window[3, _NEIGHBOURS[0], _NEIGHBOURS[1]]
-        return h @ self.wp + self.bp + prior
+        return h @ self.wp + self.bp + self.prior.numpy(window)
 
 
 class EgoGridPolicy(Policy):
@@ -146,16 +179,21 @@ class EgoGridPolicy(Policy):
 
     def observe(self, state) -> np.ndarray:
         """The ``(4, SIDE, SIDE)`` window around the robot at ``state.t`` (module docstring)."""
+        out = np.empty((self.network.channels, SIDE, SIDE), np.float32)
+        self._observe_into(state, out)
+        return out
+
+    def _observe_into(self, state, out) -> None:
+        """Fill ``out[:4]``, the four channels of the module docstring (subclasses
+        that see more fill the rest)."""
         r, c = state.robot
         box = (slice(r, r + SIDE), slice(c, c + SIDE))
-        out = np.empty((CHANNELS, SIDE, SIDE), np.float32)
         out[0] = self._occupancy(state.t)[box]
         out[1] = self._occupancy(state.t - 1 if state.t > 0 else state.t)[box]
         out[2] = self._blocked[box]
         here = self._to_goal[r + RADIUS, c + RADIUS]
         delta = np.clip(self._to_goal[box] - here, -RADIUS, RADIUS) / RADIUS
         out[3] = np.where(np.isfinite(self._to_goal[box]), delta, 1.0)
-        return out
 
     def logits(self, window) -> np.ndarray:
         """The move logits (path prior included) of an observed window."""
@@ -189,12 +227,17 @@ class EgoGridPolicy(Policy):
 
 class EgoGridEnv(gym.Wrapper):
     """A :class:`~crowdnav.env.CrowdNavEnv` seen through the ego window, with the
-    same potential-based progress term as Grid-SA-CADRL's environment."""
+    same potential-based progress term as Grid-SA-CADRL's environment.
 
-    def __init__(self, env, shaping: float = 0.05):
+    ``policy`` is what observes (default an untrained :class:`EgoGridPolicy`);
+    the robots that see forecasts pass theirs, with the forecasts of training.
+    """
+
+    def __init__(self, env, shaping: float = 0.05, policy: EgoGridPolicy | None = None):
         super().__init__(env)
-        self.policy, self.shaping = EgoGridPolicy(), float(shaping)
-        self.observation_space = gym.spaces.Box(-1.0, 1.0, (CHANNELS, SIDE, SIDE), np.float32)
+        self.policy, self.shaping = policy or EgoGridPolicy(), float(shaping)
+        channels = self.policy.network.channels
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (channels, SIDE, SIDE), np.float32)
         self.action_space = gym.spaces.Discrete(len(grid.MOVES))
 
     def reset(self, *, seed=None, options=None):
@@ -212,10 +255,10 @@ class EgoGridEnv(gym.Wrapper):
         return self.policy.observe(sim.state()), float(r), terminated, truncated, sb3.renamed(info)
 
 
-def _sb3_policy_class():
+def _sb3_policy_class(channels: int = CHANNELS, prior: MovePrior = PATH_PRIOR):
     """stable-baselines3's actor-critic around :class:`EgoGridNetwork`: its body as
-    the features extractor, its heads as the action and value nets, and the path
-    prior added to the action logits."""
+    the features extractor, its heads as the action and value nets, and the
+    prior (default the path prior) added to the action logits."""
     # stable-baselines3 imports torch (seconds): only for training.
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -223,7 +266,7 @@ def _sb3_policy_class():
     class Body(BaseFeaturesExtractor):
         def __init__(self, observation_space):
             super().__init__(observation_space, features_dim=128)
-            self.net = EgoGridNetwork().body
+            self.net = EgoGridNetwork(channels=channels, prior=prior).body
 
         def forward(self, x):
             return self.net(x)
@@ -236,15 +279,15 @@ def _sb3_policy_class():
             nn.init.zeros_(self.action_net.bias)
 
         def forward(self, obs, deterministic=False):
-            self._prior = ego_prior(obs)
+            self._prior = prior.torch(obs)
             return super().forward(obs, deterministic)
 
         def evaluate_actions(self, obs, actions):
-            self._prior = ego_prior(obs)
+            self._prior = prior.torch(obs)
             return super().evaluate_actions(obs, actions)
 
         def get_distribution(self, obs):
-            self._prior = ego_prior(obs)
+            self._prior = prior.torch(obs)
             return super().get_distribution(obs)
 
         def _get_action_dist_from_latent(self, latent_pi):
@@ -279,11 +322,16 @@ def model_metadata() -> dict:
     return {"format": MODEL_FORMAT, "window radius": RADIUS, "prior": PRIOR}
 
 
-def greedy_from_sb3(model) -> EgoGridPolicy:
-    """The greedy :class:`EgoGridPolicy` of a PPO model built by :func:`make_ppo`."""
-    network = EgoGridNetwork()
+def network_from_sb3(model, network: EgoGridNetwork) -> EgoGridNetwork:
+    """``network`` with the weights of a PPO model's actor-critic
+    (:func:`_sb3_policy_class`) copied in."""
     with torch.no_grad():
         network.body.load_state_dict(model.policy.features_extractor.net.state_dict())
         network.policy_head.load_state_dict(model.policy.action_net.state_dict())
         network.value_head.load_state_dict(model.policy.value_net.state_dict())
-    return EgoGridPolicy(network)
+    return network
+
+
+def greedy_from_sb3(model) -> EgoGridPolicy:
+    """The greedy :class:`EgoGridPolicy` of a PPO model built by :func:`make_ppo`."""
+    return EgoGridPolicy(network_from_sb3(model, EgoGridNetwork()))

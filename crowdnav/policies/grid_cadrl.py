@@ -310,6 +310,21 @@ class PPOSettings:
     """Steps before an episode times out."""
     reward: tuple = tuple(sorted(REWARD_WEIGHTS.items()))
     """:data:`crowdnav.env.REWARD_WEIGHTS`-style ``(name, weight)`` pairs."""
+    lr_decay_steps: int = 0
+    """Environment steps over which the learning rate falls linearly from
+    :attr:`lr` to :attr:`lr_final` (then stays there); 0 keeps it constant."""
+    lr_final: float = 0.0
+
+    _SINCE = ("lr_decay_steps", "lr_final")
+    """Settings added after robots were pinned: recorded only when they differ
+    from their defaults, so the pinned robots' keys and records stay as they were."""
+
+    def learning_rate(self, timesteps: int) -> float:
+        """The learning rate after ``timesteps`` environment steps."""
+        if not self.lr_decay_steps:
+            return float(self.lr)
+        done = min(float(timesteps) / float(self.lr_decay_steps), 1.0)
+        return float(self.lr + (self.lr_final - self.lr) * done)
 
     @property
     def rollout_batch(self) -> int:
@@ -321,6 +336,9 @@ class PPOSettings:
         """The settings as saved weights record them: the mini-batch actually
         used, the reward as a dict."""
         meta = dataclasses.asdict(self)
+        for name in self._SINCE:
+            if meta[name] == getattr(type(self), name):
+                meta.pop(name)
         meta["reward"] = dict(self.reward)
         meta["batch_size"] = self.rollout_batch
         return meta

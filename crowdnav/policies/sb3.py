@@ -59,6 +59,10 @@ def make_model(policy_class, vec, settings, seed: int):
                 gamma=settings.gamma, gae_lambda=settings.lam, clip_range=settings.clip,
                 ent_coef=settings.entropy, seed=seed, device="cpu", verbose=0)
     model.set_logger(Logger(folder=None, output_formats=[]))
+    if getattr(settings, "lr_decay_steps", 0):
+        # stable-baselines3 schedules by the progress of one learn() call; the
+        # trainer calls learn() once per segment, so decay by the steps taken.
+        model.lr_schedule = lambda _: settings.learning_rate(model.num_timesteps)
     return model
 
 

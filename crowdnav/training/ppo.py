@@ -38,23 +38,47 @@ from crowdnav.sim import EpisodeSet, Simulator, load_scene
 from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
-__all__ = ["ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
+__all__ = ["ALL_ROBOTS", "FORECAST_ROBOTS", "ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
            "train_seed", "train_seeds", "training_pool", "validation_episodes"]
 
 
 @dataclass(frozen=True)
 class Robot:
     """An RL robot the trainer knows: a policy module with ``make_ppo``,
-    ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``."""
+    ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``.
+
+    A robot that sees a predictor's forecasts names its ``kind``
+    (:data:`crowdnav.policies.forecast_grid.POLICIES`) and its ``forecast``
+    (:data:`crowdnav.training.forecasts.FORECASTS`); :meth:`trainee` binds the
+    interface to that predictor's training and test forecasts.
+    """
 
     name: str
     module: str
+    kind: str | None = None
+    forecast: str | None = None
 
     @property
     def code(self):
         import importlib  # the robot's module by name, imported when it is trained
 
         return importlib.import_module(self.module)
+
+    def trainee(self, scene, pool, validation, step_cap: int, data_home=None):
+        """The trainer's interface: the module itself, or for a forecast robot a
+        :class:`~crowdnav.policies.forecast_grid.Trainee` seeing out-of-fold
+        forecasts of the pool's steps in training and the test-time predictor's
+        (tabled once over the validation episodes) in its greedy policies."""
+        if self.forecast is None:
+            return self.code
+        from crowdnav.predictors.precomputed import episode_steps, precompute, steps_for
+        from crowdnav.training import forecasts
+
+        training = forecasts.training_table(self.forecast, scene,
+                                            steps_for(pool, scene, step_cap), data_home)
+        test = precompute(forecasts.test_forecaster(self.forecast, data_home), scene,
+                          episode_steps(validation, scene, step_cap))
+        return self.code.Trainee(self.kind, training, test)
 
 
 ROBOTS = {
@@ -63,6 +87,20 @@ ROBOTS = {
 }
 """The RL robots ``crowdnav train`` knows: the paper's Grid-SA-CADRL (from the
 cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
+
+FORECAST_ROBOTS = {
+    name: Robot(name, "crowdnav.policies.forecast_grid", kind, forecast)
+    for name, kind, forecast in (
+        ("ego-forecast-cv", "ego-forecast", "ConstantVelocity"),
+        ("ego-forecast-rf", "ego-forecast", "RandomForest"),
+        ("residual-cv", "residual", "ConstantVelocity"),
+        ("residual-rf", "residual", "RandomForest"),
+    )
+}
+"""The robots that see what D* Lite + a predictor sees (:mod:`crowdnav.policies.forecast_grid`),
+trained by :func:`train_seed` beside those of :data:`ROBOTS`; not yet pinned."""
+
+ALL_ROBOTS = {**ROBOTS, **FORECAST_ROBOTS}
 
 
 @dataclass(frozen=True)
@@ -89,26 +127,39 @@ class PPOTraining:
     max_episodes: int = 60000
     max_hours: float = 2.0
     """The caps (processor time): a run stopped by one is reported as not converged."""
-    paper_budget: int = 1000
-    """The paper's 1000 training episodes: that snapshot is kept too."""
+    paper_budget: int | None = 1000
+    """The paper's 1000 training episodes: that snapshot is kept too (None: not kept)."""
+    max_steps: int | None = None
+    """A cap of environment steps (None: none); a run stopped by it is not converged."""
+    label: str = ""
+    """Appended to the model's name: designs of one robot kept apart."""
+
+    _SINCE = ("max_steps", "label")
+    """Fields added after robots were pinned: in :meth:`key` only when they
+    differ from their defaults, so older runs keep their keys."""
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {self.robot!r}")
-        if self.validate_every < 1 or self.paper_budget % self.validate_every:
+        if self.robot not in ALL_ROBOTS:
+            raise ValueError(f"robot must be one of {sorted(ALL_ROBOTS)}, got {self.robot!r}")
+        if self.validate_every < 1 or (self.paper_budget is not None
+                                       and self.paper_budget % self.validate_every):
             raise ValueError("validate_every must be positive and divide paper_budget")
         if self.min_episodes < 2 * self.validate_every:
             raise ValueError("min_episodes must cover at least two validations")
 
     @property
     def name(self) -> str:
-        return f"{self.robot.replace('-', '_')}_seed{self.seed}"
+        label = f"_{self.label}" if self.label else ""
+        return f"{self.robot.replace('-', '_')}{label}_seed{self.seed}"
 
     def key(self) -> dict:
         """The settings that decide the weights (the caps apart)."""
         out = dataclasses.asdict(self)
-        for cap in ("max_episodes", "max_hours"):
+        for cap in ("max_episodes", "max_hours", "max_steps", "label"):
             out.pop(cap)
+        for name in PPOSettings._SINCE:
+            if out["ppo"][name] == getattr(PPOSettings, name):
+                out["ppo"].pop(name)
         return out
 
 
@@ -189,7 +240,7 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
-               progress: bool = True, position: int = 0) -> dict:
+               progress: bool = True, position: int = 0, command: str | None = None) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
 
     Returns
@@ -201,13 +252,13 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     # Heavy and optional: only training needs stable-baselines3.
     from stable_baselines3.common.callbacks import BaseCallback
 
-    robot = ROBOTS[config.robot].code
-
     out_dir = Path(out_dir or manifest.default_models_dir())
     scene = load_scene(data_home)
     commit = manifest.current_commit()  # the code that trains, not the code at the end
     pool = training_pool(scene, config, data_home)
     validation = validation_episodes(scene, config, data_home)
+    robot = ALL_ROBOTS[config.robot].trainee(scene, pool, validation, config.ppo.step_cap,
+                                             data_home)
     digest = scene.trajectories.digest
     key = {**config.key(), "data": digest}
     checkpoint = (data.models_dir() / "checkpoints"
@@ -252,10 +303,12 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
             self.finished += finished
             state["episodes"] += finished
             bar.update(finished)
+            if config.max_steps is not None and self.model.num_timesteps >= config.max_steps:
+                return False
             return state["episodes"] < self.target
 
     bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
-               desc=f"{robot.POLICY.name} seed {config.seed}", disable=not progress)
+               desc=f"{config.robot} seed {config.seed}", disable=not progress)
     try:
         if not state["rows"]:
             state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
@@ -268,6 +321,9 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                 break
             if time.process_time() - cpu0 >= config.max_hours * 3600:
                 state["stopped"] = "time cap"
+                break
+            if config.max_steps is not None and model.num_timesteps >= config.max_steps:
+                state["stopped"] = "step cap"
                 break
             # Each segment from its own seed, environments reset: a resumed run
             # continues exactly as an uninterrupted one.
@@ -284,7 +340,8 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                    "suffered per episode": segment.suffered / n,
                    **_validation_row(greedy(), scene, validation, step_cap)}
             state["rows"].append(row)
-            if state["snapshot"] is None and state["episodes"] >= config.paper_budget:
+            if (state["snapshot"] is None and config.paper_budget is not None
+                    and state["episodes"] >= config.paper_budget):
                 state["snapshot"] = {"episodes": state["episodes"],
                                      "network": greedy().network.state_dict()}
             if converged(pd.DataFrame(state["rows"]), config.min_episodes):
@@ -318,7 +375,7 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
         path = policy.save(out_dir / f"{name}.pt")
         row = log[log["episodes"] == episodes].iloc[-1].to_dict()
         items[name] = manifest.entry(
-            path, command=f"crowdnav train {config.robot} --seeds {config.seed}",
+            path, command=command or f"crowdnav train {config.robot} --seeds {config.seed}",
             seed=config.seed, data_digest=digest, settings=settings,
             wall_seconds=row["seconds"], processor_seconds=row["processor seconds"],
             stopped={"episodes": int(episodes), "reason": stopped,
@@ -339,7 +396,7 @@ def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> P
     trained checkpoint, so it takes PPO's usual learning rate (3e-4) where
     Grid-SA-CADRL, fine-tuning cadrl_ros's weights, takes 1e-4.
     """
-    ppo = PPOSettings(lr=3e-4) if robot == "ego-grid" else PPOSettings()
+    ppo = PPOSettings(lr=3e-4) if robot != "grid-sacadrl" else PPOSettings()
     return PPOTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
 

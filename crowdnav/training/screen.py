@@ -1,0 +1,84 @@
+"""Screening runs of the RL designs that see forecasts: one seed each, to a step cap.
+
+``python -m crowdnav.training.screen DESIGN [--seed S] [--max-steps N]`` trains
+one design of :data:`DESIGNS` with :func:`crowdnav.training.ppo.train_seed`
+into ``models/`` (weights, log, MANIFEST entry).  The old stopping rule is
+held off (its floor is above any screening run), so every screened design
+sees the same number of environment steps and is stopped by the cap,
+reported as not converged.
+
+The PPO settings are those the field runs (Schulman et al. 2017's defaults as
+stable-baselines3 and CrowdNav++ use them): 16 environments x 256 steps per
+rollout, clip 0.2, 10 epochs of mini-batches of 512, the learning rate
+falling linearly from 3e-4 to 3e-5 over the run, advantages normalised per
+mini-batch.  Observations are in ``[-1, 1]`` already: no running
+normalisation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from dataclasses import dataclass
+
+from crowdnav.policies.grid_cadrl import PPOSettings
+from crowdnav.training import ppo
+
+__all__ = ["DESIGNS", "FIELD_PPO", "Design", "config", "main"]
+
+SCREEN_STEPS = 2_000_000
+
+FIELD_PPO = PPOSettings(n_envs=16, n_steps=256, batch_size=512, n_epochs=10, clip=0.2,
+                        lr=3e-4, lr_final=3e-5, lr_decay_steps=SCREEN_STEPS)
+"""The PPO settings of the screening runs (module docstring)."""
+
+
+@dataclass(frozen=True)
+class Design:
+    """One screened design: the robot (its observation) and its PPO settings."""
+
+    name: str
+    robot: str
+    ppo: PPOSettings = FIELD_PPO
+
+
+DESIGNS = {d.name: d for d in (
+    Design("ego-forecast-cv", "ego-forecast-cv"),
+    Design("ego-forecast-rf", "ego-forecast-rf"),
+    Design("residual-cv", "residual-cv"),
+    Design("residual-rf", "residual-rf"),
+    Design("ego-grid-field", "ego-grid"),
+)}
+"""The designs screened: the forecast robots, and the no-forecast ego-grid with the
+same PPO settings (its row beside the pinned ego-grid's)."""
+
+
+def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
+           **overrides) -> ppo.PPOTraining:
+    """The training of one screened design."""
+    d = DESIGNS[design]
+    settings = dataclasses.replace(d.ppo, lr_decay_steps=max_steps)
+    return ppo.PPOTraining(**{
+        "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
+        "min_episodes": 10**9, "max_episodes": 10**9, "paper_budget": None,
+        "max_steps": int(max_steps), "label": "screen", **overrides})
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m crowdnav.training.screen",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("design", choices=sorted(DESIGNS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-steps", type=int, default=SCREEN_STEPS)
+    parser.add_argument("--out", default=None, help="models folder (default models/)")
+    args = parser.parse_args(argv)
+    command = (f"python -m crowdnav.training.screen {args.design} --seed {args.seed} "
+               f"--max-steps {args.max_steps}")
+    items = ppo.train_seed(config(args.design, args.seed, args.max_steps), out_dir=args.out,
+                           progress=False, command=command)
+    for name, item in items.items():
+        print(name, item["stopped"], item["validation"])
+
+
+if __name__ == "__main__":
+    main()
