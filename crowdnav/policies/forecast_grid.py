@@ -246,7 +246,8 @@ class Trainee:
         from crowdnav.policies import ego_grid, sb3
 
         def wrap(env):
-            return ego_grid.EgoGridEnv(env, settings.shaping, policy=self.POLICY(self.training))
+            return ego_grid.EgoGridEnv(env, settings.progress_term(),
+                                      policy=self.POLICY(self.training))
 
         vec = sb3.make_vec_env(scene, episodes, settings, wrap, seed)
         return sb3.make_model(ego_grid._sb3_policy_class(self.POLICY.channels, self.POLICY.prior),
