@@ -229,27 +229,33 @@ class Trainee:
     training, test : crowdnav.predictors.base.Forecaster
     """
 
-    def __init__(self, kind: str, training, test):
+    def __init__(self, kind: str, training, test, horizon: int = 5):
         if kind not in POLICIES:
             raise ValueError(f"kind must be one of {sorted(POLICIES)}, got {kind!r}")
         self.POLICY = POLICIES[kind]
-        self.training, self.test = training, test
+        self.training, self.test, self.horizon = training, test, int(horizon)
 
     def _network(self) -> EgoGridNetwork:
         return EgoGridNetwork(channels=self.POLICY.channels, prior=self.POLICY.prior)
 
     def make_ppo(self, scene, episodes, checkpoint_prefix, settings, seed: int):
-        """PPO over ``settings.n_envs`` environments, each observed by its own
-        policy (the residual robot's planner keeps per-episode state) seeing the
-        training forecasts; ``checkpoint_prefix`` is unused (the robot starts
-        from its prior)."""
+        """PPO over ``settings.n_envs`` robots stepped together
+        (:class:`~crowdnav.policies.ego_vec.EgoVecEnv`, the transitions of
+        :class:`~crowdnav.policies.ego_grid.EgoGridEnv` with this robot's
+        policy observing), seeing the training forecasts; each residual robot
+        has its own planner.  ``checkpoint_prefix`` is unused (the robot
+        starts from its prior)."""
         from crowdnav.policies import ego_grid, sb3
+        from crowdnav.policies.ego_vec import EgoVecEnv
 
-        def wrap(env):
-            return ego_grid.EgoGridEnv(env, settings.progress_term(),
-                                      policy=self.POLICY(self.training))
+        planners = None
+        if self.POLICY is ResidualPolicy:
+            def planners():
+                return DStarLitePolicy(self.training, self.horizon)
 
-        vec = sb3.make_vec_env(scene, episodes, settings, wrap, seed)
+        vec = EgoVecEnv(scene, episodes, settings.n_envs, settings.step_cap,
+                        dict(settings.reward), settings.progress_term(),
+                        forecasts=self.training, planners=planners, seed=seed)
         return sb3.make_model(ego_grid._sb3_policy_class(self.POLICY.channels, self.POLICY.prior),
                               vec, settings, seed)
 

@@ -38,8 +38,9 @@ from crowdnav.sim import EpisodeSet, Simulator, load_scene
 from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
-__all__ = ["ALL_ROBOTS", "FORECAST_ROBOTS", "ROBOTS", "PPOTraining", "check_numbers", "converged", "default_config",
-           "train_seed", "train_seeds", "training_pool", "validation_episodes"]
+__all__ = ["ALL_ROBOTS", "FORECAST_ROBOTS", "ROBOTS", "PPOTraining", "check_numbers",
+           "converged", "default_config", "train_seed", "train_seeds", "training_pool",
+           "validation_episodes"]
 
 
 @dataclass(frozen=True)
