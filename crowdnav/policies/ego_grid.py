@@ -335,6 +335,14 @@ def network_from_sb3(model, network: EgoGridNetwork) -> EgoGridNetwork:
     return network
 
 
+def network_into_sb3(network: EgoGridNetwork, model) -> None:
+    """Copy ``network``'s weights into a PPO model's actor-critic (a warm start)."""
+    with torch.no_grad():
+        model.policy.features_extractor.net.load_state_dict(network.body.state_dict())
+        model.policy.action_net.load_state_dict(network.policy_head.state_dict())
+        model.policy.value_net.load_state_dict(network.value_head.state_dict())
+
+
 def greedy_from_sb3(model) -> EgoGridPolicy:
     """The greedy :class:`EgoGridPolicy` of a PPO model built by :func:`make_ppo`."""
     return EgoGridPolicy(network_from_sb3(model, EgoGridNetwork()))

@@ -259,6 +259,20 @@ class Trainee:
         return sb3.make_model(ego_grid._sb3_policy_class(self.POLICY.channels, self.POLICY.prior),
                               vec, settings, seed)
 
+    def imitate(self, scene, pool, settings, model, cloning) -> list[dict]:
+        """Warm-start ``model`` by behaviour cloning of D* Lite on the training
+        forecasts (:mod:`crowdnav.training.imitation`); returns the cloning log."""
+        from crowdnav.policies.ego_grid import network_into_sb3
+        from crowdnav.training.imitation import behaviour_clone, demonstrations
+
+        windows, moves = demonstrations(scene, pool, self.training, settings, cloning,
+                                        self.POLICY.channels, self.horizon)
+        network = self._network()
+        torch.manual_seed(cloning.seed)
+        log = behaviour_clone(network, windows, moves, cloning)
+        network_into_sb3(network, model)
+        return log
+
     def greedy_from_sb3(self, model):
         from crowdnav.policies.ego_grid import network_from_sb3
 

@@ -134,14 +134,21 @@ class PPOTraining:
     """A cap of environment steps (None: none); a run stopped by it is not converged."""
     label: str = ""
     """Appended to the model's name: designs of one robot kept apart."""
+    warm_start: str | None = None
+    """``"bc"``: behaviour cloning of D* Lite on the robot's own training forecasts
+    before PPO (:mod:`crowdnav.training.imitation`; forecast robots only)."""
 
-    _SINCE = ("max_steps", "label")
+    _SINCE = ("max_steps", "label", "warm_start")
     """Fields added after robots were pinned: in :meth:`key` only when they
     differ from their defaults, so older runs keep their keys."""
 
     def __post_init__(self):
         if self.robot not in ALL_ROBOTS:
             raise ValueError(f"robot must be one of {sorted(ALL_ROBOTS)}, got {self.robot!r}")
+        if self.warm_start not in (None, "bc"):
+            raise ValueError(f"warm_start must be None or 'bc', got {self.warm_start!r}")
+        if self.warm_start and self.robot not in FORECAST_ROBOTS:
+            raise ValueError("a warm start needs a robot that sees forecasts")
         if self.validate_every < 1 or (self.paper_budget is not None
                                        and self.paper_budget % self.validate_every):
             raise ValueError("validate_every must be positive and divide paper_budget")
@@ -158,6 +165,9 @@ class PPOTraining:
         out = dataclasses.asdict(self)
         for cap in ("max_episodes", "max_hours", "max_steps", "label"):
             out.pop(cap)
+        for name in ("warm_start",):
+            if out[name] is None:
+                out.pop(name)
         for name in PPOSettings._SINCE:
             if out["ppo"][name] == getattr(PPOSettings, name):
                 out["ppo"].pop(name)
@@ -271,12 +281,13 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     model = robot.make_ppo(scene, pool, prefix, config.ppo, config.seed)
     saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
-             "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0}
+             "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0,
+             "warm_start": None}
     if saved is not None:
         model.policy.load_state_dict(saved["policy"])
         model.policy.optimizer.load_state_dict(saved["optimizer"])
         model.num_timesteps = saved["timesteps"]
-        state = {k: saved[k] for k in state}
+        state = {k: saved.get(k, v) for k, v in state.items()}
         state["resumed"] += 1
         if state["stopped"] != "converged":
             state["stopped"] = None
@@ -311,6 +322,17 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
                desc=f"{config.robot} seed {config.seed}", disable=not progress)
     try:
+        if not state["rows"] and config.warm_start == "bc":
+            # What each stage gives on validation: the untrained prior, then the clone.
+            from crowdnav.training.imitation import Cloning
+
+            prior = _validation_row(greedy(), scene, validation, step_cap)
+            cloning = Cloning(seed=config.seed)
+            log = robot.imitate(scene, pool, config.ppo, model, cloning)
+            state["warm_start"] = {"method": "behaviour cloning of D* Lite on the training "
+                                   "forecasts", "settings": dataclasses.asdict(cloning),
+                                   "log": log, "prior validation": prior,
+                                   "processor seconds": time.process_time() - cpu0}
         if not state["rows"]:
             state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
                                   "processor seconds": 0.0,
@@ -385,7 +407,8 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                                             "MRP half-width", "delay half-width")},
             commit=commit, check=check_numbers(policy, scene, validation, step_cap),
             log=log_file.name,
-            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"])
+            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"],
+            **({} if state["warm_start"] is None else {"warm_start": state["warm_start"]}))
         manifest.record(name, items[name], out_dir)
     return items
 

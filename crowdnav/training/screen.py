@@ -39,6 +39,7 @@ class Design:
 
     name: str
     robot: str
+    warm_start: str | None = None
     ppo: PPOSettings = FIELD_PPO
 
 
@@ -47,10 +48,11 @@ DESIGNS = {d.name: d for d in (
     Design("ego-forecast-rf", "ego-forecast-rf"),
     Design("residual-cv", "residual-cv"),
     Design("residual-rf", "residual-rf"),
-    Design("ego-grid-field", "ego-grid"),
+    Design("ego-forecast-rf-bc", "ego-forecast-rf", warm_start="bc"),
+    Design("ego-forecast-cv-bc", "ego-forecast-cv", warm_start="bc"),
 )}
-"""The designs screened: the forecast robots, and the no-forecast ego-grid with the
-same PPO settings (its row beside the pinned ego-grid's)."""
+"""The designs screened: the forecast robots from their priors, and from a
+behaviour-cloned warm start (:mod:`crowdnav.training.imitation`)."""
 
 
 def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
@@ -61,7 +63,8 @@ def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
     return ppo.PPOTraining(**{
         "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
         "min_episodes": 10**9, "max_episodes": 10**9, "paper_budget": None,
-        "max_steps": int(max_steps), "label": "screen", **overrides})
+        "max_steps": int(max_steps), "warm_start": d.warm_start,
+        "label": "screen" + ("-bc" if d.warm_start else ""), **overrides})
 
 
 def main(argv=None) -> None:
