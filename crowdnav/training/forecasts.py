@@ -34,8 +34,8 @@ from crowdnav.predictors import ConstantVelocity, RandomForest
 from crowdnav.predictors.precomputed import Precomputed, precompute
 from crowdnav.training.manifest import text_digest
 
-__all__ = ["FORECASTS", "N_BLOCKS", "Forecast", "out_of_fold_table", "test_forecaster",
-           "training_table"]
+__all__ = ["FORECASTS", "N_BLOCKS", "Forecast", "out_of_fold_table", "outside_block",
+           "test_forecaster", "training_table"]
 
 N_BLOCKS = 3
 """Time blocks of the training window for the out-of-fold forests."""
@@ -110,9 +110,8 @@ def out_of_fold_table(scene, steps, data_home=None, n_blocks: int = N_BLOCKS,
         packed = None
         train = split.select(trajectories, "train")
         for lo, hi in zip(edges[:-1], edges[1:]):
-            outside = (train.last_step < lo) | (train.first_step >= hi)
             forest = RandomForest(seed=seed, **params).fit_windows(
-                features.make_windows(train.subset(np.flatnonzero(outside))),
+                features.make_windows(train.subset(np.flatnonzero(outside_block(train, lo, hi)))),
                 digest=trajectories.digest)
             block = range(max(first, lo), min(stop, hi))
             packed = _put(packed, precompute(forest, scene, block), first, stop)
@@ -124,6 +123,12 @@ def out_of_fold_table(scene, steps, data_home=None, n_blocks: int = N_BLOCKS,
         return Precomputed(packed, first, "RandomForest (out of fold)")
 
     return cache.cached(path, load, build)
+
+
+def outside_block(trajectories, lo: int, hi: int) -> np.ndarray:
+    """Which trajectories have no step in the block ``[lo, hi)``: those a forest
+    that forecasts the block's steps may be fitted on."""
+    return (trajectories.last_step < lo) | (trajectories.first_step >= hi)
 
 
 def _put(packed, table: Precomputed, first: int, stop: int) -> np.ndarray:

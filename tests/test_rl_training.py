@@ -1,0 +1,84 @@
+"""The forecast robots' training: out-of-fold blocks, the imitation warm start, and
+PPO settings that leave the pinned robots' keys as they were."""
+
+import numpy as np
+import pytest
+
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.policies.ego_grid import EgoGridNetwork
+from crowdnav.policies.forecast_grid import FORECAST_CHANNELS
+from crowdnav.policies.grid_cadrl import PPOSettings
+from crowdnav.predictors import ConstantVelocity
+from crowdnav.predictors.precomputed import precompute, steps_for
+from crowdnav.sim import EpisodeSet, Scene, Simulator
+from crowdnav.training import ppo, screen
+from crowdnav.training.forecasts import outside_block
+from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
+
+
+@pytest.fixture(scope="module")
+def scene(grand_central):
+    return Scene(grand_central)
+
+
+def test_out_of_fold_forests_never_see_their_block(grand_central):
+    lo, hi = 1000, 2000
+    kept = grand_central.subset(np.flatnonzero(outside_block(grand_central, lo, hi)))
+    steps = kept.step
+    assert len(kept) > 0 and not ((steps >= lo) & (steps < hi)).any()
+    # Everyone who never enters the block is kept.
+    inside = (grand_central.step >= lo) & (grand_central.step < hi)
+    touching = np.unique(grand_central.row_trajectory[inside])
+    assert len(kept) == len(grand_central) - len(touching)
+
+
+def test_demonstrations_are_the_planners_moves_and_cloning_learns_them(scene):
+    pool = EpisodeSet.generate(scene, 20, seed=2, window=(3000, 3300))
+    settings = PPOSettings(step_cap=40)
+    table = precompute(ConstantVelocity(), scene, steps_for(pool, scene, 40))
+    cloning = Cloning(n_steps=1200, n_envs=4, epochs=3, batch_size=64, lr=3e-3)
+    windows, moves = demonstrations(scene, pool, table, settings, cloning, FORECAST_CHANNELS)
+    assert windows.shape == (1200, FORECAST_CHANNELS, 11, 11) and len(moves) == 1200
+    # The first moves of the first robot are D* Lite's own on its episode.
+    from crowdnav.policies.ego_vec import EgoVecEnv  # the episode it drew, as the env draws
+
+    env = EgoVecEnv(scene, pool, 4, 40, None, settings.progress_term(), forecasts=table,
+                    planners=lambda: DStarLitePolicy(table), seed=0)
+    env.reset()
+    episode = pool[int(env.episode_index[0])]
+    planner = DStarLitePolicy(table)
+    sim = Simulator(scene, episode, scene.walkable, 40)
+    planner.reset(scene, episode, scene.walkable)
+    for k in range(5):
+        action = planner.act(sim.state())
+        assert moves[4 * k] == action
+        sim.step(action)
+    network = EgoGridNetwork(channels=FORECAST_CHANNELS)
+    log = behaviour_clone(network, windows, moves, cloning)
+    assert log[-1]["loss"] < log[0]["loss"] and log[-1]["agreement"] > 0.8
+
+
+def test_new_settings_leave_the_pinned_keys_alone():
+    # Fields added for the forecast robots are recorded only away from their defaults.
+    assert "lr_decay_steps" not in PPOSettings().metadata()
+    config = ppo.default_config("ego-grid")
+    assert not {"max_steps", "label", "warm_start"} & set(config.key())
+    assert "lr_decay_steps" not in config.key()["ppo"]
+    field = screen.config("residual-rf", max_steps=1000)
+    assert field.ppo.metadata()["lr_decay_steps"] == 1000
+    assert field.name == "residual_rf_screen_seed0"
+
+
+def test_learning_rate_falls_linearly_to_its_floor():
+    settings = PPOSettings(lr=3e-4, lr_final=3e-5, lr_decay_steps=1000)
+    assert settings.learning_rate(0) == pytest.approx(3e-4)
+    assert settings.learning_rate(500) == pytest.approx(1.65e-4)
+    assert settings.learning_rate(5000) == pytest.approx(3e-5)
+    assert PPOSettings(lr=1e-4).learning_rate(10**6) == 1e-4
+
+
+def test_warm_start_needs_a_forecast_robot():
+    with pytest.raises(ValueError, match="warm start"):
+        ppo.PPOTraining(robot="ego-grid", warm_start="bc")
+    with pytest.raises(ValueError, match="warm_start"):
+        ppo.PPOTraining(robot="residual-cv", warm_start="dagger")
