@@ -18,6 +18,7 @@ from crowdnav.policies.forecast_grid import (
 )
 from crowdnav.predictors import ConstantVelocity, RandomForest
 from crowdnav.sim import EpisodeSet, Scene
+from crowdnav.training.forecasts import load_robot
 
 
 @pytest.fixture(scope="module")
@@ -103,14 +104,16 @@ def test_weights_round_trip(tmp_path, cls, scene, episodes):
     for p in policy.network.policy_head.parameters():
         torch.nn.init.normal_(p, std=0.5)
     policy.metadata = {"seed": 3}
-    again = cls.load(policy.save(tmp_path / "robot.pt"))
+    again = load_robot(policy.save(tmp_path / "robot.pt"))
     assert again.metadata["seed"] == 3 and again.predictor.name == "ConstantVelocity"
     assert type(again) is cls
     assert evaluate(again, scene, episodes).equals(evaluate(policy, scene, episodes))
     other = ResidualPolicy if cls is ForecastEgoPolicy else ForecastEgoPolicy
     if other is ResidualPolicy:  # a residual robot is a forecast robot, not the reverse
         with pytest.raises(ValueError, match="not a ResidualPolicy"):
-            ResidualPolicy.load(tmp_path / "robot.pt")
+            ResidualPolicy.load(tmp_path / "robot.pt", ConstantVelocity())
+    with pytest.raises(ValueError, match="say which forecasts"):
+        cls.load(tmp_path / "robot.pt")
     (tmp_path / "bad.pt").write_bytes(b"")
     with pytest.raises(ValueError, match="bad.pt: cannot read"):
         load_policy(tmp_path / "bad.pt")

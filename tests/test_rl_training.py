@@ -82,3 +82,21 @@ def test_warm_start_needs_a_forecast_robot():
         ppo.PPOTraining(robot="ego-grid", warm_start="bc")
     with pytest.raises(ValueError, match="warm_start"):
         ppo.PPOTraining(robot="residual-cv", warm_start="dagger")
+
+
+def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
+    from crowdnav.frontier import planner_points
+    from crowdnav.plotting import style
+    from crowdnav.plotting.training import frontier
+
+    episodes = EpisodeSet.generate(scene, 8, seed=5, window=(4000, 4300))
+    points = planner_points(scene, episodes, {"none": None, "ConstantVelocity":
+                                              ConstantVelocity()}, horizons=(1, 3, 5))
+    assert list(points["predictor"]) == ["none", "ConstantVelocity", "ConstantVelocity",
+                                         "ConstantVelocity"]
+    assert list(points["horizon"].fillna(0)) == [0, 1, 3, 5]
+    # Ignoring pedestrians never waits: its delay is the lowest.
+    assert points["delay (%)"].iloc[0] == points["delay (%)"].min() == 0
+    fig, ax = style.subplots()
+    frontier(ax, points)
+    assert len(ax.lines) == 2

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-__all__ = ["cnn_learning_curves", "seed_learning_curves"]
+__all__ = ["cnn_learning_curves", "frontier", "seed_learning_curves"]
 
 
 def cnn_learning_curves(ax, histories: dict, kept: dict | None = None):
@@ -64,3 +64,23 @@ def seed_learning_curves(axes, logs: dict, paper_budget: int | None = None,
         ax.set(xlabel="training episodes", ylabel=f"{stat} (validation)")
     axes[0].plot([], [], "x", color="k", label="where a seed stopped")
     axes[0].legend(fontsize=7)
+
+
+def frontier(ax, planner: pd.DataFrame, robots: pd.DataFrame | None = None):
+    """MRP against delay: D* Lite's points joined per predictor (horizons 1..5,
+    labelled), and the RL robots' points (one marker per design, every seed and
+    collision weight) beside them (:mod:`crowdnav.frontier`)."""
+    for name, rows in planner.groupby("predictor", sort=False):
+        rows = rows.sort_values("delay (%)")
+        ax.plot(rows["delay (%)"], rows["MRP"], marker="o", label=f"D* Lite + {name}")
+        for _, row in rows.iterrows():
+            if row["horizon"] == row["horizon"]:  # not NaN: a horizon to label
+                ax.annotate(f"{int(row['horizon'])}", (row["delay (%)"], row["MRP"]),
+                            textcoords="offset points", xytext=(3, 3), fontsize=7)
+    if robots is not None:
+        for design, rows in robots.groupby("design", sort=False):
+            ax.scatter(rows["delay (%)"], rows["MRP"], marker="x", label=design)
+    ax.set_xlabel("delay (%)")
+    ax.set_ylabel("MRP collisions")
+    ax.legend(fontsize=7)
+    return ax

@@ -47,7 +47,8 @@ from crowdnav.policies.ego_grid import (
 )
 from crowdnav.predictors.base import check_occupancy
 
-__all__ = ["DSTAR_BONUS", "ForecastEgoPolicy", "ResidualPolicy", "Trainee", "load_policy"]
+__all__ = ["DSTAR_BONUS", "POLICIES", "ForecastEgoPolicy", "ResidualPolicy", "load_policy",
+           "predictor_name", "saved_metadata"]
 
 MODEL_FORMAT = 1
 FORECAST_CHANNELS = CHANNELS + N_FUTURE
@@ -88,7 +89,7 @@ class ForecastEgoPolicy(EgoGridPolicy):
 
     @property
     def name(self) -> str:
-        return f"Ego-grid PPO + {_name(self.predictor)}"
+        return f"Ego-grid PPO + {predictor_name(self.predictor)}"
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         super().reset(scene, episode, walkable, rng)
@@ -117,14 +118,12 @@ class ForecastEgoPolicy(EgoGridPolicy):
     def save(self, path) -> Path:
         return cache.save_torch({"metadata": {**self.metadata, "format": MODEL_FORMAT,
                                               "kind": self.kind,
-                                              "predictor": _name(self.predictor)},
+                                              "predictor": predictor_name(self.predictor)},
                                  "state_dict": self.network.state_dict()}, path)
 
     @classmethod
     def load(cls, path, predictor=None):
-        """Weights saved by :meth:`save`, seeing ``predictor`` (by default the
-        test-time forecaster of the predictor they were trained with,
-        :func:`crowdnav.training.forecasts.test_forecaster`)."""
+        """Weights saved by :meth:`save`, seeing ``predictor`` (:func:`load_policy`)."""
         return load_policy(path, predictor, expect=cls)
 
 
@@ -160,7 +159,7 @@ class ResidualPolicy(ForecastEgoPolicy):
 
     @property
     def name(self) -> str:
-        return f"Residual PPO over D* Lite + {_name(self.predictor)}"
+        return f"Residual PPO over D* Lite + {predictor_name(self.predictor)}"
 
     def reset(self, scene, episode, walkable, rng=None) -> None:
         super().reset(scene, episode, walkable, rng)
@@ -180,15 +179,28 @@ class ResidualPolicy(ForecastEgoPolicy):
 POLICIES = {cls.kind: cls for cls in (ForecastEgoPolicy, ResidualPolicy)}
 
 
-def _name(predictor) -> str:
+def predictor_name(predictor) -> str:
+    """The name of the predictor a robot sees, as its own name shows it."""
     name = getattr(predictor, "name", type(predictor).__name__)
     # A table of forecasts shows the name of the predictor it holds; the
     # training tables say "(out of fold)", which is not another predictor.
     return name.replace(" (out of fold)", "")
 
 
+def saved_metadata(path) -> dict:
+    """The metadata of weights saved by ``save`` (which predictor they saw)."""
+    try:
+        saved = torch.load(path, weights_only=False)
+    except Exception as err:  # noqa: BLE001 - any unreadable file, named
+        raise ValueError(f"{path}: cannot read forecast-robot weights "
+                         f"({err.__class__.__name__}: {err})") from None
+    return saved.get("metadata", {}) if isinstance(saved, dict) else {}
+
+
 def load_policy(path, predictor=None, expect=None):
-    """A :class:`ForecastEgoPolicy` or :class:`ResidualPolicy` saved by ``save``.
+    """A :class:`ForecastEgoPolicy` or :class:`ResidualPolicy` saved by ``save``,
+    seeing ``predictor`` (:func:`crowdnav.training.forecasts.load_robot` gives
+    it the test-time forecaster of the predictor it was trained with).
 
     Raises
     ------
@@ -207,85 +219,12 @@ def load_policy(path, predictor=None, expect=None):
     if expect is not None and not issubclass(cls, expect):
         raise ValueError(f"{path}: holds a {cls.__name__}, not a {expect.__name__}")
     if predictor is None:
-        from crowdnav.training.forecasts import test_forecaster  # fits or loads a forest
-
-        predictor = test_forecaster(meta["predictor"])
+        raise ValueError(f"{path}: say which forecasts the robot sees (it was trained "
+                         f"with {meta.get('predictor')!r}; crowdnav.training.forecasts."
+                         "load_robot loads it with that predictor)")
     network = EgoGridNetwork(channels=cls.channels, prior=cls.prior)
     network.load_state_dict(saved["state_dict"])
     policy = cls(predictor, network)
     policy.metadata = meta
     return policy
 
-
-class Trainee:
-    """The trainer's interface (:class:`crowdnav.training.ppo.Robot`) for one of
-    these robots, bound to its forecasts: ``training`` in the environments
-    (out of fold), ``test`` in the greedy policies that are validated and saved.
-
-    Parameters
-    ----------
-    kind : str
-        ``"ego-forecast"`` or ``"residual"``.
-    training, test : crowdnav.predictors.base.Forecaster
-    """
-
-    def __init__(self, kind: str, training, test, horizon: int = 5):
-        if kind not in POLICIES:
-            raise ValueError(f"kind must be one of {sorted(POLICIES)}, got {kind!r}")
-        self.POLICY = POLICIES[kind]
-        self.training, self.test, self.horizon = training, test, int(horizon)
-
-    def _network(self) -> EgoGridNetwork:
-        return EgoGridNetwork(channels=self.POLICY.channels, prior=self.POLICY.prior)
-
-    def make_ppo(self, scene, episodes, checkpoint_prefix, settings, seed: int):
-        """PPO over ``settings.n_envs`` robots stepped together
-        (:class:`~crowdnav.policies.ego_vec.EgoVecEnv`, the transitions of
-        :class:`~crowdnav.policies.ego_grid.EgoGridEnv` with this robot's
-        policy observing), seeing the training forecasts; each residual robot
-        has its own planner.  ``checkpoint_prefix`` is unused (the robot
-        starts from its prior)."""
-        from crowdnav.policies import ego_grid, sb3
-        from crowdnav.policies.ego_vec import EgoVecEnv
-
-        planners = None
-        if self.POLICY is ResidualPolicy:
-            def planners():
-                return DStarLitePolicy(self.training, self.horizon)
-
-        vec = EgoVecEnv(scene, episodes, settings.n_envs, settings.step_cap,
-                        dict(settings.reward), settings.progress_term(),
-                        forecasts=self.training, planners=planners, seed=seed)
-        return sb3.make_model(ego_grid._sb3_policy_class(self.POLICY.channels, self.POLICY.prior),
-                              vec, settings, seed)
-
-    def imitate(self, scene, pool, settings, model, cloning) -> list[dict]:
-        """Warm-start ``model`` by behaviour cloning of D* Lite on the training
-        forecasts (:mod:`crowdnav.training.imitation`); returns the cloning log."""
-        from crowdnav.policies.ego_grid import network_into_sb3
-        from crowdnav.training.imitation import behaviour_clone, demonstrations
-
-        windows, moves = demonstrations(scene, pool, self.training, settings, cloning,
-                                        self.POLICY.channels, self.horizon)
-        network = self._network()
-        torch.manual_seed(cloning.seed)
-        log = behaviour_clone(network, windows, moves, cloning)
-        network_into_sb3(network, model)
-        return log
-
-    def greedy_from_sb3(self, model):
-        from crowdnav.policies.ego_grid import network_from_sb3
-
-        return self.POLICY(self.test, network_from_sb3(model, self._network()))
-
-    def policy_from_state(self, state_dict):
-        network = self._network()
-        network.load_state_dict(state_dict)
-        return self.POLICY(self.test, network)
-
-    def model_metadata(self) -> dict:
-        meta = {"format": MODEL_FORMAT, "kind": self.POLICY.kind, "window radius": RADIUS,
-                "channels": self.POLICY.channels, "predictor": _name(self.test)}
-        if self.POLICY is ResidualPolicy:
-            meta["dstar bonus"] = DSTAR_BONUS
-        return meta

@@ -30,12 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdnav import cache, data, features, forests, splits
+from crowdnav.policies.forecast_grid import load_policy, saved_metadata
 from crowdnav.predictors import ConstantVelocity, RandomForest
 from crowdnav.predictors.precomputed import Precomputed, precompute
 from crowdnav.training.manifest import text_digest
 
-__all__ = ["FORECASTS", "N_BLOCKS", "Forecast", "out_of_fold_table", "outside_block",
-           "test_forecaster", "training_table"]
+__all__ = ["FORECASTS", "N_BLOCKS", "Forecast", "load_robot", "out_of_fold_table",
+           "outside_block", "test_forecaster", "training_table"]
 
 N_BLOCKS = 3
 """Time blocks of the training window for the out-of-fold forests."""
@@ -172,3 +173,9 @@ def _forecast(name: str) -> Forecast:
     if name not in FORECASTS:
         raise ValueError(f"forecast must be one of {sorted(FORECASTS)}, got {name!r}")
     return FORECASTS[name]
+
+
+def load_robot(path, data_home=None):
+    """A forecast robot's saved weights, seeing the test-time forecaster of the
+    predictor it was trained with (:func:`test_forecaster`)."""
+    return load_policy(path, test_forecaster(saved_metadata(path)["predictor"], data_home))

@@ -66,20 +66,13 @@ class Robot:
         return importlib.import_module(self.module)
 
     def trainee(self, scene, pool, validation, step_cap: int, data_home=None):
-        """The trainer's interface: the module itself, or for a forecast robot a
-        :class:`~crowdnav.policies.forecast_grid.Trainee` seeing out-of-fold
-        forecasts of the pool's steps in training and the test-time predictor's
-        (tabled once over the validation episodes) in its greedy policies."""
+        """The trainer's interface: the module itself, or for a forecast robot its
+        :func:`~crowdnav.training.forecast_robots.trainee`, bound to out-of-fold
+        forecasts of the pool's steps in training and to the test-time predictor's
+        in its greedy policies."""
         if self.forecast is None:
             return self.code
-        from crowdnav.predictors.precomputed import episode_steps, precompute, steps_for
-        from crowdnav.training import forecasts
-
-        training = forecasts.training_table(self.forecast, scene,
-                                            steps_for(pool, scene, step_cap), data_home)
-        test = precompute(forecasts.test_forecaster(self.forecast, data_home), scene,
-                          episode_steps(validation, scene, step_cap))
-        return self.code.Trainee(self.kind, training, test)
+        return self.code.trainee(self, scene, pool, validation, step_cap, data_home)
 
 
 ROBOTS = {
@@ -90,7 +83,7 @@ ROBOTS = {
 cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
 
 FORECAST_ROBOTS = {
-    name: Robot(name, "crowdnav.policies.forecast_grid", kind, forecast)
+    name: Robot(name, "crowdnav.training.forecast_robots", kind, forecast)
     for name, kind, forecast in (
         ("ego-forecast-cv", "ego-forecast", "ConstantVelocity"),
         ("ego-forecast-rf", "ego-forecast", "RandomForest"),
@@ -324,13 +317,10 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     try:
         if not state["rows"] and config.warm_start == "bc":
             # What each stage gives on validation: the untrained prior, then the clone.
-            from crowdnav.training.imitation import Cloning
-
             prior = _validation_row(greedy(), scene, validation, step_cap)
-            cloning = Cloning(seed=config.seed)
-            log = robot.imitate(scene, pool, config.ppo, model, cloning)
+            cloning, log = robot.imitate(scene, pool, config.ppo, model, config.seed)
             state["warm_start"] = {"method": "behaviour cloning of D* Lite on the training "
-                                   "forecasts", "settings": dataclasses.asdict(cloning),
+                                   "forecasts", "settings": cloning,
                                    "log": log, "prior validation": prior,
                                    "processor seconds": time.process_time() - cpu0}
         if not state["rows"]:

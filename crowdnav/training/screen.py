@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 from dataclasses import dataclass
 
+from crowdnav.frontier import COLLISION_WEIGHTS
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.training import ppo
 
@@ -40,6 +41,8 @@ class Design:
     name: str
     robot: str
     warm_start: str | None = None
+    caused: float | None = None
+    """The caused-collision weight of the reward (None: the default, -0.5)."""
     ppo: PPOSettings = FIELD_PPO
 
 
@@ -50,9 +53,12 @@ DESIGNS = {d.name: d for d in (
     Design("residual-rf", "residual-rf"),
     Design("ego-forecast-rf-bc", "ego-forecast-rf", warm_start="bc"),
     Design("ego-forecast-cv-bc", "ego-forecast-cv", warm_start="bc"),
+    *(Design(f"residual-rf-caused{abs(w):g}", "residual-rf", caused=w)
+      for w in COLLISION_WEIGHTS if w != -0.5),
 )}
 """The designs screened: the forecast robots from their priors, and from a
-behaviour-cloned warm start (:mod:`crowdnav.training.imitation`)."""
+behaviour-cloned warm start (:mod:`crowdnav.training.imitation`); and the
+frontier's collision weights (:data:`crowdnav.frontier.COLLISION_WEIGHTS`)."""
 
 
 def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
@@ -60,11 +66,14 @@ def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
     """The training of one screened design."""
     d = DESIGNS[design]
     settings = dataclasses.replace(d.ppo, lr_decay_steps=max_steps)
+    if d.caused is not None:
+        settings = settings.with_reward(caused=d.caused)
     return ppo.PPOTraining(**{
         "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
         "min_episodes": 10**9, "max_episodes": 10**9, "paper_budget": None,
         "max_steps": int(max_steps), "warm_start": d.warm_start,
-        "label": "screen" + ("-bc" if d.warm_start else ""), **overrides})
+        "label": "screen" + ("_bc" if d.warm_start else "")
+                 + ("" if d.caused is None else f"_caused{abs(d.caused):g}"), **overrides})
 
 
 def main(argv=None) -> None:
