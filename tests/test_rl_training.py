@@ -1,18 +1,26 @@
 """The forecast robots' training: out-of-fold blocks, the imitation warm start, and
 PPO settings that leave the pinned robots' keys as they were."""
 
+import dataclasses
+import functools
+
 import numpy as np
+import pandas as pd
 import pytest
 
+from crowdnav.frontier import planner_points
+from crowdnav.plotting import style
+from crowdnav.plotting.training import frontier
 from crowdnav.policies import DStarLitePolicy
 from crowdnav.policies.ego_grid import EgoGridNetwork
+from crowdnav.policies.ego_vec import EgoVecEnv
 from crowdnav.policies.forecast_grid import FORECAST_CHANNELS
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import ConstantVelocity
 from crowdnav.predictors.precomputed import precompute, steps_for
 from crowdnav.sim import EpisodeSet, Scene, Simulator
-from crowdnav.training import ppo, screen
-from crowdnav.training.forecasts import outside_block
+from crowdnav.training import forecast_robots, ppo, screen
+from crowdnav.training.forecasts import load_robot, outside_block
 from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
 
 
@@ -39,9 +47,7 @@ def test_demonstrations_are_the_planners_moves_and_cloning_learns_them(scene):
     cloning = Cloning(n_steps=1200, n_envs=4, epochs=3, batch_size=64, lr=3e-3)
     windows, moves = demonstrations(scene, pool, table, settings, cloning, FORECAST_CHANNELS)
     assert windows.shape == (1200, FORECAST_CHANNELS, 11, 11) and len(moves) == 1200
-    # The first moves of the first robot are D* Lite's own on its episode.
-    from crowdnav.policies.ego_vec import EgoVecEnv  # the episode it drew, as the env draws
-
+    # The first moves of the first robot are D* Lite's own on the episode it drew.
     env = EgoVecEnv(scene, pool, 4, 40, None, settings.progress_term(), forecasts=table,
                     planners=lambda: DStarLitePolicy(table), seed=0)
     env.reset()
@@ -85,10 +91,6 @@ def test_warm_start_needs_a_forecast_robot():
 
 
 def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
-    from crowdnav.frontier import planner_points
-    from crowdnav.plotting import style
-    from crowdnav.plotting.training import frontier
-
     episodes = EpisodeSet.generate(scene, 8, seed=5, window=(4000, 4300))
     points = planner_points(scene, episodes, {"none": None, "ConstantVelocity":
                                               ConstantVelocity()}, horizons=(1, 3, 5))
@@ -100,3 +102,28 @@ def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
     fig, ax = style.subplots()
     frontier(ax, points)
     assert len(ax.lines) == 2
+
+
+def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tmp_path,
+                                                              monkeypatch):
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache"))
+    # A clone of a few hundred expert steps: the run, not the clone, is what is tested.
+    monkeypatch.setattr(forecast_robots, "Cloning",
+                        functools.partial(forecast_robots.Cloning, n_steps=256, epochs=1))
+    settings = dataclasses.replace(screen.FIELD_PPO, n_envs=2, n_steps=64, batch_size=64,
+                                   n_epochs=1)
+    config = dataclasses.replace(screen.config("ego-forecast-cv-bc", max_steps=256),
+                                 ppo=dataclasses.replace(settings, lr_decay_steps=256),
+                                 n_validation=3, validate_every=4)
+    items = ppo.train_seed(config, real_data_home, tmp_path / "models", progress=False,
+                           command="python -m crowdnav.training.screen ego-forecast-cv-bc")
+    (name, item), = items.items()
+    assert name == "ego_forecast_cv_screen_bc_seed0"
+    assert item["stopped"]["reason"] == "step cap" and not item["stopped"]["converged"]
+    assert item["command"].startswith("python -m crowdnav.training.screen")
+    assert item["warm_start"]["log"][0]["epoch"] == 1
+    assert set(item["warm_start"]["prior validation"]) >= {"MRP", "delay (%)"}
+    log = pd.read_csv(tmp_path / "models" / item["log"])
+    assert log["timesteps"].iloc[-1] >= 256
+    policy = load_robot(tmp_path / "models" / item["file"], real_data_home)
+    assert policy.predictor.name == "ConstantVelocity"
