@@ -19,7 +19,7 @@ from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import ConstantVelocity
 from crowdnav.predictors.precomputed import precompute, steps_for
 from crowdnav.sim import EpisodeSet, Scene, Simulator
-from crowdnav.training import forecast_robots, ppo, screen
+from crowdnav.training import forecast_robots, manifest, ppo, screen
 from crowdnav.training.forecasts import load_robot, outside_block
 from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
 
@@ -127,3 +127,23 @@ def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tm
     assert log["timesteps"].iloc[-1] >= 256
     policy = load_robot(tmp_path / "models" / item["file"], real_data_home)
     assert policy.predictor.name == "ConstantVelocity"
+
+
+FORECAST_ENTRIES = sorted(n for n, e in manifest.read_manifest().items()
+                          if e["kind"] in ppo.FORECAST_ROBOTS)
+
+
+@pytest.mark.parametrize("name", FORECAST_ENTRIES)
+def test_committed_forecast_robot_drives_as_recorded(name, scene, real_data_home):
+    # As tests/test_models.py checks the pinned robots: a few validation episodes and
+    # the first logits, with the robot seeing its test-time predictor.
+    item = manifest.read_manifest()[name]
+    config = ppo.PPOTraining(robot=item["kind"], n_validation=item["settings"]["n_validation"],
+                             validation_seed=item["settings"]["validation_seed"])
+    sample = ppo.validation_episodes(scene, config, real_data_home, n=item["check"]["episodes"])
+    policy = load_robot(manifest.verify_file(name), real_data_home)
+    check = ppo.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
+    np.testing.assert_allclose(check["first_logits"], item["check"]["first_logits"],
+                               atol=item["check"]["logits_atol"])
+    assert check["steps"] == item["check"]["steps"]
+    assert check["caused"] == item["check"]["caused"]
