@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from crowdnav.evaluate import evaluate
 from crowdnav.frontier import planner_points
 from crowdnav.plotting import style
 from crowdnav.plotting.training import frontier
@@ -147,3 +148,16 @@ def test_committed_forecast_robot_drives_as_recorded(name, scene, real_data_home
                                atol=item["check"]["logits_atol"])
     assert check["steps"] == item["check"]["steps"]
     assert check["caused"] == item["check"]["caused"]
+
+
+def test_paired_difference_of_a_robot_with_itself_is_zero(scene):
+    from crowdnav.training.held_out import paired_difference
+
+    episodes = EpisodeSet.generate(scene, 10, seed=5, window=(4000, 4300))
+    records = evaluate(DStarLitePolicy(ConstantVelocity()), scene, episodes)
+    blind = evaluate(DStarLitePolicy(None), scene, episodes)
+    same = paired_difference(records, records, n_resamples=200)
+    assert all(v == 0 for v in same.values())
+    other = paired_difference(blind, records, n_resamples=200)
+    # Ignoring pedestrians never waits: it is never slower than planning around them.
+    assert other["delay (%) difference high"] <= 0
