@@ -57,10 +57,11 @@ def compare(name: str, seeds=(0, 1), n: int = 1000, data_home=None,
     scene = experiment.load_scene(data_home)
     path = manifest.verify_file(name, models_dir)
     robot = load_robot(path, data_home)
+    predictor = robot.predictor  # the test-time forecaster; each draw gets its own table
     rows = []
     for seed in seeds:
         episodes = experiment.held_out_episodes(scene, n, seed=seed, data_home=data_home)
-        table = precompute(robot.predictor, scene, steps_for(episodes, scene, DEFAULT_STEP_CAP))
+        table = precompute(predictor, scene, steps_for(episodes, scene, DEFAULT_STEP_CAP))
         robot.predictor = table
         learned = evaluate(robot, scene, episodes, seed=seed)
         planner = evaluate(DStarLitePolicy(table), scene, episodes, seed=seed)
