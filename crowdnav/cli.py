@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import signal
 import sys
 from pathlib import Path
 
-from crowdnav import book, experiment, fetch, models, parallel, reproduce
-from crowdnav.cache import atomic_write, check_writable_file
+from crowdnav import book, cache, experiment, fetch, models, parallel, reproduce
+from crowdnav.cache import atomic_write, check_writable_dir, check_writable_file
 from crowdnav.data import DataError, get_data_home
 from crowdnav.evaluate import evaluate, summarise, summary_line
 from crowdnav.experiment import PREDICTORS
 from crowdnav.parallel import BACKENDS
 from crowdnav.policies import DStarLitePolicy, Policy
+from crowdnav.predictors.base import ExtensionError
 from crowdnav.training import behavior_cnn as cnn_training
 from crowdnav.training import manifest, ppo
 
@@ -43,6 +45,19 @@ def _jobs(text: str) -> int:
     return n
 
 
+def _hours(text: str) -> float:
+    """argparse type of ``--max-hours``: a finite number of hours above 0 (a cap
+    of nan or inf would never stop the training; 0 would stop it before it began)."""
+    try:
+        hours = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of hours, got {text!r}") from None
+    if not math.isfinite(hours) or hours <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of hours above 0, "
+                                         f"got {text!r}")
+    return hours
+
+
 def _whole(text: str) -> int:
     try:
         return int(text)
@@ -61,6 +76,8 @@ def _fetch(args) -> int:
         raise UsageError(f"--data-home {home} is a file, not a folder")
     fetch._resolve(args.names)  # an unknown (misspelt) name is an error, not nothing
     if args.check:
+        if args.force:
+            _note("fetch", "--force is ignored: --check only verifies what is there")
         bad = 0
         for name, problems in fetch.status(args.data_home).items():
             if args.names and name not in args.names:
@@ -76,6 +93,15 @@ def _fetch(args) -> int:
 
 def _train(args) -> int:
     manifest.current_commit()  # the code this command loaded, before the checkout moves on
+    if args.pin and args.out:
+        raise UsageError("--pin copies into models/ what was trained into the model cache; "
+                         "it takes no --out")
+    out = Path(args.out) if args.out else manifest.trained_dir()
+    check_writable_dir(out, "--out")  # now, not after hours of training
+    if args.pin:
+        check_writable_dir(manifest.default_models_dir(), "--pin")
+    if args.resume_anyway:  # seen by the seeds' worker processes too
+        os.environ[cache.RESUME_ANYWAY] = "1"
 
     if args.name == "behavior-cnn":
         given = [f"--{k.replace('_', '-')}" for k in ("seeds", "backend", "scheduler")
@@ -84,32 +110,49 @@ def _train(args) -> int:
             raise UsageError(f"{', '.join(given) or '--n-jobs'} applies to the RL robots only, "
                              "not to behavior-cnn (its protocols train one after the other)")
         protocols = args.protocol or list(cnn_training.PROTOCOLS)
+        caps = {} if args.max_hours is None else {"max_hours": args.max_hours}
         for protocol in protocols:
-            config = cnn_training.BehaviorCNNTraining(protocol=protocol, seed=args.seed,
-                                                      max_hours=args.max_hours or 2.0)
+            config = cnn_training.BehaviorCNNTraining(
+                protocol=protocol, seed=0 if args.seed is None else args.seed, **caps)
             try:
-                item = cnn_training.train_behavior_cnn(config, args.data_home, args.out,
-                                                       progress=not args.quiet)
+                item = cnn_training.train_behavior_cnn(config, args.data_home, out,
+                                                       progress=not args.quiet,
+                                                       force=args.force)
             except KeyboardInterrupt:
                 print(f"crowdnav train: interrupted; {config.name}'s last finished epoch is "
                       "saved in the model cache: run the same command to resume",
                       file=sys.stderr)
                 return 130
             print(_trained_line(config.name, item))
+            _pinned(args, out, [config.name])
         return 0
+    given = [f"--{k}" for k in ("protocol", "seed") if getattr(args, k) is not None]
+    if given:
+        raise UsageError(f"{', '.join(given)} applies to behavior-cnn only, not to "
+                         f"{args.name} (whose seeds are --seeds)")
     seeds = args.seeds or [0, 1, 2]
     try:
-        items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=args.out,
+        items = ppo.train_seeds(seeds, data_home=args.data_home, out_dir=out,
                                           max_hours=args.max_hours, n_jobs=args.n_jobs,
                                           progress=not args.quiet, robot=args.name,
-                                          backend=args.backend, scheduler=args.scheduler)
+                                          backend=args.backend, scheduler=args.scheduler,
+                                          force=args.force)
     except KeyboardInterrupt:
         print("crowdnav train: interrupted; each seed's last validation is saved in the model "
               "cache: run the same command to resume", file=sys.stderr)
         return 130
     for name, item in items.items():
         print(_trained_line(name, item))
+    _pinned(args, out, list(items))
     return 0
+
+
+def _pinned(args, out: Path, names: list) -> None:
+    """``--pin``: copy the models just trained into the model cache into models/."""
+    if not args.pin:
+        return
+    target = manifest.pin(names, out, force=args.force)
+    print(f"pinned {', '.join(names)} into {target.parent} (commit models/ with git)")
 
 
 def _trained_line(name: str, item: dict) -> str:
@@ -160,8 +203,10 @@ def _evaluate(args) -> int:
             raise UsageError(f"{', '.join(given)} {verb} only to --policy dstar, "
                              f"not to --policy {args.policy}")
     args.predictor = "perfect" if args.predictor is None else args.predictor
+    if args.radius is not None and args.predictor != "baseline":
+        _note("evaluate", "--radius is ignored: only --predictor baseline blocks a radius, "
+              f"not {args.predictor}")
     args.horizon = 5 if args.horizon is None else args.horizon
-    args.radius = 1 if args.radius is None else args.radius
     if not 1 <= args.horizon <= 5:
         raise UsageError(f"--horizon must be 1..5 (steps of prediction), got {args.horizon}")
     if args.n == 0 and args.episodes == "held-out":
@@ -177,6 +222,10 @@ def _evaluate(args) -> int:
         _note("evaluate", "--n is ignored: an episode file is run whole")
     if args.out:  # now, not after the whole evaluation
         check_writable_file(args.out, "--out")
+    if args.trust_model:
+        if not args.model:
+            raise UsageError("--trust-model trusts the file --model names; give --model")
+        cache.trust_file(args.model)  # this process only: a joblib file from elsewhere
     config = parallel.use(args.backend, args.scheduler)
     scene = experiment.load_scene(args.data_home)
     if not args.no_verify:  # the pinned data, checked where it is used
@@ -240,10 +289,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     data_help = "data home (default: $CROWDNAV_DATA, else data/)"
     parser.add_argument("--data-home", help=data_help)
+    trace_help = "on an error, the whole stack, not one line"
+    parser.add_argument("--traceback", action="store_true", help=trace_help)
     # Also after the subcommand (`crowdnav reproduce --data-home X`); SUPPRESS
     # keeps a subcommand that was not given the option from resetting it.
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--data-home", default=argparse.SUPPRESS, help=data_help)
+    common.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS,
+                        help=trace_help)
     sub = parser.add_subparsers(dest="command", required=True)
 
     f = sub.add_parser("fetch", parents=[common], help="download and verify the pinned data sets")
@@ -256,19 +309,27 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=_fetch)
 
     t = sub.add_parser("train", parents=[common],
-                       help="train a learned model to its stopping rule into models/")
+                       help="train a learned model to its stopping rule (into the model "
+                       "cache; --out models/ or --pin to replace the pinned models)")
     t.add_argument("name", choices=["behavior-cnn", "grid-sacadrl", "ego-grid"],
                    help="behavior-cnn (both protocols), grid-sacadrl (the paper's RL robot), "
                    "ego-grid (an RL robot over the occupancy grid, not in the paper)")
     t.add_argument("--protocol", nargs="+", choices=["random split", "time split"],
                    help="behavior-cnn: which protocols (default both)")
-    t.add_argument("--seed", type=int, default=0, help="behavior-cnn: the seed")
+    t.add_argument("--seed", type=int, help="behavior-cnn: the seed (default 0)")
     t.add_argument("--seeds", type=int, nargs="+", help="RL robots: seeds (default 0 1 2)")
     t.add_argument("--n-jobs", type=int, default=1,
                    help="RL robots: seeds trained side by side, one process each")
-    t.add_argument("--max-hours", type=float,
+    t.add_argument("--max-hours", type=_hours,
                    help="the cap, in processor hours per model (default: the training's)")
-    t.add_argument("--out", help="where the weights and MANIFEST go (default: models/)")
+    t.add_argument("--out", help="where the weights, logs and MANIFEST go (default: trained/ "
+                   "in the model cache; give models/ to replace the pinned models)")
+    t.add_argument("--pin", action="store_true", help="then copy the trained models (weights, "
+                   "logs, MANIFEST entries) from the model cache into models/")
+    t.add_argument("--force", action="store_true", help="replace a converged model of the "
+                   "target folder with one that is not converged (refused otherwise)")
+    t.add_argument("--resume-anyway", action="store_true", help="resume a checkpoint written "
+                   "by other crowdnav code (by default training then starts afresh)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_backend(t)
     t.set_defaults(func=_train)
@@ -310,6 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", help="a saved model for --predictor random-forest or "
                    "behavior-cnn, or --policy grid-sacadrl or ego-grid (default: notebook "
                    "03's forest, the pinned models of models/)")
+    e.add_argument("--trust-model", action="store_true", help="load a --model joblib file "
+                   "(a random forest) that neither this machine wrote nor models/MANIFEST "
+                   "lists: loading it runs any code it holds, so only for a file you trust")
     e.add_argument("--episodes", default="held-out",
                    help="'held-out' (generated in the test window), 'authors', or a CSV file")
     e.add_argument("--n", type=_count, default=1000, help="episodes (held-out: generated; "
@@ -355,6 +419,13 @@ def _terminate(signum, frame):
     raise Terminated(signum)
 
 
+def _os_error(err: OSError) -> str:
+    """An operating system's refusal as one line naming the file."""
+    names = [str(n) for n in (err.filename, err.filename2) if n is not None]
+    what = err.strerror or str(err)
+    return f"{' -> '.join(names)}: {what}" if names else what
+
+
 def _interrupt(signum, frame):
     reproduce.stop_kernels()
     raise KeyboardInterrupt
@@ -363,7 +434,8 @@ def _interrupt(signum, frame):
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     previous = {}
-    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt}
+    handlers = {getattr(signal, "SIGTERM", None): _terminate, signal.SIGINT: _interrupt,
+                getattr(signal, "SIGHUP", None): _terminate}  # a closed terminal, as SIGTERM
     for signum, handler in handlers.items():
         if signum is None or signal.getsignal(signum) is signal.SIG_IGN:
             continue  # no SIGTERM here, or a caller (nohup, a shell's &) ignores it
@@ -373,16 +445,22 @@ def main(argv=None) -> int:
             break
     try:
         return args.func(args)
-    except (DataError, ValueError, FileNotFoundError, ConnectionError) as err:
+    except (DataError, ValueError, FileNotFoundError, ConnectionError, ExtensionError) as err:
+        if getattr(args, "traceback", False):
+            raise
         print(f"crowdnav {args.command}: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a full disk, a read-only folder, a loop of links
+        print(f"crowdnav {args.command}: {_os_error(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:
         # asyncio would log the notebook's cancelled cell at exit, a traceback
         # after the line that says what happened.
         logging.getLogger("asyncio").setLevel(logging.CRITICAL)
         if isinstance(err, Terminated):
-            print(f"crowdnav {args.command}: stopped (SIGTERM)", file=sys.stderr)
-            return 128 + signal.SIGTERM
+            signum = signal.Signals(err.args[0] if err.args else signal.SIGTERM)
+            print(f"crowdnav {args.command}: stopped ({signum.name})", file=sys.stderr)
+            return 128 + signum
         print(f"crowdnav {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:

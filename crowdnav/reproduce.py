@@ -28,6 +28,7 @@ from pathlib import Path
 from crowdnav.cache import check_writable_dir, write_text
 from crowdnav.data import checkout_root
 from crowdnav.data import get_data_home as locate_data_home
+from crowdnav.outputs import check_not_source
 
 __all__ = ["NotebookFailed", "discover", "run"]
 
@@ -167,6 +168,9 @@ def run(
     crowdnav.data.DataError
         When a data set in the data home does not verify (``fetch_missing``).
     """
+    from crowdnav.evaluate import SEEDS, check_arguments  # joblib, pandas: not at import
+
+    check_arguments(n_jobs=n_jobs, seed=seed, seed_max=SEEDS[1])  # before any notebook
     root = checkout_root()
     build = root / "build" / ("smoke" if smoke else "")
     # The HTML goes beside the executed notebooks when they go elsewhere, so a
@@ -184,10 +188,12 @@ def run(
         build = output_dir  # and the background jobs' logs likewise
     home = locate_data_home(data_home)
     todo = discover(Path(notebooks) if notebooks else None, only)
-    # Before any work: an unwritable folder would otherwise fail after a notebook ran.
+    # Before any work: an unwritable folder would otherwise fail after a notebook ran,
+    # and one among the sources would take executed copies over the notebooks.
     for folder, option in ((output_dir, "--output"), (figures, "--figures"),
                            (html_dir, "--html")):
         check_writable_dir(folder, option)
+        check_not_source(folder, option, sources=[todo[0].parent])
     if extra:
         from crowdnav.experiment import extension_class
 
@@ -259,23 +265,17 @@ def run(
 
 
 def _check_pinned(todo) -> None:
-    """Fail before any notebook when a pinned model the run needs is missing or changed."""
+    """Fail before any notebook when a file of the pinned set is missing or changed: every
+    weights file and log the MANIFEST lists (:func:`crowdnav.training.manifest.verify_all`)."""
     from crowdnav.training import manifest
 
-    needs = {"03": ["behavior_cnn_random_split", "behavior_cnn_time_split"],
-             "05": ["behavior_cnn_time_split"]}
-    for notebook in todo:
-        for name in needs.get(notebook.name[:2], []):
-            manifest.verify_file(name)
     if any(p.name[:2] in ("04", "05") for p in todo):
         entries = manifest.read_manifest()
-        grids = [n for n, e in entries.items() if e.get("kind") == "grid-sacadrl"]
-        if not grids:
+        if not any(e.get("kind") == "grid-sacadrl" for e in entries.values()):
             raise manifest.ModelFileError("models/MANIFEST lists no Grid-SA-CADRL: train it "
                                           "with `crowdnav train grid-sacadrl` or run "
                                           "`crowdnav reproduce --retrain`")
-        for name in grids:
-            manifest.verify_file(name)
+    manifest.verify_all()
 
 
 def _start_training(seed: int, smoke: bool, log_file: Path, log):
@@ -352,6 +352,9 @@ import signal, sys
 # SIGTERM as an exit, so that the job's finally blocks remove its unfinished
 # temporary files (the saves are atomic: no finished-looking file is left).
 signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+# The job and its workers end with the run, even one killed outright (SIGKILL).
+from crowdnav.parallel import die_with_parent
+die_with_parent({parent}, group=True)
 """
 
 _LOWER_PRIORITY = """\
@@ -380,7 +383,7 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
         code = _LOWER_PRIORITY.format(n=int(niceness)) + code
-    code = _EXIT_ON_SIGTERM + code
+    code = _EXIT_ON_SIGTERM.format(parent=os.getpid()) + code
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                start_new_session=True)

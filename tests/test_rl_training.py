@@ -23,6 +23,7 @@ from crowdnav.sim import EpisodeSet, Scene, Simulator
 from crowdnav.training import forecast_robots, manifest, ppo, screen
 from crowdnav.training.forecasts import load_robot, outside_block
 from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
+from crowdnav.training.validation import DenseValidation
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +72,14 @@ def test_new_settings_leave_the_pinned_keys_alone():
     config = ppo.default_config("ego-grid")
     assert not {"max_steps", "label", "warm_start"} & set(config.key())
     assert "lr_decay_steps" not in config.key()["ppo"]
+    # The shaping's form changed the reward of every robot trained since: it is
+    # always in the key, so no new run resumes a checkpoint of the old form.
+    assert "shaping_form" not in PPOSettings._SINCE
+    assert config.key()["ppo"]["shaping_form"] == "potential"
     field = screen.config("residual-rf", max_steps=1000)
     assert field.ppo.metadata()["lr_decay_steps"] == 1000
+    # A screening run is stopped by its step cap, never by the stopping rule.
+    assert field.stopping.min_steps > field.max_steps
     assert field.name == "residual_rf_screen_seed0"
 
 
@@ -115,7 +122,8 @@ def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tm
                                    n_epochs=1)
     config = dataclasses.replace(screen.config("ego-forecast-cv-bc", max_steps=256),
                                  ppo=dataclasses.replace(settings, lr_decay_steps=256),
-                                 n_validation=3, validate_every=4)
+                                 n_validation=3, validate_every=4,
+                                 dense=DenseValidation(n=4))
     items = ppo.train_seed(config, real_data_home, tmp_path / "models", progress=False,
                            command="python -m crowdnav.training.screen ego-forecast-cv-bc")
     (name, item), = items.items()

@@ -31,7 +31,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from crowdnav import cache, grid
 from crowdnav.features import N_FUTURE
@@ -190,7 +189,7 @@ def predictor_name(predictor) -> str:
 def saved_metadata(path) -> dict:
     """The metadata of weights saved by ``save`` (which predictor they saw)."""
     try:
-        saved = torch.load(path, weights_only=False)
+        saved = cache.load_torch(path)
     except Exception as err:  # noqa: BLE001 - any unreadable file, named
         raise ValueError(f"{path}: cannot read forecast-robot weights "
                          f"({err.__class__.__name__}: {err})") from None
@@ -208,7 +207,7 @@ def load_policy(path, predictor=None, expect=None):
         Naming ``path`` when it is not such weights (or not of ``expect``'s kind).
     """
     try:
-        saved = torch.load(path, weights_only=False)
+        saved = cache.load_torch(path)
     except Exception as err:  # noqa: BLE001 - any unreadable file, named
         raise ValueError(f"{path}: cannot read forecast-robot weights "
                          f"({err.__class__.__name__}: {err})") from None

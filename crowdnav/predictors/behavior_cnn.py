@@ -366,7 +366,7 @@ class BehaviorCNN(Predictor):
                     if state["stale"] >= p["patience"]:
                         state["stopped"] = "patience"
                 if checkpoint is not None:
-                    cache.save_torch({
+                    cache.save_checkpoint({
                         **key, **state, "network": self.network.state_dict(),
                         "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
                         "scheduler": None if scheduler is None else scheduler.state_dict(),

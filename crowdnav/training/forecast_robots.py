@@ -5,8 +5,10 @@
 ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``;
 for these robots they depend on which forecasts the robot sees, so
 :func:`trainee` binds them: the out-of-fold training forecasts in the
-environments, the test-time predictor (tabled once over the validation
-episodes) in the greedy policies that are validated and saved.  Imported by
+environments, the test-time predictor in the greedy policies that are
+validated (tabled over the dense validation episodes on the dense scene) and
+in those that are saved (tabled over the MANIFEST check's episodes on the
+recording).  Imported by
 name when such a robot is trained (``crowdnav.training.ppo.Robot.code``).
 """
 
@@ -40,14 +42,21 @@ from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
 __all__ = ["Trainee", "trainee"]
 
 
-def trainee(robot, scene, pool, validation, step_cap: int, data_home=None) -> Trainee:
+def trainee(robot, scene, pool, dense_scene, dense, check, step_cap: int,
+            data_home=None) -> Trainee:
     """The :class:`Trainee` of ``robot`` (a :class:`crowdnav.training.ppo.Robot`
-    naming a ``kind`` and a ``forecast``)."""
+    naming a ``kind`` and a ``forecast``).
+
+    The test-time predictor is tabled twice: over the dense validation episodes
+    on ``dense_scene`` (the crowd the greedy policies are validated in,
+    :mod:`crowdnav.training.validation`) and over the ``check`` episodes on
+    ``scene`` (the crowd of the saved model's MANIFEST check)."""
     training = forecasts.training_table(robot.forecast, scene, steps_for(pool, scene, step_cap),
                                         data_home)
-    test = precompute(forecasts.test_forecaster(robot.forecast, data_home), scene,
-                      episode_steps(validation, scene, step_cap))
-    return Trainee(robot.kind, training, test)
+    predictor = forecasts.test_forecaster(robot.forecast, data_home)
+    test = precompute(predictor, dense_scene, episode_steps(dense, dense_scene, step_cap))
+    checked = precompute(predictor, scene, episode_steps(check, scene, step_cap))
+    return Trainee(robot.kind, training, test, checked=checked)
 
 
 class Trainee:
@@ -60,13 +69,17 @@ class Trainee:
     kind : str
         ``"ego-forecast"`` or ``"residual"``.
     training, test : crowdnav.predictors.base.Forecaster
+    checked : crowdnav.predictors.base.Forecaster, optional
+        The test-time forecasts of the crowd the saved policies
+        (:meth:`policy_from_state`) are checked in; default ``test``.
     """
 
-    def __init__(self, kind: str, training, test, horizon: int = 5):
+    def __init__(self, kind: str, training, test, horizon: int = 5, checked=None):
         if kind not in POLICIES:
             raise ValueError(f"kind must be one of {sorted(POLICIES)}, got {kind!r}")
         self.POLICY = POLICIES[kind]
         self.training, self.test, self.horizon = training, test, int(horizon)
+        self.checked = test if checked is None else checked
 
     def _network(self) -> EgoGridNetwork:
         return EgoGridNetwork(channels=self.POLICY.channels, prior=self.POLICY.prior)
@@ -106,9 +119,11 @@ class Trainee:
         return self.POLICY(self.test, network_from_sb3(model, self._network()))
 
     def policy_from_state(self, state_dict):
+        """The policy that is saved: it sees the forecasts of the crowd its
+        MANIFEST check is run in (``checked``)."""
         network = self._network()
         network.load_state_dict(state_dict)
-        return self.POLICY(self.test, network)
+        return self.POLICY(self.checked, network)
 
     def model_metadata(self) -> dict:
         meta = {"format": MODEL_FORMAT, "kind": self.POLICY.kind, "window radius": RADIUS,

@@ -2,23 +2,26 @@
 
 Each seed is an independent job.  Training runs in *segments* of
 ``validate_every`` episodes; after each one the greedy policy is scored on a
-fixed validation set (:data:`PPOTraining.n_validation` episodes of the
-time split's validation window, the same for every seed), and the state --
-the weights, the optimiser, the log -- is saved in the model cache.  Every
+fixed validation set at test-like density (:mod:`crowdnav.training.validation`,
+the same for every seed), and the state -- the weights, the optimiser, the
+log, the stopping rule's memory -- is saved in the model cache.  Every
 segment starts from a seed derived from ``(seed, segment)``, with the
 environments reset, so a run that was interrupted and resumed ends with the
 same weights as one that never was.
 
-The stopping rule (:func:`converged`): from ``min_episodes`` on, stop when the
-last quarter of training moved neither validation MRP nor delay by as much
-as the half-width of their 95% bootstrap intervals on the validation set.
-The caps (``max_episodes``, ``max_hours`` of processor time) stop a run that
-never settles; it is then reported as not converged.
+The stopping rule (:mod:`crowdnav.training.stopping`): a paired, per-episode
+comparison of the current checkpoint with the best one a quarter of training
+ago, on caused collisions and on delay; from 2 M environment steps on, stop
+when the 95% upper bounds of further improvement are below 3%.  The best
+checkpoint is the one kept.  The caps (``max_episodes``, ``max_hours`` of
+processor time) stop a run that never settles; it is then reported as not
+converged, with the rule's last verdict (still falling, or not shown flat).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -37,9 +40,11 @@ from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.sim import EpisodeSet, Simulator, load_scene
 from crowdnav.splits import time_split
 from crowdnav.training import manifest
+from crowdnav.training.stopping import PairedStop, Tracker
+from crowdnav.training.validation import DenseValidation, dense_validation
 
 __all__ = ["ALL_ROBOTS", "FORECAST_ROBOTS", "ROBOTS", "PPOTraining", "check_numbers",
-           "converged", "default_config", "train_seed", "train_seeds", "training_pool",
+           "default_config", "train_seed", "train_seeds", "training_pool",
            "validation_episodes"]
 
 
@@ -65,14 +70,17 @@ class Robot:
 
         return importlib.import_module(self.module)
 
-    def trainee(self, scene, pool, validation, step_cap: int, data_home=None):
+    def trainee(self, scene, pool, dense_scene, dense, check, step_cap: int, data_home=None):
         """The trainer's interface: the module itself, or for a forecast robot its
         :func:`~crowdnav.training.forecast_robots.trainee`, bound to out-of-fold
-        forecasts of the pool's steps in training and to the test-time predictor's
-        in its greedy policies."""
+        forecasts of the pool's steps in training, to the test-time predictor's of
+        the dense validation episodes on ``dense_scene`` in its greedy policies, and
+        to that predictor's of the ``check`` episodes on ``scene`` in the policies
+        it saves (:func:`check_numbers`)."""
         if self.forecast is None:
             return self.code
-        return self.code.trainee(self, scene, pool, validation, step_cap, data_home)
+        return self.code.trainee(self, scene, pool, dense_scene, dense, check, step_cap,
+                                 data_home)
 
 
 ROBOTS = {
@@ -114,10 +122,14 @@ class PPOTraining:
     split's training window, the same for every seed."""
     n_validation: int = 300
     validation_seed: int = 2
-    """The fixed validation set, in the validation window."""
+    """The episodes of the MANIFEST's check, in the validation window."""
     validate_every: int = 1000
-    min_episodes: int = 8000
-    """The stopping rule's step and floor (:func:`converged`)."""
+    """Training episodes between two validations."""
+    dense: DenseValidation = field(default_factory=DenseValidation)
+    """The validation set the stopping rule sees (:mod:`crowdnav.training.validation`)."""
+    stopping: PairedStop = field(default_factory=PairedStop)
+    """The stopping rule (:mod:`crowdnav.training.stopping`); its ``exchange``
+    is read off the reward's weights at training."""
     max_episodes: int = 60000
     max_hours: float = 2.0
     """The caps (processor time): a run stopped by one is reported as not converged."""
@@ -145,8 +157,9 @@ class PPOTraining:
         if self.validate_every < 1 or (self.paper_budget is not None
                                        and self.paper_budget % self.validate_every):
             raise ValueError("validate_every must be positive and divide paper_budget")
-        if self.min_episodes < 2 * self.validate_every:
-            raise ValueError("min_episodes must cover at least two validations")
+        if self.dense.step_cap != self.ppo.step_cap:
+            raise ValueError(f"the dense validation's step cap {self.dense.step_cap} is not "
+                             f"the training's {self.ppo.step_cap}")
 
     @property
     def name(self) -> str:
@@ -167,30 +180,6 @@ class PPOTraining:
         return out
 
 
-def converged(log: pd.DataFrame, min_episodes: int) -> bool:
-    """The stopping rule on a training log (one row per validation).
-
-    At the last row's ``n`` episodes (at least ``min_episodes``): the mean of
-    validation MRP over the rows of the last quarter, ``(0.75 n, n]``, and the
-    mean over the quarter before, ``(0.5 n, 0.75 n]``, differ by less than
-    the half-width of the last row's MRP interval; the same for delay.
-    """
-    if log.empty:
-        return False
-    n = float(log["episodes"].iloc[-1])
-    if n < min_episodes:
-        return False
-    last = log[(log["episodes"] > 0.75 * n) & (log["episodes"] <= n)]
-    before = log[(log["episodes"] > 0.5 * n) & (log["episodes"] <= 0.75 * n)]
-    if last.empty or before.empty:
-        return False
-    row = log.iloc[-1]
-    for stat, half in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
-        if not abs(last[stat].mean() - before[stat].mean()) < row[half]:
-            return False
-    return True
-
-
 def training_pool(scene, config: PPOTraining, data_home=None) -> EpisodeSet:
     """The episodes the environments draw from, in the time split's training window."""
     window = time_split(data_home).window("train")
@@ -208,7 +197,7 @@ def validation_episodes(scene, config: PPOTraining, data_home=None,
                                seed=config.validation_seed, window=window)
 
 
-def _validation_row(policy, scene, validation, step_cap: int) -> dict:
+def _validation_row(policy, scene, validation, step_cap: int) -> tuple[dict, pd.DataFrame]:
     records = evaluate(policy, scene, validation, n_jobs=1, step_cap=step_cap)
     s = summarise(records)
     interval = bootstrap(records, n_resamples=1000, seed=0)
@@ -216,7 +205,7 @@ def _validation_row(policy, scene, validation, step_cap: int) -> dict:
                              "held", "swaps")}
     for stat, name in (("MRP", "MRP half-width"), ("delay (%)", "delay half-width")):
         row[name] = float(interval.loc[stat, "high"] - interval.loc[stat, "low"]) / 2
-    return row
+    return row, records
 
 
 CHECK_EPISODES = 4
@@ -244,8 +233,15 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
-               progress: bool = True, position: int = 0, command: str | None = None) -> dict:
-    """Train (or resume) one seed to the stopping rule; write it to ``out_dir``.
+               progress: bool = True, position: int = 0, force: bool = False,
+               command: str | None = None) -> dict:
+    """Train (or resume) one seed to the stopping rule; write it to ``out_dir``
+    (default :func:`~crowdnav.training.manifest.trained_dir`, in the model cache).
+
+    The weights, log and MANIFEST entries go in as one step
+    (:func:`~crowdnav.training.manifest.install`); a converged model there is
+    replaced by one that is not only with ``force``.  ``command`` is the
+    command the entries record (default the ``crowdnav train`` one).
 
     Returns
     -------
@@ -256,13 +252,20 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     # Heavy and optional: only training needs stable-baselines3.
     from stable_baselines3.common.callbacks import BaseCallback
 
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
     scene = load_scene(data_home)
     commit = manifest.current_commit()  # the code that trains, not the code at the end
     pool = training_pool(scene, config, data_home)
     validation = validation_episodes(scene, config, data_home)
-    robot = ALL_ROBOTS[config.robot].trainee(scene, pool, validation, config.ppo.step_cap,
-                                             data_home)
+    dense_scene, dense, _ = dense_validation(scene, config.dense, data_home)
+    tracker = Tracker(dataclasses.replace(config.stopping,
+                                          exchange=PairedStop.for_reward(
+                                              dict(config.ppo.reward)).exchange))
+    # A forecast robot's greedy policies see the test-time predictor's forecasts
+    # of the crowd they are validated in: the dense scene's.
+    robot = ALL_ROBOTS[config.robot].trainee(scene, pool, dense_scene, dense,
+                                             validation.head(CHECK_EPISODES),
+                                             config.ppo.step_cap, data_home)
     digest = scene.trajectories.digest
     key = {**config.key(), "data": digest}
     checkpoint = (data.models_dir() / "checkpoints"
@@ -275,12 +278,13 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
              "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0,
-             "warm_start": None}
+             "warm_start": None, "rule": tracker.state()}
     if saved is not None:
         model.policy.load_state_dict(saved["policy"])
         model.policy.optimizer.load_state_dict(saved["optimizer"])
         model.num_timesteps = saved["timesteps"]
         state = {k: saved.get(k, v) for k, v in state.items()}
+        tracker.restore(state["rule"])
         state["resumed"] += 1
         if state["stopped"] != "converged":
             state["stopped"] = None
@@ -290,10 +294,20 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     def greedy():
         return robot.greedy_from_sb3(model)
 
+    def validate(row):
+        policy = greedy()
+        scores, records = _validation_row(policy, dense_scene, dense, step_cap)
+        row = {**row, **scores}
+        decision = tracker.update(records, model.num_timesteps, policy.network.state_dict(),
+                                  row)
+        state["rows"].append({**row, **decision.row()})
+        return decision
+
     def save():
         state["cpu_seconds"] = time.process_time() - cpu0
         state["wall_seconds"] = time.perf_counter() - wall0
-        cache.save_torch({"key": key, **state, "timesteps": model.num_timesteps,
+        state["rule"] = tracker.state()
+        cache.save_checkpoint({"key": key, **state, "timesteps": model.num_timesteps,
                           "policy": model.policy.state_dict(),
                           "optimizer": model.policy.optimizer.state_dict()}, checkpoint)
 
@@ -317,16 +331,14 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     try:
         if not state["rows"] and config.warm_start == "bc":
             # What each stage gives on validation: the untrained prior, then the clone.
-            prior = _validation_row(greedy(), scene, validation, step_cap)
+            prior, _ = _validation_row(greedy(), dense_scene, dense, step_cap)
             cloning, log = robot.imitate(scene, pool, config.ppo, model, config.seed)
             state["warm_start"] = {"method": "behaviour cloning of D* Lite on the training "
                                    "forecasts", "settings": cloning,
                                    "log": log, "prior validation": prior,
                                    "processor seconds": time.process_time() - cpu0}
         if not state["rows"]:
-            state["rows"].append({"episodes": 0, "timesteps": 0, "seconds": 0.0,
-                                  "processor seconds": 0.0,
-                                  **_validation_row(greedy(), scene, validation, step_cap)})
+            validate({"episodes": 0, "timesteps": 0, "seconds": 0.0, "processor seconds": 0.0})
             save()
         while state["stopped"] is None:
             if state["episodes"] >= config.max_episodes:
@@ -346,18 +358,17 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
             model.learn(total_timesteps=10**9, callback=segment, reset_num_timesteps=False)
             state["segment"] += 1
             n = max(segment.finished, 1)
-            row = {"episodes": state["episodes"], "timesteps": model.num_timesteps,
-                   "seconds": time.perf_counter() - wall0,
-                   "processor seconds": time.process_time() - cpu0,
-                   "caused per episode": segment.caused / n,
-                   "suffered per episode": segment.suffered / n,
-                   **_validation_row(greedy(), scene, validation, step_cap)}
-            state["rows"].append(row)
+            decision = validate({"episodes": state["episodes"], "timesteps": model.num_timesteps,
+                                 "seconds": time.perf_counter() - wall0,
+                                 "processor seconds": time.process_time() - cpu0,
+                                 "caused per episode": segment.caused / n,
+                                 "suffered per episode": segment.suffered / n})
+            row = state["rows"][-1]
             if (state["snapshot"] is None and config.paper_budget is not None
                     and state["episodes"] >= config.paper_budget):
                 state["snapshot"] = {"episodes": state["episodes"],
                                      "network": greedy().network.state_dict()}
-            if converged(pd.DataFrame(state["rows"]), config.min_episodes):
+            if decision.stop:
                 state["stopped"] = "converged"
             bar.set_postfix(MRP=row["MRP"], delay=f"{row['delay (%)']:.1f}")
             save()
@@ -367,39 +378,64 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     save()
 
     log = pd.DataFrame(state["rows"])
-    log_file = out_dir / f"{config.name}.csv"
-    out_dir.mkdir(parents=True, exist_ok=True)
+    # Written beside each other in a scratch folder, then installed with their
+    # MANIFEST entries as one step (manifest.install).
+    scratch = Path(tempfile.mkdtemp(prefix="crowdnav-train-"))
+    try:
+        return _write_models(config, robot, state, tracker, log, scene, validation, digest,
+                             commit, cache.checkpoint_commits(checkpoint), scratch, out_dir,
+                             force, command)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _write_models(config, robot, state, tracker, log, scene, validation, digest, commit,
+                  commits, scratch: Path, out_dir: Path, force: bool,
+                  command: str | None = None) -> dict:
+    """The final weights and the paper-budget snapshot, their log and their MANIFEST
+    entries, written into ``scratch`` and installed into ``out_dir``."""
+    step_cap = config.ppo.step_cap
+    log_file = scratch / f"{config.name}.csv"
     cache.write_text(log_file, log.to_csv(index=False))
     base = {**robot.model_metadata(), "algorithm": "PPO (stable-baselines3)",
             "seed": config.seed, "settings": {**config.key(), "ppo": config.ppo.metadata()},
             "episodes_seed": config.pool_seed, "validation_seed": config.validation_seed}
-    final = greedy()
+    # The best checkpoint is the one kept, not the last.
+    final = robot.policy_from_state(tracker.best_weights)
+    best, last = tracker.best_row, state["rows"][-1]
     snapshot = (None if state["snapshot"] is None
                 else robot.policy_from_state(state["snapshot"]["network"]))
     items = {}
     settings = {**dataclasses.asdict(config), "ppo": config.ppo.metadata()}
     for name, policy, episodes, stopped in (
-            (config.name, final, state["episodes"], state["stopped"]),
+            (config.name, final, best["episodes"], state["stopped"]),
             (f"{config.name}_{config.paper_budget}", snapshot,
              None if snapshot is None else state["snapshot"]["episodes"], "the paper's budget")):
         if policy is None:
             continue
         policy.metadata = {**base, "n_episodes": episodes, "stopped": stopped}
-        path = policy.save(out_dir / f"{name}.pt")
-        row = log[log["episodes"] == episodes].iloc[-1].to_dict()
+        path = policy.save(scratch / f"{name}.pt")
+        row = best if name == config.name else \
+            log[log["episodes"] == episodes].iloc[-1].to_dict()
+        where = {"episodes": int(episodes), "reason": stopped, "converged": stopped == "converged"}
+        if name == config.name:
+            where.update({"stopped at episodes": int(last["episodes"]),
+                          "stopped at steps": int(last["timesteps"]),
+                          "best at steps": int(best["timesteps"]), "rule": last["rule"]})
         items[name] = manifest.entry(
             path, command=command or f"crowdnav train {config.robot} --seeds {config.seed}",
             seed=config.seed, data_digest=digest, settings=settings,
-            wall_seconds=row["seconds"], processor_seconds=row["processor seconds"],
-            stopped={"episodes": int(episodes), "reason": stopped,
-                     "converged": stopped == "converged"},
+            wall_seconds=(last if name == config.name else row)["seconds"],
+            processor_seconds=(last if name == config.name else row)["processor seconds"],
+            stopped=where,
             validation={k: row[k] for k in ("delay (%)", "MRP", "SP", "SR", "success rate",
                                             "MRP half-width", "delay half-width")},
-            commit=commit, check=check_numbers(policy, scene, validation, step_cap),
-            log=log_file.name,
+            commit=commit, commits=commits,
+            check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
             kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"],
             **({} if state["warm_start"] is None else {"warm_start": state["warm_start"]}))
-        manifest.record(name, items[name], out_dir)
+    files = {p.name: p for p in scratch.iterdir() if p.suffix in (".pt", ".csv")}
+    manifest.install(items, files, out_dir, force=force)
     return items
 
 
@@ -419,7 +455,7 @@ def _train_one(config, data_home, progress, position):
     trained into a scratch folder, returned as its MANIFEST entries and file bytes,
     so the caller writes them into its own ``models/``."""
     with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
-        items = train_seed(config, data_home, scratch, progress, position)
+        items = train_seed(config, data_home, scratch, progress, position, force=True)
         files = {p.name: p.read_bytes() for p in Path(scratch).iterdir()
                  if p.is_file() and not p.name.startswith(".") and p.name != manifest.MANIFEST}
     return items, files
@@ -427,7 +463,7 @@ def _train_one(config, data_home, progress, position):
 
 def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int = 1,
                 progress: bool = True, robot: str = "grid-sacadrl", backend=None,
-                scheduler=None, **settings) -> dict:
+                scheduler=None, force: bool = False, **settings) -> dict:
     """Train several seeds of a robot, ``n_jobs`` side by side.
 
     The seeds are independent jobs: local processes (joblib's loky), or the
@@ -435,23 +471,23 @@ def train_seeds(seeds, data_home=None, out_dir=None, max_hours=None, n_jobs: int
     as for evaluation: :func:`crowdnav.parallel.use`).  Each worker's model
     cache keeps its checkpoints, so the same command resumes there.
     """
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
     caps = {} if max_hours is None else {"max_hours": max_hours}
     configs = [default_config(robot, int(s), **settings, **caps) for s in seeds]
     if n_jobs <= 1 and backend in (None, "loky"):
         items = {}
         for config in configs:
-            items.update(train_seed(config, data_home, out_dir, progress))
+            items.update(train_seed(config, data_home, out_dir, progress, force=force))
         return items
     with parallel.use(backend, scheduler):
         done = joblib.Parallel(n_jobs=int(n_jobs))(
             joblib.delayed(_train_one)(c, data_home, progress, i) for i, c in enumerate(configs))
     items = {}
-    out_dir.mkdir(parents=True, exist_ok=True)
     for entries, files in done:
-        for name, blob in files.items():
-            cache.write_bytes(out_dir / name, blob)
-        for name, item in entries.items():
-            manifest.record(name, item, out_dir)
+        with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
+            for name, blob in files.items():
+                cache.write_bytes(Path(scratch) / name, blob)
+            manifest.install(entries, {n: Path(scratch) / n for n in files}, out_dir,
+                             force=force)
         items.update(entries)
     return items

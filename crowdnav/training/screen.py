@@ -2,10 +2,11 @@
 
 ``python -m crowdnav.training.screen DESIGN [--seed S] [--max-steps N]`` trains
 one design of :data:`DESIGNS` with :func:`crowdnav.training.ppo.train_seed`
-into ``models/`` (weights, log, MANIFEST entry).  The old stopping rule is
-held off (its floor is above any screening run), so every screened design
-sees the same number of environment steps and is stopped by the cap,
-reported as not converged.
+into the model cache, or ``--out DIR`` (weights, log, MANIFEST entry).  The
+stopping rule (:mod:`crowdnav.training.stopping`) is held off (its floor of
+steps is above the cap), so every screened design sees the same number of
+environment steps and is stopped by the cap, reported as not converged; the
+best checkpoint on the dense validation set is the one kept.
 
 The PPO settings are those the field runs (Schulman et al. 2017's defaults as
 stable-baselines3 and CrowdNav++ use them): 16 environments x 256 steps per
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 from crowdnav.frontier import COLLISION_WEIGHTS
 from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.training import ppo
+from crowdnav.training.stopping import PairedStop
 
 __all__ = ["DESIGNS", "FIELD_PPO", "Design", "config", "main"]
 
@@ -70,7 +72,8 @@ def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
         settings = settings.with_reward(caused=d.caused)
     return ppo.PPOTraining(**{
         "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
-        "min_episodes": 10**9, "max_episodes": 10**9, "paper_budget": None,
+        "stopping": PairedStop(min_steps=int(max_steps) + 1), "max_episodes": 10**9,
+        "paper_budget": None,
         "max_steps": int(max_steps), "warm_start": d.warm_start,
         "label": "screen" + ("_bc" if d.warm_start else "")
                  + ("" if d.caused is None else f"_caused{abs(d.caused):g}"), **overrides})
@@ -82,7 +85,8 @@ def main(argv=None) -> None:
     parser.add_argument("design", choices=sorted(DESIGNS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, default=SCREEN_STEPS)
-    parser.add_argument("--out", default=None, help="models folder (default models/)")
+    parser.add_argument("--out", default=None, help="models folder (default: the model cache's, "
+                        "crowdnav.training.manifest.trained_dir)")
     args = parser.parse_args(argv)
     command = (f"python -m crowdnav.training.screen {args.design} --seed {args.seed} "
                f"--max-steps {args.max_steps}")
