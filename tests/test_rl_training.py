@@ -1,0 +1,171 @@
+"""The forecast robots' training: out-of-fold blocks, the imitation warm start, and
+PPO settings that leave the pinned robots' keys as they were."""
+
+import dataclasses
+import functools
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from crowdnav.evaluate import evaluate
+from crowdnav.frontier import planner_points
+from crowdnav.plotting import style
+from crowdnav.plotting.training import frontier
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.policies.ego_grid import EgoGridNetwork
+from crowdnav.policies.ego_vec import EgoVecEnv
+from crowdnav.policies.forecast_grid import FORECAST_CHANNELS
+from crowdnav.policies.grid_cadrl import PPOSettings
+from crowdnav.predictors import ConstantVelocity
+from crowdnav.predictors.precomputed import precompute, steps_for
+from crowdnav.sim import EpisodeSet, Scene, Simulator
+from crowdnav.training import forecast_robots, manifest, ppo, screen
+from crowdnav.training.forecasts import load_robot, outside_block
+from crowdnav.training.imitation import Cloning, behaviour_clone, demonstrations
+from crowdnav.training.validation import DenseValidation
+
+
+@pytest.fixture(scope="module")
+def scene(grand_central):
+    return Scene(grand_central)
+
+
+def test_out_of_fold_forests_never_see_their_block(grand_central):
+    lo, hi = 1000, 2000
+    kept = grand_central.subset(np.flatnonzero(outside_block(grand_central, lo, hi)))
+    steps = kept.step
+    assert len(kept) > 0 and not ((steps >= lo) & (steps < hi)).any()
+    # Everyone who never enters the block is kept.
+    inside = (grand_central.step >= lo) & (grand_central.step < hi)
+    touching = np.unique(grand_central.row_trajectory[inside])
+    assert len(kept) == len(grand_central) - len(touching)
+
+
+def test_demonstrations_are_the_planners_moves_and_cloning_learns_them(scene):
+    pool = EpisodeSet.generate(scene, 20, seed=2, window=(3000, 3300))
+    settings = PPOSettings(step_cap=40)
+    table = precompute(ConstantVelocity(), scene, steps_for(pool, scene, 40))
+    cloning = Cloning(n_steps=1200, n_envs=4, epochs=3, batch_size=64, lr=3e-3)
+    windows, moves = demonstrations(scene, pool, table, settings, cloning, FORECAST_CHANNELS)
+    assert windows.shape == (1200, FORECAST_CHANNELS, 11, 11) and len(moves) == 1200
+    # The first moves of the first robot are D* Lite's own on the episode it drew.
+    env = EgoVecEnv(scene, pool, 4, 40, None, settings.progress_term(), forecasts=table,
+                    planners=lambda: DStarLitePolicy(table), seed=0)
+    env.reset()
+    episode = pool[int(env.episode_index[0])]
+    planner = DStarLitePolicy(table)
+    sim = Simulator(scene, episode, scene.walkable, 40)
+    planner.reset(scene, episode, scene.walkable)
+    for k in range(5):
+        action = planner.act(sim.state())
+        assert moves[4 * k] == action
+        sim.step(action)
+    network = EgoGridNetwork(channels=FORECAST_CHANNELS)
+    log = behaviour_clone(network, windows, moves, cloning)
+    assert log[-1]["loss"] < log[0]["loss"] and log[-1]["agreement"] > 0.8
+
+
+def test_new_settings_leave_the_pinned_keys_alone():
+    # Fields added for the forecast robots are recorded only away from their defaults.
+    assert "lr_decay_steps" not in PPOSettings().metadata()
+    config = ppo.default_config("ego-grid")
+    assert not {"max_steps", "label", "warm_start"} & set(config.key())
+    assert "lr_decay_steps" not in config.key()["ppo"]
+    # The shaping's form changed the reward of every robot trained since: it is
+    # always in the key, so no new run resumes a checkpoint of the old form.
+    assert "shaping_form" not in PPOSettings._SINCE
+    assert config.key()["ppo"]["shaping_form"] == "potential"
+    field = screen.config("residual-rf", max_steps=1000)
+    assert field.ppo.metadata()["lr_decay_steps"] == 1000
+    # A screening run is stopped by its step cap, never by the stopping rule.
+    assert field.stopping.min_steps > field.max_steps
+    assert field.name == "residual_rf_screen_seed0"
+
+
+def test_learning_rate_falls_linearly_to_its_floor():
+    settings = PPOSettings(lr=3e-4, lr_final=3e-5, lr_decay_steps=1000)
+    assert settings.learning_rate(0) == pytest.approx(3e-4)
+    assert settings.learning_rate(500) == pytest.approx(1.65e-4)
+    assert settings.learning_rate(5000) == pytest.approx(3e-5)
+    assert PPOSettings(lr=1e-4).learning_rate(10**6) == 1e-4
+
+
+def test_warm_start_needs_a_forecast_robot():
+    with pytest.raises(ValueError, match="warm start"):
+        ppo.PPOTraining(robot="ego-grid", warm_start="bc")
+    with pytest.raises(ValueError, match="warm_start"):
+        ppo.PPOTraining(robot="residual-cv", warm_start="dagger")
+
+
+def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
+    episodes = EpisodeSet.generate(scene, 8, seed=5, window=(4000, 4300))
+    points = planner_points(scene, episodes, {"none": None, "ConstantVelocity":
+                                              ConstantVelocity()}, horizons=(1, 3, 5))
+    assert list(points["predictor"]) == ["none", "ConstantVelocity", "ConstantVelocity",
+                                         "ConstantVelocity"]
+    assert list(points["horizon"].fillna(0)) == [0, 1, 3, 5]
+    # Ignoring pedestrians never waits: its delay is the lowest.
+    assert points["delay (%)"].iloc[0] == points["delay (%)"].min() == 0
+    fig, ax = style.subplots()
+    frontier(ax, points)
+    assert len(ax.lines) == 2
+
+
+def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tmp_path,
+                                                              monkeypatch):
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache"))
+    # A clone of a few hundred expert steps: the run, not the clone, is what is tested.
+    monkeypatch.setattr(forecast_robots, "Cloning",
+                        functools.partial(forecast_robots.Cloning, n_steps=256, epochs=1))
+    settings = dataclasses.replace(screen.FIELD_PPO, n_envs=2, n_steps=64, batch_size=64,
+                                   n_epochs=1)
+    config = dataclasses.replace(screen.config("ego-forecast-cv-bc", max_steps=256),
+                                 ppo=dataclasses.replace(settings, lr_decay_steps=256),
+                                 n_validation=3, validate_every=4,
+                                 dense=DenseValidation(n=4))
+    items = ppo.train_seed(config, real_data_home, tmp_path / "models", progress=False,
+                           command="python -m crowdnav.training.screen ego-forecast-cv-bc")
+    (name, item), = items.items()
+    assert name == "ego_forecast_cv_screen_bc_seed0"
+    assert item["stopped"]["reason"] == "step cap" and not item["stopped"]["converged"]
+    assert item["command"].startswith("python -m crowdnav.training.screen")
+    assert item["warm_start"]["log"][0]["epoch"] == 1
+    assert set(item["warm_start"]["prior validation"]) >= {"MRP", "delay (%)"}
+    log = pd.read_csv(tmp_path / "models" / item["log"])
+    assert log["timesteps"].iloc[-1] >= 256
+    policy = load_robot(tmp_path / "models" / item["file"], real_data_home)
+    assert policy.predictor.name == "ConstantVelocity"
+
+
+FORECAST_ENTRIES = sorted(n for n, e in manifest.read_manifest().items()
+                          if e["kind"] in ppo.FORECAST_ROBOTS)
+
+
+@pytest.mark.parametrize("name", FORECAST_ENTRIES)
+def test_committed_forecast_robot_drives_as_recorded(name, scene, real_data_home):
+    # As tests/test_models.py checks the pinned robots: a few validation episodes and
+    # the first logits, with the robot seeing its test-time predictor.
+    item = manifest.read_manifest()[name]
+    config = ppo.PPOTraining(robot=item["kind"], n_validation=item["settings"]["n_validation"],
+                             validation_seed=item["settings"]["validation_seed"])
+    sample = ppo.validation_episodes(scene, config, real_data_home, n=item["check"]["episodes"])
+    policy = load_robot(manifest.verify_file(name), real_data_home)
+    check = ppo.check_numbers(policy, scene, sample, item["settings"]["ppo"]["step_cap"])
+    np.testing.assert_allclose(check["first_logits"], item["check"]["first_logits"],
+                               atol=item["check"]["logits_atol"])
+    assert check["steps"] == item["check"]["steps"]
+    assert check["caused"] == item["check"]["caused"]
+
+
+def test_paired_difference_of_a_robot_with_itself_is_zero(scene):
+    from crowdnav.training.held_out import paired_difference
+
+    episodes = EpisodeSet.generate(scene, 10, seed=5, window=(4000, 4300))
+    records = evaluate(DStarLitePolicy(ConstantVelocity()), scene, episodes)
+    blind = evaluate(DStarLitePolicy(None), scene, episodes)
+    same = paired_difference(records, records, n_resamples=200)
+    assert all(v == 0 for v in same.values())
+    other = paired_difference(blind, records, n_resamples=200)
+    # Ignoring pedestrians never waits: it is never slower than planning around them.
+    assert other["delay (%) difference high"] <= 0
