@@ -262,7 +262,7 @@ def _evaluate(policy, scene, episodes, n_jobs, step_cap, seed, progress, backend
     chunks = [c for c in np.array_split(np.arange(n), n_chunks)] if n else []
     tasks = (joblib.delayed(_run_chunk)(policy, scene, episodes, c.tolist(), walkable, step_cap,
                                         [seeds[i] for i in c]) for c in chunks)
-    with _sent_once(backend, scene, episodes):
+    with _sent_once(backend, scene, episodes), parallel.watched(backend):
         pool = joblib.Parallel(n_jobs=n_jobs, backend=backend, return_as="generator")
         results = pool(tasks)
         if progress:

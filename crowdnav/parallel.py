@@ -35,7 +35,8 @@ import warnings
 import joblib
 from joblib.parallel import get_active_backend
 
-__all__ = ["BACKENDS", "IN_PROCESS_BELOW", "die_with_parent", "jobs_for", "map_jobs", "use"]
+__all__ = ["BACKENDS", "IN_PROCESS_BELOW", "die_with_parent", "jobs_for", "map_jobs", "use",
+           "watched"]
 
 BACKENDS = ("loky", "dask")
 
@@ -145,6 +146,15 @@ def _loky():
     """joblib's local processes, each worker watching the process that asked for it."""
     return joblib.parallel_config(backend="loky", initializer=die_with_parent,
                                   initargs=(os.getpid(),))
+
+
+def watched(backend=None):
+    """A block in which joblib's local processes watch the process that asked
+    for them (:func:`die_with_parent`), for callers that did not go through
+    :func:`use`; any other backend is left as it is."""
+    if backend is None and _default_backend():
+        return _loky()
+    return contextlib.nullcontext()
 
 
 def jobs_for(n_episodes: int, n_jobs: int) -> int:

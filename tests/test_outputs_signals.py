@@ -166,3 +166,40 @@ def test_local_workers_watch_the_process_that_asked_for_them():
         backend, _ = get_active_backend()
         assert backend.backend_kwargs == {"initializer": parallel.die_with_parent,
                                           "initargs": (os.getpid(),)}
+
+
+_LIBRARY = """
+from crowdnav import experiment
+from crowdnav.evaluate import evaluate
+from crowdnav.policies import DStarLitePolicy
+# The library called directly, without crowdnav.parallel.use(): joblib's default
+# local pool, which evaluate itself must make watch this process.
+scene = experiment.load_scene()
+episodes = experiment.episodes_by_name("held-out", scene, 400, 0, None, progress=False)
+evaluate(DStarLitePolicy(experiment.make_predictor("constant-velocity", scene)), scene,
+         episodes, n_jobs=2, progress=False)
+"""
+
+
+def test_evaluate_called_from_python_leaves_no_worker_when_killed(real_data_home, tmp_path):
+    tag = f"CROWDNAV_LIBRARY_TEST={uuid.uuid4().hex}"
+    env = {**os.environ, "CROWDNAV_DATA": str(real_data_home), tag.split("=")[0]: tag.split("=")[1]}
+    with open(tmp_path / "err", "w") as err:
+        run = subprocess.Popen([sys.executable, "-c", _LIBRARY], env=env, cwd=tmp_path,
+                               stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL)
+    left = {}
+    try:
+        deadline = time.time() + 180
+        while len(workers(tagged(tag))) < 2:
+            assert time.time() < deadline and run.poll() is None, (tmp_path / "err").read_text()
+            time.sleep(0.1)
+        time.sleep(1.0)
+        assert run.poll() is None, "the evaluation ended before the signal"
+        run.send_signal(signal.SIGKILL)
+        run.wait(timeout=60)
+        left = gone_within(tag, 5.0)
+    finally:
+        if run.poll() is None:
+            run.kill()
+        kill_left(left)
+    assert left == {}, f"left running 5 s after SIGKILL: {left}"

@@ -9,6 +9,7 @@ model cache after every epoch, and the same command continues from there.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tempfile
 import time
 from dataclasses import dataclass
@@ -68,8 +69,10 @@ class BehaviorCNNTraining:
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
-        if self.patience < 1 or self.max_epochs < 1 or self.max_hours <= 0:
-            raise ValueError("patience, max_epochs and max_hours must be positive")
+        # ``not x > 0`` also refuses nan, which every comparison lets through.
+        if self.patience < 1 or self.max_epochs < 1 or not 0 < self.max_hours < math.inf:
+            raise ValueError("patience, max_epochs and max_hours must be positive (max_hours "
+                             f"finite), got {self.patience}, {self.max_epochs}, {self.max_hours}")
 
     @property
     def name(self) -> str:
