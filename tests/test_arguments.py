@@ -106,3 +106,14 @@ def test_the_summary_of_no_records_is_the_empty_summary():
     assert list(summarise(one)) == list(summarise(pd.DataFrame()))  # the same keys
     with pytest.raises(ValueError, match="no column reached"):
         summarise(pd.DataFrame({"steps": [3], "optimal_steps": [3]}))
+
+
+@pytest.mark.parametrize("hours", [float("nan"), float("inf"), 0.0, -1.0])
+def test_training_caps_are_finite_and_positive_in_the_library_too(hours):
+    from crowdnav.training.behavior_cnn import BehaviorCNNTraining
+    from crowdnav.training.ppo import PPOTraining
+
+    with pytest.raises(ValueError, match="max_hours"):
+        BehaviorCNNTraining(max_hours=hours)
+    with pytest.raises(ValueError, match="max_hours"):
+        PPOTraining(robot="ego-grid", max_hours=hours)

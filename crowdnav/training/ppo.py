@@ -21,6 +21,7 @@ converged, with the rule's last verdict (still falling, or not shown flat).
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 import tempfile
 import time
@@ -150,6 +151,10 @@ class PPOTraining:
     def __post_init__(self):
         if self.robot not in ALL_ROBOTS:
             raise ValueError(f"robot must be one of {sorted(ALL_ROBOTS)}, got {self.robot!r}")
+        # ``not x > 0`` also refuses nan, which every comparison lets through.
+        if not 0 < self.max_hours < math.inf or self.max_episodes < 1:
+            raise ValueError("max_hours must be finite and above 0, and max_episodes at least 1, "
+                             f"got {self.max_hours} and {self.max_episodes}")
         if self.warm_start not in (None, "bc"):
             raise ValueError(f"warm_start must be None or 'bc', got {self.warm_start!r}")
         if self.warm_start and self.robot not in FORECAST_ROBOTS:
