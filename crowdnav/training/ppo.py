@@ -21,6 +21,7 @@ converged, with the rule's last verdict (still falling, or not shown flat).
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 import tempfile
 import time
@@ -43,23 +44,44 @@ from crowdnav.training import manifest
 from crowdnav.training.stopping import PairedStop, Tracker
 from crowdnav.training.validation import DenseValidation, dense_validation
 
-__all__ = ["ROBOTS", "PPOTraining", "check_numbers", "default_config",
-           "train_seed", "train_seeds", "training_pool", "validation_episodes"]
+__all__ = ["ALL_ROBOTS", "FORECAST_ROBOTS", "ROBOTS", "PPOTraining", "check_numbers",
+           "default_config", "train_seed", "train_seeds", "training_pool",
+           "validation_episodes"]
 
 
 @dataclass(frozen=True)
 class Robot:
     """An RL robot the trainer knows: a policy module with ``make_ppo``,
-    ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``."""
+    ``greedy_from_sb3``, ``policy_from_state``, ``model_metadata`` and ``POLICY``.
+
+    A robot that sees a predictor's forecasts names its ``kind``
+    (:data:`crowdnav.policies.forecast_grid.POLICIES`) and its ``forecast``
+    (:data:`crowdnav.training.forecasts.FORECASTS`); :meth:`trainee` binds the
+    interface to that predictor's training and test forecasts.
+    """
 
     name: str
     module: str
+    kind: str | None = None
+    forecast: str | None = None
 
     @property
     def code(self):
         import importlib  # the robot's module by name, imported when it is trained
 
         return importlib.import_module(self.module)
+
+    def trainee(self, scene, pool, dense_scene, dense, check, step_cap: int, data_home=None):
+        """The trainer's interface: the module itself, or for a forecast robot its
+        :func:`~crowdnav.training.forecast_robots.trainee`, bound to out-of-fold
+        forecasts of the pool's steps in training, to the test-time predictor's of
+        the dense validation episodes on ``dense_scene`` in its greedy policies, and
+        to that predictor's of the ``check`` episodes on ``scene`` in the policies
+        it saves (:func:`check_numbers`)."""
+        if self.forecast is None:
+            return self.code
+        return self.code.trainee(self, scene, pool, dense_scene, dense, check, step_cap,
+                                 data_home)
 
 
 ROBOTS = {
@@ -68,6 +90,20 @@ ROBOTS = {
 }
 """The RL robots ``crowdnav train`` knows: the paper's Grid-SA-CADRL (from the
 cadrl_ros checkpoint) and the ego-grid robot (not in the paper)."""
+
+FORECAST_ROBOTS = {
+    name: Robot(name, "crowdnav.training.forecast_robots", kind, forecast)
+    for name, kind, forecast in (
+        ("ego-forecast-cv", "ego-forecast", "ConstantVelocity"),
+        ("ego-forecast-rf", "ego-forecast", "RandomForest"),
+        ("residual-cv", "residual", "ConstantVelocity"),
+        ("residual-rf", "residual", "RandomForest"),
+    )
+}
+"""The robots that see what D* Lite + a predictor sees (:mod:`crowdnav.policies.forecast_grid`),
+trained by :func:`train_seed` beside those of :data:`ROBOTS`; not yet pinned."""
+
+ALL_ROBOTS = {**ROBOTS, **FORECAST_ROBOTS}
 
 
 @dataclass(frozen=True)
@@ -98,13 +134,33 @@ class PPOTraining:
     max_episodes: int = 60000
     max_hours: float = 2.0
     """The caps (processor time): a run stopped by one is reported as not converged."""
-    paper_budget: int = 1000
-    """The paper's 1000 training episodes: that snapshot is kept too."""
+    paper_budget: int | None = 1000
+    """The paper's 1000 training episodes: that snapshot is kept too (None: not kept)."""
+    max_steps: int | None = None
+    """A cap of environment steps (None: none); a run stopped by it is not converged."""
+    label: str = ""
+    """Appended to the model's name: designs of one robot kept apart."""
+    warm_start: str | None = None
+    """``"bc"``: behaviour cloning of D* Lite on the robot's own training forecasts
+    before PPO (:mod:`crowdnav.training.imitation`; forecast robots only)."""
+
+    _SINCE = ("max_steps", "label", "warm_start")
+    """Fields added after robots were pinned: in :meth:`key` only when they
+    differ from their defaults, so older runs keep their keys."""
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {self.robot!r}")
-        if self.validate_every < 1 or self.paper_budget % self.validate_every:
+        if self.robot not in ALL_ROBOTS:
+            raise ValueError(f"robot must be one of {sorted(ALL_ROBOTS)}, got {self.robot!r}")
+        # ``not x > 0`` also refuses nan, which every comparison lets through.
+        if not 0 < self.max_hours < math.inf or self.max_episodes < 1:
+            raise ValueError("max_hours must be finite and above 0, and max_episodes at least 1, "
+                             f"got {self.max_hours} and {self.max_episodes}")
+        if self.warm_start not in (None, "bc"):
+            raise ValueError(f"warm_start must be None or 'bc', got {self.warm_start!r}")
+        if self.warm_start and self.robot not in FORECAST_ROBOTS:
+            raise ValueError("a warm start needs a robot that sees forecasts")
+        if self.validate_every < 1 or (self.paper_budget is not None
+                                       and self.paper_budget % self.validate_every):
             raise ValueError("validate_every must be positive and divide paper_budget")
         if self.dense.step_cap != self.ppo.step_cap:
             raise ValueError(f"the dense validation's step cap {self.dense.step_cap} is not "
@@ -112,13 +168,20 @@ class PPOTraining:
 
     @property
     def name(self) -> str:
-        return f"{self.robot.replace('-', '_')}_seed{self.seed}"
+        label = f"_{self.label}" if self.label else ""
+        return f"{self.robot.replace('-', '_')}{label}_seed{self.seed}"
 
     def key(self) -> dict:
         """The settings that decide the weights (the caps apart)."""
         out = dataclasses.asdict(self)
-        for cap in ("max_episodes", "max_hours"):
+        for cap in ("max_episodes", "max_hours", "max_steps", "label"):
             out.pop(cap)
+        for name in ("warm_start",):
+            if out[name] is None:
+                out.pop(name)
+        for name in PPOSettings._SINCE:
+            if out["ppo"][name] == getattr(PPOSettings, name):
+                out["ppo"].pop(name)
         return out
 
 
@@ -175,13 +238,15 @@ def _segment_seed(seed: int, segment: int) -> int:
 
 
 def train_seed(config: PPOTraining, data_home=None, out_dir=None,
-               progress: bool = True, position: int = 0, force: bool = False) -> dict:
+               progress: bool = True, position: int = 0, force: bool = False,
+               command: str | None = None) -> dict:
     """Train (or resume) one seed to the stopping rule; write it to ``out_dir``
     (default :func:`~crowdnav.training.manifest.trained_dir`, in the model cache).
 
     The weights, log and MANIFEST entries go in as one step
     (:func:`~crowdnav.training.manifest.install`); a converged model there is
-    replaced by one that is not only with ``force``.
+    replaced by one that is not only with ``force``.  ``command`` is the
+    command the entries record (default the ``crowdnav train`` one).
 
     Returns
     -------
@@ -192,8 +257,6 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     # Heavy and optional: only training needs stable-baselines3.
     from stable_baselines3.common.callbacks import BaseCallback
 
-    robot = ROBOTS[config.robot].code
-
     out_dir = Path(out_dir or manifest.trained_dir())
     scene = load_scene(data_home)
     commit = manifest.current_commit()  # the code that trains, not the code at the end
@@ -203,6 +266,11 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     tracker = Tracker(dataclasses.replace(config.stopping,
                                           exchange=PairedStop.for_reward(
                                               dict(config.ppo.reward)).exchange))
+    # A forecast robot's greedy policies see the test-time predictor's forecasts
+    # of the crowd they are validated in: the dense scene's.
+    robot = ALL_ROBOTS[config.robot].trainee(scene, pool, dense_scene, dense,
+                                             validation.head(CHECK_EPISODES),
+                                             config.ppo.step_cap, data_home)
     digest = scene.trajectories.digest
     key = {**config.key(), "data": digest}
     checkpoint = (data.models_dir() / "checkpoints"
@@ -215,12 +283,12 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     saved = cache.load_checkpoint(checkpoint, {"key": key})
     state = {"episodes": 0, "segment": 0, "rows": [], "cpu_seconds": 0.0,
              "wall_seconds": 0.0, "snapshot": None, "stopped": None, "resumed": 0,
-             "rule": tracker.state()}
+             "warm_start": None, "rule": tracker.state()}
     if saved is not None:
         model.policy.load_state_dict(saved["policy"])
         model.policy.optimizer.load_state_dict(saved["optimizer"])
         model.num_timesteps = saved["timesteps"]
-        state = {k: saved[k] for k in state}
+        state = {k: saved.get(k, v) for k, v in state.items()}
         tracker.restore(state["rule"])
         state["resumed"] += 1
         if state["stopped"] != "converged":
@@ -259,11 +327,21 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
             self.finished += finished
             state["episodes"] += finished
             bar.update(finished)
+            if config.max_steps is not None and self.model.num_timesteps >= config.max_steps:
+                return False
             return state["episodes"] < self.target
 
     bar = tqdm(total=config.max_episodes, initial=state["episodes"], position=position,
-               desc=f"{robot.POLICY.name} seed {config.seed}", disable=not progress)
+               desc=f"{config.robot} seed {config.seed}", disable=not progress)
     try:
+        if not state["rows"] and config.warm_start == "bc":
+            # What each stage gives on validation: the untrained prior, then the clone.
+            prior, _ = _validation_row(greedy(), dense_scene, dense, step_cap)
+            cloning, log = robot.imitate(scene, pool, config.ppo, model, config.seed)
+            state["warm_start"] = {"method": "behaviour cloning of D* Lite on the training "
+                                   "forecasts", "settings": cloning,
+                                   "log": log, "prior validation": prior,
+                                   "processor seconds": time.process_time() - cpu0}
         if not state["rows"]:
             validate({"episodes": 0, "timesteps": 0, "seconds": 0.0, "processor seconds": 0.0})
             save()
@@ -273,6 +351,9 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                 break
             if time.process_time() - cpu0 >= config.max_hours * 3600:
                 state["stopped"] = "time cap"
+                break
+            if config.max_steps is not None and model.num_timesteps >= config.max_steps:
+                state["stopped"] = "step cap"
                 break
             # Each segment from its own seed, environments reset: a resumed run
             # continues exactly as an uninterrupted one.
@@ -288,7 +369,8 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
                                  "caused per episode": segment.caused / n,
                                  "suffered per episode": segment.suffered / n})
             row = state["rows"][-1]
-            if state["snapshot"] is None and state["episodes"] >= config.paper_budget:
+            if (state["snapshot"] is None and config.paper_budget is not None
+                    and state["episodes"] >= config.paper_budget):
                 state["snapshot"] = {"episodes": state["episodes"],
                                      "network": greedy().network.state_dict()}
             if decision.stop:
@@ -307,13 +389,14 @@ def train_seed(config: PPOTraining, data_home=None, out_dir=None,
     try:
         return _write_models(config, robot, state, tracker, log, scene, validation, digest,
                              commit, cache.checkpoint_commits(checkpoint), scratch, out_dir,
-                             force)
+                             force, command)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _write_models(config, robot, state, tracker, log, scene, validation, digest, commit,
-                  commits, scratch: Path, out_dir: Path, force: bool) -> dict:
+                  commits, scratch: Path, out_dir: Path, force: bool,
+                  command: str | None = None) -> dict:
     """The final weights and the paper-budget snapshot, their log and their MANIFEST
     entries, written into ``scratch`` and installed into ``out_dir``."""
     step_cap = config.ppo.step_cap
@@ -345,7 +428,7 @@ def _write_models(config, robot, state, tracker, log, scene, validation, digest,
                           "stopped at steps": int(last["timesteps"]),
                           "best at steps": int(best["timesteps"]), "rule": last["rule"]})
         items[name] = manifest.entry(
-            path, command=f"crowdnav train {config.robot} --seeds {config.seed}",
+            path, command=command or f"crowdnav train {config.robot} --seeds {config.seed}",
             seed=config.seed, data_digest=digest, settings=settings,
             wall_seconds=(last if name == config.name else row)["seconds"],
             processor_seconds=(last if name == config.name else row)["processor seconds"],
@@ -354,7 +437,8 @@ def _write_models(config, robot, state, tracker, log, scene, validation, digest,
                                             "MRP half-width", "delay half-width")},
             commit=commit, commits=commits,
             check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
-            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"])
+            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"],
+            **({} if state["warm_start"] is None else {"warm_start": state["warm_start"]}))
     files = {p.name: p for p in scratch.iterdir() if p.suffix in (".pt", ".csv")}
     manifest.install(items, files, out_dir, force=force)
     return items
@@ -367,7 +451,7 @@ def default_config(robot: str = "grid-sacadrl", seed: int = 0, **overrides) -> P
     trained checkpoint, so it takes PPO's usual learning rate (3e-4) where
     Grid-SA-CADRL, fine-tuning cadrl_ros's weights, takes 1e-4.
     """
-    ppo = PPOSettings(lr=3e-4) if robot == "ego-grid" else PPOSettings()
+    ppo = PPOSettings(lr=3e-4) if robot != "grid-sacadrl" else PPOSettings()
     return PPOTraining(**{"seed": seed, "robot": robot, "ppo": ppo, **overrides})
 
 
