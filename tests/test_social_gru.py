@@ -121,8 +121,8 @@ def test_the_table_in_blocks_is_the_step_by_step_answer(recording, tau, chance, 
 def test_saved_as_tensors_and_read_with_weights_only(recording, tmp_path):
     model = small().fit(recording)
     path = model.save(tmp_path / "m.pt")
-    raw = torch.load(path, weights_only=True)
-    assert set(raw) >= {"metadata", "state_dict"}
+    raw = torch.load(path, weights_only=True)  # tensors and plain values: no code runs
+    assert set(raw) >= {"tensors", "json", "sha256"}
     back = SocialGRU.load(path, tau=0.4).observe(recording)
     assert back.tau == 0.4 and back.model_params() == model.model_params()
     ids, past = scene_history(recording, 20)

@@ -620,7 +620,7 @@ class SocialGRU(Predictor):
                     if state["stale"] >= p["patience"]:
                         state["stopped"] = "patience"
                 if checkpoint is not None:
-                    cache.save_torch({
+                    cache.save_checkpoint({
                         **key, **state, "network": self.network.state_dict(),
                         "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
                         "torch_rng": torch.get_rng_state()}, checkpoint)
@@ -668,7 +668,7 @@ class SocialGRU(Predictor):
         """Weights written by :meth:`save` (read with ``weights_only=True``);
         refused (``ValueError``) when their format or ``expect``-ed metadata differ.
         Observe a recording (:meth:`observe`) before predicting."""
-        saved, meta = cache.load_model(path, lambda p: torch.load(p, weights_only=True))
+        saved, meta = cache.load_model(path, cache.load_torch)
         if meta.get("format") != MODEL_FORMAT:
             raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
                              f"{MODEL_FORMAT}; retrain it")
