@@ -27,19 +27,13 @@ cell's values.  :func:`encode` reports how many collided.
 
 from __future__ import annotations
 
-import copy
-import time
-from pathlib import Path
-
 import numpy as np
-import pandas as pd
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
-from crowdnav import cache, grid
+from crowdnav import grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
-from crowdnav.predictors.base import Predictor
+from crowdnav.predictors.torch_fit import Epochs, Plateau, TorchPredictor, fit_epochs, one_thread
 
 __all__ = ["SCHEDULES", "BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss",
            "scene_windows"]
@@ -181,7 +175,7 @@ def _scheduler(optimiser, p):
         optimiser, mode="min", threshold=p["min_delta"], threshold_mode="rel", **plateau)
 
 
-class BehaviorCNN(Predictor):
+class BehaviorCNN(TorchPredictor):
     """Behavior-CNN as a predictor: one displacement volume per step, the whole scene at once.
 
     ``predict`` groups the histories it is given by ``step`` (all of them
@@ -210,6 +204,7 @@ class BehaviorCNN(Predictor):
     """
 
     name = "BehaviorCNN"
+    model_format = MODEL_FORMAT
     needs_fit = True
     by_step = True
     """``predict`` forecasts each step's scene apart (see above), so the
@@ -296,44 +291,14 @@ class BehaviorCNN(Predictor):
         # thread buys little and, beside other work on the machine, costs a lot
         # (measured: 0.52 s a 16-scene batch on one thread, 0.31 s channels-last),
         # and one thread gives the same weights wherever it runs.
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        self.network = BehaviorCNNNetwork(p["filters"]).to(memory_format=torch.channels_last)
-        optimiser = _optimiser(self.network, p)
-        scheduler = _scheduler(optimiser, p)
-        train_scenes = scene_windows(train.step)
-        val_scenes = scene_windows(val.step) if val is not None else []
-        state = {"best": np.inf, "best_state": None, "stale": 0, "rows": [], "epoch": 0,
-                 "cpu_seconds": 0.0, "wall_seconds": 0.0, "resumed": 0, "stopped": None}
-        saved = cache.load_checkpoint(checkpoint, key)
-        if saved is not None:
-            self.network.load_state_dict(saved["network"])
-            optimiser.load_state_dict(saved["optimiser"])
-            if scheduler is not None:
-                scheduler.load_state_dict(saved["scheduler"])
-            rng.bit_generator.state = saved["rng"]
-            torch.set_rng_state(saved["torch_rng"])
-            state = {k: saved[k] for k in state}
-            state["resumed"] += 1
-            if state["stopped"] != "patience":
-                state["stopped"] = None
-        cpu0, wall0 = time.process_time() - state["cpu_seconds"], \
-            time.perf_counter() - state["wall_seconds"]
-        bar = None
-        if progress:
-            bar = tqdm(total=p["epochs"], initial=state["epoch"], desc="training Behavior-CNN")
-        previous = torch.are_deterministic_algorithms_enabled()
-        torch.use_deterministic_algorithms(True)
-        try:
-            while state["stopped"] is None:
-                if state["epoch"] >= p["epochs"]:
-                    state["stopped"] = "max epochs"
-                    break
-                if max_seconds is not None and time.process_time() - cpu0 >= max_seconds:
-                    state["stopped"] = "time cap"
-                    break
-                self.network.train()
-                order = rng.permutation(len(train_scenes))
+        with one_thread():
+            self.network = BehaviorCNNNetwork(p["filters"]).to(
+                memory_format=torch.channels_last)
+            optimiser = _optimiser(self.network, p)
+            train_scenes = scene_windows(train.step)
+            val_scenes = scene_windows(val.step) if val is not None else []
+
+            def train_batches(order):
                 losses = []
                 for k in range(0, len(order), p["batch_size"]):
                     chosen = order[k : k + p["batch_size"]]
@@ -343,63 +308,17 @@ class BehaviorCNN(Predictor):
                     loss.backward()
                     optimiser.step()
                     losses.append(loss.item())
-                val_loss = self._loss(val, val_scenes) if val_scenes else np.nan
-                state["epoch"] += 1
-                state["cpu_seconds"] = time.process_time() - cpu0
-                state["wall_seconds"] = time.perf_counter() - wall0
-                row = {"epoch": state["epoch"], "train loss": float(np.mean(losses)),
-                       "validation loss": val_loss, "seconds": state["wall_seconds"],
-                       "processor seconds": state["cpu_seconds"]}
-                if scheduler is not None:
-                    row["learning rate"] = optimiser.param_groups[0]["lr"]
-                    if val_scenes:
-                        scheduler.step(val_loss)
-                state["rows"].append(row)
-                if val_scenes:
-                    if val_loss < state["best"] * (1 - p["min_delta"]):
-                        state["stale"] = 0
-                    else:
-                        state["stale"] += 1
-                    if val_loss < state["best"]:
-                        state["best"] = val_loss
-                        state["best_state"] = copy.deepcopy(self.network.state_dict())
-                    if state["stale"] >= p["patience"]:
-                        state["stopped"] = "patience"
-                if checkpoint is not None:
-                    cache.save_checkpoint({
-                        **key, **state, "network": self.network.state_dict(),
-                        "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
-                        "scheduler": None if scheduler is None else scheduler.state_dict(),
-                        "torch_rng": torch.get_rng_state()}, checkpoint)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(val=f"{val_loss:.4g}", stale=state["stale"])
-                if on_epoch is not None:
-                    on_epoch(row)
-        finally:
-            if bar is not None:
-                bar.close()
-            torch.use_deterministic_algorithms(previous)
-            torch.set_num_threads(threads)
+                return losses
+
+            epochs = Epochs(optimiser, len(train_scenes), train_batches,
+                            (lambda: self._loss(val, val_scenes)) if val_scenes else None,
+                            Plateau(_scheduler(optimiser, p)), "relative",
+                            "training Behavior-CNN")
+            state = fit_epochs(self.network, epochs, p, key, rng, checkpoint, max_seconds,
+                               on_epoch, progress)
         self.network = self.network.to(memory_format=torch.contiguous_format)
-        if state["best_state"] is not None:
-            self.network.load_state_dict(state["best_state"])
-        self.network.eval()
-        rows = state["rows"]
-        self.history = pd.DataFrame(rows)
-        self._fitted = True
-        best_epoch = (int(np.nanargmin([r["validation loss"] for r in rows])) + 1
-                      if val_scenes and rows else len(rows))
-        self.metadata = {"format": MODEL_FORMAT, "params": dict(p), "torch": torch.__version__,
-                         "n_windows": len(train), "n_scenes": len(train_scenes),
-                         "annotation_digest": digest,
-                         "fit_seconds": state["wall_seconds"],
-                         "processor_seconds": state["cpu_seconds"],
-                         "epochs_run": len(rows), "best_epoch": best_epoch,
-                         "best_validation_loss": float(state["best"]),
-                         "stopped": state["stopped"],
-                         "converged": state["stopped"] == "patience",
-                         "resumed": state["resumed"]}
+        self._finish_fit(state, p, bool(val_scenes), len(train), digest,
+                         n_scenes=len(train_scenes))
         return self
 
     def predict(self, past, ped_id=None, step=None) -> np.ndarray:
@@ -413,36 +332,15 @@ class BehaviorCNN(Predictor):
         # second thread beside other work on the machine stalls every layer
         # (300 test windows: 2.2 s on one thread, 55-80 s on two with two
         # trainings running), and the outputs are the same (a test checks it).
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            with torch.no_grad():
-                for scene in scene_windows(steps):
-                    volume, _, _ = encode(past[scene])
-                    output = self.network(torch.tensor(volume[None]))[0].numpy()
-                    out[scene] = decode(output, past[scene])
-        finally:
-            torch.set_num_threads(threads)
+        with one_thread(), torch.no_grad():
+            for scene in scene_windows(steps):
+                volume, _, _ = encode(past[scene])
+                output = self.network(torch.tensor(volume[None]))[0].numpy()
+                out[scene] = decode(output, past[scene])
         return out
-
-    def save(self, path) -> Path:
-        self._check_fitted()
-        return cache.save_model(
-            path, self.metadata, torch.save, state_dict=self.network.state_dict(),
-            history=None if self.history is None else self.history.to_dict("list"))
 
     @classmethod
     def load(cls, path, expect: dict | None = None) -> BehaviorCNN:
         """Weights written by :meth:`save`; refused (``ValueError``) when their
         format or any ``expect``-ed metadata differ, so they are retrained."""
-        saved, meta = cache.load_model(path, cache.load_torch)
-        if meta.get("format") != MODEL_FORMAT:
-            raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
-                             f"{MODEL_FORMAT}; retrain it")
-        cache.check_metadata(path, meta, expect)
-        model = cls(**meta["params"])
-        model.network.load_state_dict(saved["state_dict"])
-        model.network.eval()
-        model.metadata, model._fitted = meta, True
-        model.history = pd.DataFrame(saved["history"]) if saved.get("history") else None
-        return model
+        return cls._from_file(path, expect)

@@ -40,29 +40,23 @@ cell is the chance that *anyone* is in it, ``1 - prod(1 - p_i)``.
 
 from __future__ import annotations
 
-import copy
-import time
-from pathlib import Path
-
 import numpy as np
-import pandas as pd
 import torch
 from scipy.special import ndtr
 from torch import nn
-from tqdm.auto import tqdm
 
-from crowdnav import cache, grid
+from crowdnav import grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import (
     PACKED_BYTES,
     TABLE_BLOCK,
-    Predictor,
     check_forecast,
     histories_of_steps,
     occupancy_from_paths,
     occupancy_from_paths_of_steps,
     pack,
 )
+from crowdnav.predictors.torch_fit import Epochs, Halving, TorchPredictor, fit_epochs, one_thread
 
 __all__ = ["CHANCES", "HISTORY", "POOL", "Recording", "SocialGRU", "SocialGRUNetwork",
            "cell_probabilities", "gaussian_nll", "path_probabilities"]
@@ -329,7 +323,7 @@ CHANCES = {"paths": path_probabilities, "cells": cell_probabilities}
 (as the truth is marked), or of holding the pedestrian at ``t+k``."""
 
 
-class SocialGRU(Predictor):
+class SocialGRU(TorchPredictor):
     """The O-LSTM-style sequence predictor (see the module docstring).
 
     ``fit`` trains on the windows of the trajectories given and observes
@@ -366,6 +360,7 @@ class SocialGRU(Predictor):
     """
 
     name = "SocialGRU"
+    model_format = MODEL_FORMAT
     needs_fit = True
     by_step = True
     """``predict`` reads each step's pedestrians together (their pooling grids),
@@ -422,19 +417,15 @@ class SocialGRU(Predictor):
 
     def _forward(self, xy, pools) -> tuple[np.ndarray, np.ndarray]:
         """Mean offsets and spreads in cells, ``(n, 5, 2)`` each."""
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)  # as it trains; the same numbers wherever it runs
         self.network.eval()
         means, sigmas = [], []
-        try:
-            with torch.no_grad():
-                for lo in range(0, len(xy), 4096):
-                    m, s = self.network(torch.from_numpy(motion_features(xy[lo:lo + 4096])),
-                                        torch.from_numpy(pools[lo:lo + 4096].astype(np.float32)))
-                    means.append(m.numpy())
-                    sigmas.append(s.numpy())
-        finally:
-            torch.set_num_threads(threads)
+        # One thread, as it trains: the same numbers wherever it runs.
+        with one_thread(), torch.no_grad():
+            for lo in range(0, len(xy), 4096):
+                m, s = self.network(torch.from_numpy(motion_features(xy[lo:lo + 4096])),
+                                    torch.from_numpy(pools[lo:lo + 4096].astype(np.float32)))
+                means.append(m.numpy())
+                sigmas.append(s.numpy())
         if not means:
             return np.zeros((0, N_FUTURE, 2)), np.zeros((0, N_FUTURE, 2))
         return (np.concatenate(means).astype(np.float64),
@@ -551,44 +542,13 @@ class SocialGRU(Predictor):
                "n_val": 0 if val is None else len(val), "annotation_digest": digest}
         torch.manual_seed(p["seed"])
         rng = np.random.default_rng(p["seed"])
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        self.network = SocialGRUNetwork(p["hidden"], p["pool_embed"])
-        optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
-        train_arrays = self._arrays(train, recording)
-        val_arrays = self._arrays(val, recording) if val is not None and len(val) else None
-        state = {"best": float("inf"), "best_state": None, "stale": 0, "rows": [], "epoch": 0,
-                 "cpu_seconds": 0.0, "wall_seconds": 0.0, "resumed": 0, "stopped": None,
-                 "lr": p["lr"]}
-        saved = cache.load_checkpoint(checkpoint, key)
-        if saved is not None:
-            self.network.load_state_dict(saved["network"])
-            optimiser.load_state_dict(saved["optimiser"])
-            rng.bit_generator.state = saved["rng"]
-            torch.set_rng_state(saved["torch_rng"])
-            state = {k: saved[k] for k in state}
-            state["resumed"] += 1
-            if state["stopped"] != "patience":
-                state["stopped"] = None
-        cpu0 = time.process_time() - state["cpu_seconds"]
-        wall0 = time.perf_counter() - state["wall_seconds"]
-        bar = tqdm(total=p["epochs"], initial=state["epoch"], desc="training SocialGRU",
-                   disable=not progress)
-        previous = torch.are_deterministic_algorithms_enabled()
-        torch.use_deterministic_algorithms(True)
-        motion, pools, target = train_arrays
-        try:
-            while state["stopped"] is None:
-                if state["epoch"] >= p["epochs"]:
-                    state["stopped"] = "max epochs"
-                    break
-                if max_seconds is not None and time.process_time() - cpu0 >= max_seconds:
-                    state["stopped"] = "time cap"
-                    break
-                for group in optimiser.param_groups:
-                    group["lr"] = state["lr"]
-                self.network.train()
-                order = rng.permutation(len(motion))
+        with one_thread():
+            self.network = SocialGRUNetwork(p["hidden"], p["pool_embed"])
+            optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
+            motion, pools, target = self._arrays(train, recording)
+            val_arrays = self._arrays(val, recording) if val is not None and len(val) else None
+
+            def train_batches(order):
                 losses = []
                 for lo in range(0, len(order), p["batch_size"]):
                     chosen = np.sort(order[lo:lo + p["batch_size"]])
@@ -599,68 +559,21 @@ class SocialGRU(Predictor):
                     loss.backward()
                     optimiser.step()
                     losses.append(loss.item())
-                val_loss = self._loss(val_arrays) if val_arrays is not None else float("nan")
-                state["epoch"] += 1
-                state["cpu_seconds"] = time.process_time() - cpu0
-                state["wall_seconds"] = time.perf_counter() - wall0
-                row = {"epoch": state["epoch"], "learning rate": state["lr"],
-                       "train loss": float(np.mean(losses)), "validation loss": val_loss,
-                       "seconds": state["wall_seconds"],
-                       "processor seconds": state["cpu_seconds"]}
-                state["rows"].append(row)
-                if val_arrays is not None:
-                    if val_loss < state["best"] - p["min_delta"]:
-                        state["stale"] = 0
-                    else:
-                        state["stale"] += 1
-                        state["lr"] /= 2
-                    if val_loss < state["best"]:
-                        state["best"] = val_loss
-                        state["best_state"] = copy.deepcopy(self.network.state_dict())
-                    if state["stale"] >= p["patience"]:
-                        state["stopped"] = "patience"
-                if checkpoint is not None:
-                    cache.save_checkpoint({
-                        **key, **state, "network": self.network.state_dict(),
-                        "optimiser": optimiser.state_dict(), "rng": rng.bit_generator.state,
-                        "torch_rng": torch.get_rng_state()}, checkpoint)
-                bar.update(1)
-                bar.set_postfix(val=f"{val_loss:.4g}", stale=state["stale"])
-                if on_epoch is not None:
-                    on_epoch(row)
-        finally:
-            bar.close()
-            torch.use_deterministic_algorithms(previous)
-            torch.set_num_threads(threads)
-        if state["best_state"] is not None:
-            self.network.load_state_dict(state["best_state"])
-        self.network.eval()
-        rows = state["rows"]
-        self.history = pd.DataFrame(rows)
-        self._fitted = True
-        best_epoch = (int(np.nanargmin([r["validation loss"] for r in rows])) + 1
-                      if val_arrays is not None and rows else len(rows))
-        self.metadata = {"format": MODEL_FORMAT, "params": dict(p), "torch": str(torch.__version__),
-                         "n_windows": len(train), "annotation_digest": digest,
-                         "fit_seconds": state["wall_seconds"],
-                         "processor_seconds": state["cpu_seconds"],
-                         "epochs_run": len(rows), "best_epoch": best_epoch,
-                         "best_validation_loss": float(state["best"]),
-                         "stopped": state["stopped"],
-                         "converged": state["stopped"] == "patience",
-                         "resumed": state["resumed"]}
+                return losses
+
+            epochs = Epochs(optimiser, len(motion), train_batches,
+                            (lambda: self._loss(val_arrays)) if val_arrays is not None else None,
+                            Halving(), "absolute", "training SocialGRU")
+            state = fit_epochs(self.network, epochs, p, key, rng, checkpoint, max_seconds,
+                               on_epoch, progress)
+        self._finish_fit(state, p, val_arrays is not None, len(train), digest)
         return self
 
     # -- files -----------------------------------------------------------------
 
-    def save(self, path) -> Path:
-        """Tensors and plain values only, so that ``torch.load(weights_only=True)``
-        reads it back."""
-        self._check_fitted()
-        history = None if self.history is None else {
+    def _saved_history(self):
+        return None if self.history is None else {
             k: [float(v) for v in vals] for k, vals in self.history.to_dict("list").items()}
-        return cache.save_model(path, self.metadata, torch.save,
-                                state_dict=self.network.state_dict(), history=history)
 
     @classmethod
     def load(cls, path, expect: dict | None = None, tau: float | None = None,
@@ -668,14 +581,4 @@ class SocialGRU(Predictor):
         """Weights written by :meth:`save` (read with ``weights_only=True``);
         refused (``ValueError``) when their format or ``expect``-ed metadata differ.
         Observe a recording (:meth:`observe`) before predicting."""
-        saved, meta = cache.load_model(path, cache.load_torch)
-        if meta.get("format") != MODEL_FORMAT:
-            raise ValueError(f"{path}: model format {meta.get('format')!r}, expected "
-                             f"{MODEL_FORMAT}; retrain it")
-        cache.check_metadata(path, meta, expect)
-        model = cls(**meta["params"], tau=tau, chance=chance)
-        model.network.load_state_dict(saved["state_dict"])
-        model.network.eval()
-        model.metadata, model._fitted = meta, True
-        model.history = pd.DataFrame(saved["history"]) if saved.get("history") else None
-        return model
+        return cls._from_file(path, expect, tau=tau, chance=chance)
