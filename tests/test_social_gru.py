@@ -171,6 +171,44 @@ def test_histories_of_steps_feed_the_same_inputs(recording):
     np.testing.assert_array_equal(xy[:, -5:], past)
 
 
+@pytest.mark.parametrize("hours", [float("nan"), float("inf"), 0.0, -1.0])
+def test_training_refuses_a_time_cap_that_never_stops(hours):
+    # cpu >= nan is never true: a nan cap would train without one.
+    with pytest.raises(ValueError, match="max_hours"):
+        SocialGRUTraining(max_hours=hours)
+
+
+def test_training_writes_the_model_cache_in_one_step_and_keeps_a_converged_model(
+        recording, tmp_path, monkeypatch):
+    from crowdnav.training import social_gru as training
+
+    monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "cache-models"))
+    windows = make_windows(recording)
+    halves = (windows.subset(np.arange(0, len(windows), 2)),
+              windows.subset(np.arange(1, len(windows), 2)), "digest")
+    monkeypatch.setattr(training, "protocol_windows", lambda *a, **k: halves)
+    monkeypatch.setattr(training, "recording", lambda *a, **k: recording)
+    pinned = manifest.default_models_dir() / manifest.MANIFEST
+    before = pinned.read_bytes()
+    config = SocialGRUTraining(hidden=8, pool_embed=4, batch_size=16, max_epochs=1)
+    item = training.train_social_gru(config, progress=False)
+    assert pinned.read_bytes() == before  # models/ is written only when named
+    out = manifest.trained_dir()
+    assert manifest.read_manifest(out)[config.name] == item
+    manifest.verify_all(out)
+    assert item["commits"] and not item["stopped"]["converged"]
+    # A converged model there is not replaced by this one-epoch run without force.
+    converged = {**item, "stopped": {**item["stopped"], "converged": True}}
+    manifest.record(config.name, converged, out)
+    weights = (out / item["file"]).read_bytes()
+    with pytest.raises(manifest.ModelFileError, match="--force"):
+        training.train_social_gru(config, progress=False)
+    assert manifest.read_manifest(out)[config.name] == converged
+    assert (out / item["file"]).read_bytes() == weights
+    again = training.train_social_gru(config, progress=False, force=True)
+    assert manifest.read_manifest(out)[config.name] == again and again["resumed"] == 1
+
+
 PINNED = sorted(n for n, e in manifest.read_manifest().items() if e["kind"] == "social-gru")
 
 

@@ -8,17 +8,13 @@ model cache after every epoch, and the same command continues from there.
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pandas as pd
-
-from crowdnav import cache, data, features, metrics, splits
+from crowdnav import data, features, metrics, splits
 from crowdnav.training import manifest
+from crowdnav.training.torch_fit import check_caps, checkpoint_path, epoch_log, install_trained
 
 __all__ = ["PROTOCOLS", "BehaviorCNNTraining", "check_numbers", "protocol_windows",
            "test_nmse", "train_behavior_cnn"]
@@ -69,10 +65,7 @@ class BehaviorCNNTraining:
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
-        # ``not x > 0`` also refuses nan, which every comparison lets through.
-        if self.patience < 1 or self.max_epochs < 1 or not 0 < self.max_hours < math.inf:
-            raise ValueError("patience, max_epochs and max_hours must be positive (max_hours "
-                             f"finite), got {self.patience}, {self.max_epochs}, {self.max_hours}")
+        check_caps(self.patience, self.max_epochs, self.max_hours)
 
     @property
     def name(self) -> str:
@@ -139,46 +132,14 @@ def train_behavior_cnn(config: BehaviorCNNTraining, data_home=None, out_dir=None
 
     out_dir = Path(out_dir or manifest.trained_dir())
     train, val, digest = protocol_windows(config.protocol, data_home, config.split_seed)
-    # The caps apart: a capped run resumed with a larger cap goes on.
-    fixed = {k: v for k, v in dataclasses.asdict(config).items()
-             if k not in ("max_epochs", "max_hours")}
-    key = manifest.text_digest(repr(fixed) + digest)[:16]
-    checkpoint = data.models_dir() / "checkpoints" / f"{config.name}-{key}.pt"
-    log_path = checkpoint.with_suffix(".csv")
+    checkpoint = checkpoint_path(config, digest)
     started = time.perf_counter()
     commit = manifest.current_commit()  # the code that trains, not the code at the end
-
-    def log(row):
-        frame = pd.read_csv(log_path) if log_path.exists() and row["epoch"] > 1 else None
-        frame = pd.concat([frame, pd.DataFrame([row])]) if frame is not None else \
-            pd.DataFrame([row])
-        frame = frame.drop_duplicates("epoch", keep="last")
-        cache.write_text(log_path, frame.to_csv(index=False))
-
     model = BehaviorCNN(**config.model_params()).fit_windows(
         train, val, digest=digest, progress=progress, checkpoint=checkpoint,
-        max_seconds=config.max_hours * 3600, on_epoch=log)
-    with tempfile.TemporaryDirectory(prefix="crowdnav-train-") as scratch:
-        weights = model.save(Path(scratch) / f"{config.name}.pt")
-        log_file = cache.write_text(Path(scratch) / f"{config.name}.csv",
-                                    model.history.to_csv(index=False))
-        item = _entry(config, model, val, digest, commit, cache.checkpoint_commits(checkpoint),
-                      weights, log_file, started)
-        manifest.install({config.name: item}, {p.name: p for p in (weights, log_file)},
-                         out_dir, force=force)
-    return item
-
-
-def _entry(config, model, val, digest, commit, commits, weights, log_file, started) -> dict:
-    meta = model.metadata
-    return manifest.entry(
-        weights, command=f"crowdnav train behavior-cnn --protocol '{config.protocol}' "
-        f"--seed {config.seed}", seed=config.seed, data_digest=digest,
-        settings=dataclasses.asdict(config), wall_seconds=meta["fit_seconds"],
-        processor_seconds=meta["processor_seconds"],
-        stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
-                 "reason": meta["stopped"], "converged": meta["converged"]},
-        validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
-        commit=commit, commits=commits, check=check_numbers(model, val), log=log_file.name,
-        kind="behavior-cnn", protocol=config.protocol, n_windows=meta["n_windows"],
-        resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
+        max_seconds=config.max_hours * 3600, on_epoch=epoch_log(checkpoint.with_suffix(".csv")))
+    return install_trained(
+        model, config, out_dir, val=val, digest=digest, commit=commit, checkpoint=checkpoint,
+        started=started, command=f"crowdnav train behavior-cnn --protocol '{config.protocol}' "
+        f"--seed {config.seed}", check=check_numbers(model, val), kind="behavior-cnn",
+        force=force)

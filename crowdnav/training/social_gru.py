@@ -14,7 +14,6 @@ window (:func:`choose_tau`), never on the held-out test window.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from crowdnav import cache, data, sim, splits
 from crowdnav.predictors import Perfect
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
+from crowdnav.training.torch_fit import check_caps, checkpoint_path, epoch_log, install_trained
 
 __all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "pinned_social_gru",
            "recording", "tau_sweep", "train_social_gru"]
@@ -64,8 +64,7 @@ class SocialGRUTraining:
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
-        if self.patience < 1 or self.max_epochs < 1 or self.max_hours <= 0:
-            raise ValueError("patience, max_epochs and max_hours must be positive")
+        check_caps(self.patience, self.max_epochs, self.max_hours)
 
     @property
     def name(self) -> str:
@@ -101,8 +100,11 @@ def check_numbers(model, val, rec) -> dict:
 
 
 def train_social_gru(config: SocialGRUTraining, data_home=None, out_dir=None,
-                     progress: bool = True) -> dict:
-    """Train (or resume) one SocialGRU to its stopping rule; write it to ``out_dir``.
+                     progress: bool = True, force: bool = False) -> dict:
+    """Train (or resume) one SocialGRU to its stopping rule; write it to ``out_dir``
+    (default :func:`~crowdnav.training.manifest.trained_dir`, in the model cache),
+    the weights, log and MANIFEST entry as one step; a converged model there is
+    replaced by one that is not only with ``force``.
 
     Returns
     -------
@@ -111,45 +113,23 @@ def train_social_gru(config: SocialGRUTraining, data_home=None, out_dir=None,
     """
     from crowdnav.predictors.social_gru import Recording, SocialGRU  # torch: seconds
 
-    out_dir = Path(out_dir or manifest.default_models_dir())
+    out_dir = Path(out_dir or manifest.trained_dir())
+    cache.check_writable_dir(out_dir, "the output folder")  # now, not after the training
     # Notebook 03's split (seed 0) for every seed: the seeds differ in the network's
     # start and the order of the batches, and are tested on the same windows.
     train, val, digest = protocol_windows(config.protocol, data_home, SPLIT_SEED)
     rec = recording(data_home)
-    fixed = {k: v for k, v in dataclasses.asdict(config).items()
-             if k not in ("max_epochs", "max_hours")}
-    key = manifest.text_digest(repr(fixed) + digest)[:16]
-    checkpoint = data.models_dir() / "checkpoints" / f"{config.name}-{key}.pt"
-    log_path = checkpoint.with_suffix(".csv")
+    checkpoint = checkpoint_path(config, digest)
     started = time.perf_counter()
     commit = manifest.current_commit()
-
-    def log(row):
-        frame = pd.read_csv(log_path) if log_path.exists() and row["epoch"] > 1 else None
-        frame = pd.concat([frame, pd.DataFrame([row])]) if frame is not None else \
-            pd.DataFrame([row])
-        cache.write_text(log_path, frame.drop_duplicates("epoch", keep="last").to_csv(
-            index=False))
-
     model = SocialGRU(**config.model_params()).fit_windows(
         train, val, Recording(rec), digest=digest, progress=progress, checkpoint=checkpoint,
-        max_seconds=config.max_hours * 3600, on_epoch=log)
-    meta = model.metadata
-    weights = model.save(out_dir / f"{config.name}.pt")
-    log_file = cache.write_text(out_dir / f"{config.name}.csv", model.history.to_csv(index=False))
-    item = manifest.entry(
-        weights, command=f"python -m crowdnav.training.social_gru --protocol "
-        f"'{config.protocol}' --seed {config.seed}", seed=config.seed, data_digest=digest,
-        settings=dataclasses.asdict(config), wall_seconds=meta["fit_seconds"],
-        processor_seconds=meta["processor_seconds"],
-        stopped={"epoch": meta["epochs_run"], "best_epoch": meta["best_epoch"],
-                 "reason": meta["stopped"], "converged": meta["converged"]},
-        validation={"loss": meta["best_validation_loss"], "n_windows": len(val)},
-        commit=commit, check=check_numbers(model, val, rec), log=log_file.name,
-        kind="social-gru", protocol=config.protocol, n_windows=len(train),
-        resumed=meta["resumed"], session_seconds=round(time.perf_counter() - started, 1))
-    manifest.record(config.name, item, out_dir)
-    return item
+        max_seconds=config.max_hours * 3600, on_epoch=epoch_log(checkpoint.with_suffix(".csv")))
+    return install_trained(
+        model, config, out_dir, val=val, digest=digest, commit=commit, checkpoint=checkpoint,
+        started=started, command=f"python -m crowdnav.training.social_gru --protocol "
+        f"'{config.protocol}' --seed {config.seed}", check=check_numbers(model, val, rec),
+        kind="social-gru", force=force)
 
 
 TAUS = tuple(np.round(np.arange(0.05, 0.96, 0.05), 2))
@@ -239,11 +219,18 @@ def main(argv=None) -> int:
     parser.add_argument("--max-hours", type=float, default=1.0)
     parser.add_argument("--max-epochs", type=int, default=30)
     parser.add_argument("--hidden", type=int, default=64)
-    parser.add_argument("--out", default=None)
+    parser.add_argument("--out", default=None,
+                        help="folder for the model (default: trained/ in the model cache; "
+                        "models/ only when named)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace a converged model there with one that is not")
     args = parser.parse_args(argv)
-    config = SocialGRUTraining(protocol=args.protocol, seed=args.seed, hidden=args.hidden,
-                               max_hours=args.max_hours, max_epochs=args.max_epochs)
-    item = train_social_gru(config, out_dir=args.out, progress=False)
+    try:
+        config = SocialGRUTraining(protocol=args.protocol, seed=args.seed, hidden=args.hidden,
+                                   max_hours=args.max_hours, max_epochs=args.max_epochs)
+        item = train_social_gru(config, out_dir=args.out, progress=False, force=args.force)
+    except ValueError as err:  # bad settings, an unwritable --out, a refused install
+        parser.exit(2, f"{parser.prog}: error: {err}\n")
     print(config.name, item["stopped"], f"{item['processor_seconds'] / 60:.1f} processor-min")
     return 0
 
