@@ -81,14 +81,6 @@ def ablation_configs() -> dict:
     return configs
 
 
-def _digest(*parts) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(np.ascontiguousarray(part).tobytes() if isinstance(part, np.ndarray)
-                 else repr(part).encode())
-    return h.hexdigest()
-
-
 def _key(group: str, name: str, policy, scene, episodes, seed: int, step_cap: int) -> dict:
     """What a kept record states it was made of: :func:`crowdnav.provenance.of`
     (policy, model file, code, episodes, scene, seed, step cap), its group and
@@ -163,10 +155,11 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
     """:func:`~crowdnav.predictors.precompute` of a pinned ``predictor`` over ``steps``,
     kept in the model cache as ``name`` like :func:`records` (the Behavior-CNN's table
     of each of notebook 05's episode sets: most of that notebook's forecasting)."""
-    key = {"format": FORMAT, "name": name, "steps": _digest(np.asarray(steps)),
+    key = {"format": FORMAT, "name": name, "steps": provenance.parts_digest(np.asarray(steps)),
            "predictor": provenance.describe(predictor),
            "model_sha256": provenance.model_sha256(predictor),
-           "scene": _digest(scene.trajectories.digest, len(scene.trajectories.step)),
+           "scene": provenance.parts_digest(scene.trajectories.digest,
+                                            len(scene.trajectories.step)),
            "code": cache.source_digest(), "models": _models_digest()}
     return _kept(_path("05 forecasts", name, smoke), key,
                  lambda: precompute(predictor, scene, steps), f"forecasting {name}")

@@ -34,8 +34,8 @@ from crowdnav import cache
 from crowdnav.sim import DEFAULT_STEP_CAP
 
 __all__ = ["FORMAT", "HEADER", "describe", "episodes_digest", "file_sha256", "mismatch",
-           "model_sha256", "of", "read_records", "save_records", "scene_digest", "stamp",
-           "stamping", "write_records"]
+           "model_sha256", "of", "parts_digest", "read_records", "save_records", "scene_digest",
+           "stamp", "stamping", "write_records"]
 
 FORMAT = 1
 """Of the provenance a record file states."""
@@ -161,7 +161,8 @@ def model_sha256(obj) -> str | None:
     return None
 
 
-def _digest(*parts) -> str:
+def parts_digest(*parts) -> str:
+    """SHA-256 of ``parts`` in order: an array by its bytes, anything else by its ``repr``."""
     h = hashlib.sha256()
     for part in parts:
         h.update(np.ascontiguousarray(part).tobytes() if isinstance(part, np.ndarray)
@@ -172,7 +173,7 @@ def _digest(*parts) -> str:
 def episodes_digest(episodes) -> str:
     """SHA-256 of an episode set's episodes: start steps, start and goal cells,
     optimal steps and which grid they are on."""
-    return _digest(np.asarray(episodes.start_step), np.asarray(episodes.start),
+    return parts_digest(np.asarray(episodes.start_step), np.asarray(episodes.start),
                    np.asarray(episodes.goal), np.asarray(episodes.optimal_steps),
                    bool(episodes.open_grid))
 
@@ -180,7 +181,7 @@ def episodes_digest(episodes) -> str:
 def scene_digest(scene) -> str:
     """SHA-256 of what a scene replays: the annotations' digest, the recording's
     length, whether anyone is on the floor, and the walkable mask."""
-    return _digest(scene.trajectories.digest, len(scene.trajectories.step), scene.walkable)
+    return parts_digest(scene.trajectories.digest, len(scene.trajectories.step), scene.walkable)
 
 
 def of(policy, scene, episodes, seed: int = 0, step_cap: int = DEFAULT_STEP_CAP) -> dict:
