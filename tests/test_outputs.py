@@ -10,7 +10,6 @@ import errno
 import json
 import os
 import shutil
-import signal
 import stat
 import subprocess
 import sys
@@ -543,16 +542,3 @@ def test_fetch_force_with_check_is_said_to_do_nothing(tmp_path, monkeypatch, cap
     assert err == "crowdnav fetch: note: --force is ignored: --check only verifies what is there"
 
 
-def test_sighup_stops_the_cli_process_with_one_line():
-    """A closed terminal (SIGHUP) ends a command as SIGTERM does: its clean-up runs."""
-    code = ("import signal, sys, time\nfrom crowdnav import cli\n"
-            "signal.signal(signal.SIGHUP, signal.SIG_DFL)\n"  # as in a terminal
-            "cli._evaluate = lambda args: (print('working', flush=True), time.sleep(60))\n"
-            "sys.exit(cli.main(['evaluate']))\n")
-    process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    assert process.stdout.readline().strip() == "working"
-    process.send_signal(signal.SIGHUP)
-    _, err = process.communicate(timeout=30)
-    assert process.returncode == 128 + signal.SIGHUP
-    assert err.strip() == "crowdnav evaluate: stopped (SIGHUP)"

@@ -78,14 +78,15 @@ STATUS = {signal.SIGKILL: -signal.SIGKILL, signal.SIGTERM: 128 + signal.SIGTERM,
 """How each signal ends the command: stopped by it, not finished."""
 
 
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT,
-                                    signal.SIGHUP], ids=lambda s: signal.Signals(s).name)
-def test_evaluate_with_two_workers_leaves_no_process_however_it_is_stopped(
-        signum, real_data_home, tmp_path):
+def stop_mid_evaluation(code: str, signum, data_home, tmp_path) -> tuple[dict, int, dict]:
+    """Run ``code`` (an evaluation on two workers) in a tagged process and send it
+    ``signum`` once both workers are at work; returns the tagged processes just
+    before the signal, the process's return code, and those left 5 s after it
+    ended.  Its standard error is kept in ``tmp_path / "err"``."""
     tag = f"CROWDNAV_WORKER_TEST={uuid.uuid4().hex}"
-    env = {**os.environ, "CROWDNAV_DATA": str(real_data_home), tag.split("=")[0]: tag.split("=")[1]}
+    env = {**os.environ, "CROWDNAV_DATA": str(data_home), tag.split("=")[0]: tag.split("=")[1]}
     with open(tmp_path / "out", "w") as out, open(tmp_path / "err", "w") as err:
-        run = subprocess.Popen([sys.executable, "-c", _EVALUATE], env=env, cwd=tmp_path,
+        run = subprocess.Popen([sys.executable, "-c", code], env=env, cwd=tmp_path,
                                stdout=out, stderr=err, stdin=subprocess.DEVNULL)
     left = {}
     try:
@@ -103,8 +104,16 @@ def test_evaluate_with_two_workers_leaves_no_process_however_it_is_stopped(
         if run.poll() is None:
             run.kill()
         kill_left(left)
+    return started, run.returncode, left
+
+
+@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT,
+                                    signal.SIGHUP], ids=lambda s: signal.Signals(s).name)
+def test_evaluate_with_two_workers_leaves_no_process_however_it_is_stopped(
+        signum, real_data_home, tmp_path):
+    started, returncode, left = stop_mid_evaluation(_EVALUATE, signum, real_data_home, tmp_path)
     assert len(workers(started)) >= 2, started
-    assert run.returncode == STATUS[signum], (tmp_path / "err").read_text()
+    assert returncode == STATUS[signum], (tmp_path / "err").read_text()
     assert left == {}, f"left running 5 s after {signal.Signals(signum).name}: {left}"
     said = (tmp_path / "err").read_text()
     assert "Traceback" not in said, said
@@ -182,24 +191,8 @@ evaluate(DStarLitePolicy(experiment.make_predictor("constant-velocity", scene)),
 
 
 def test_evaluate_called_from_python_leaves_no_worker_when_killed(real_data_home, tmp_path):
-    tag = f"CROWDNAV_LIBRARY_TEST={uuid.uuid4().hex}"
-    env = {**os.environ, "CROWDNAV_DATA": str(real_data_home), tag.split("=")[0]: tag.split("=")[1]}
-    with open(tmp_path / "err", "w") as err:
-        run = subprocess.Popen([sys.executable, "-c", _LIBRARY], env=env, cwd=tmp_path,
-                               stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL)
-    left = {}
-    try:
-        deadline = time.time() + 180
-        while len(workers(tagged(tag))) < 2:
-            assert time.time() < deadline and run.poll() is None, (tmp_path / "err").read_text()
-            time.sleep(0.1)
-        time.sleep(1.0)
-        assert run.poll() is None, "the evaluation ended before the signal"
-        run.send_signal(signal.SIGKILL)
-        run.wait(timeout=60)
-        left = gone_within(tag, 5.0)
-    finally:
-        if run.poll() is None:
-            run.kill()
-        kill_left(left)
+    started, returncode, left = stop_mid_evaluation(_LIBRARY, signal.SIGKILL, real_data_home,
+                                                    tmp_path)
+    assert len(workers(started)) >= 2, started
+    assert returncode == -signal.SIGKILL, (tmp_path / "err").read_text()
     assert left == {}, f"left running 5 s after SIGKILL: {left}"

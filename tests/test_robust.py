@@ -14,7 +14,6 @@ import warnings
 
 import nbformat
 import numpy as np
-import pandas as pd
 import pytest
 from nbformat.v4 import new_code_cell, new_notebook
 
@@ -24,6 +23,7 @@ from crowdnav.predictors import Baseline, Perfect, Predictor
 from crowdnav.predictors.base import ForecastError, check_forecast, check_occupancy
 from crowdnav.predictors.precomputed import precompute
 from crowdnav.sim import ActionError, Episode, EpisodeSet, Scene, check_action, run_episode
+from tests.helpers import fake_grid_sacadrl_training
 
 HEADER = "# crowdnav episodes; seed=0; window=0:100; open_grid=0; source=generated\n"
 COLUMNS = "start_step,start_row,start_col,goal_row,goal_col,optimal_steps\n"
@@ -303,25 +303,9 @@ def test_notebook_04s_grid_sacadrl_retrains_a_zero_byte_snapshot_once(
     """``pinned.retrained_grid_sacadrl`` (notebook 04's path) with a zero-byte snapshot in
     the model cache: one warning naming it, one training, then loads."""
     from crowdnav.policies import grid_cadrl  # torch: imported only by the tests that need it
-    from crowdnav.policies.cadrl import GA3CNetwork
 
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "models"))
-    trained = []
-
-    def fake_training(scene, training, prefix, n_episodes, snapshots, seed, **kwargs):
-        # Stands in for minutes of PPO: what matters here is what is saved and loaded.
-        trained.append(n_episodes)
-        policies = {}
-        for n in (*snapshots, n_episodes):
-            policies[n] = grid_cadrl.GridSACADRLPolicy(grid_cadrl.GridNetwork(GA3CNetwork()))
-            policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
-                                    "validation_seed": seed + 2,
-                                    "format": grid_cadrl.MODEL_FORMAT,
-                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n,
-                                    **kwargs["settings"].metadata()}
-        return policies, pd.DataFrame({"episodes": [n_episodes], "success": [0.5]})
-
-    monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
+    trained = fake_grid_sacadrl_training(monkeypatch, {"success": [0.5]})
     scene = Scene(grand_central)
     pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
     weights = models.grid_policy_path(smoke=True)
@@ -665,11 +649,14 @@ def test_negative_seed_and_zero_jobs_name_the_option(option, capsys):
 @pytest.mark.parametrize("signum, status, said", [
     (signal.SIGTERM, 128 + signal.SIGTERM, "stopped (SIGTERM)"),
     (signal.SIGINT, 130, "interrupted"),
+    (signal.SIGHUP, 128 + signal.SIGHUP, "stopped (SIGHUP)"),  # a closed terminal
 ])
 def test_a_signal_stops_the_cli_process_with_one_line(signum, status, said):
-    """The real command in its own process, stopped while it works."""
+    """The real command in its own process, stopped while it works: its clean-up runs."""
     code = ("import signal, sys, time\nfrom crowdnav import cli\n"
-            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # as in a terminal
+            # As in a terminal (a test runner's workers may ignore SIGINT and SIGHUP).
+            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "signal.signal(signal.SIGHUP, signal.SIG_DFL)\n"
             "cli._evaluate = lambda args: (print('working', flush=True), time.sleep(60))\n"
             "sys.exit(cli.main(['evaluate']))\n")
     process = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,

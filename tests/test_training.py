@@ -7,12 +7,10 @@ import pytest
 import torch
 
 from crowdnav import cache, features, pinned, splits
-from crowdnav.policies.grid_cadrl import PPOSettings
 from crowdnav.predictors import BehaviorCNN
 from crowdnav.training import manifest
 from crowdnav.training.ppo import PPOTraining, train_seed
-from crowdnav.training.stopping import PairedStop
-from crowdnav.training.validation import DenseValidation
+from tests.helpers import tiny_grid_settings
 
 
 @pytest.fixture(scope="module")
@@ -70,10 +68,7 @@ def test_a_corrupt_checkpoint_is_rebuilt(small_windows, tmp_path):
 
 @pytest.fixture(scope="module")
 def tiny_grid(real_data_home):
-    return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
-                n_pool=12, n_validation=4, validate_every=4, paper_budget=4, seed=1,
-                dense=DenseValidation(n=6, step_cap=20),
-                stopping=PairedStop(min_steps=100, n_resamples=200))
+    return tiny_grid_settings()
 
 
 def test_grid_sacadrl_resumes_to_the_same_weights(tiny_grid, real_data_home, tmp_path,

@@ -20,6 +20,7 @@ import torch
 from crowdnav import cache, data, pinned, reproduce
 from crowdnav.cli import main
 from crowdnav.training import manifest
+from tests.helpers import fake_grid_sacadrl_training, tiny_grid_settings
 
 PINNED = manifest.default_models_dir()
 
@@ -249,27 +250,10 @@ def test_the_annotation_cache_swapped_for_another_valid_file_is_rebuilt(write_an
 def test_a_retrained_policys_log_altered_in_the_cache_is_caught(grand_central, real_data_home,
                                                                 tmp_path, monkeypatch):
     from crowdnav import models
-    from crowdnav.policies import grid_cadrl
-    from crowdnav.policies.cadrl import GA3CNetwork
     from crowdnav.sim import Scene
 
     monkeypatch.setenv("CROWDNAV_MODELS", str(tmp_path / "models"))
-    trained = []
-
-    def fake_training(scene, training, prefix, n_episodes, snapshots, seed, **kwargs):
-        # Stands in for minutes of PPO: what matters is what is saved and checked.
-        trained.append(n_episodes)
-        policies = {}
-        for n in (*snapshots, n_episodes):
-            policies[n] = grid_cadrl.GridSACADRLPolicy(grid_cadrl.GridNetwork(GA3CNetwork()))
-            policies[n].metadata = {"seed": seed, "episodes_seed": seed + 1,
-                                    "validation_seed": seed + 2,
-                                    "format": grid_cadrl.MODEL_FORMAT,
-                                    "algorithm": "PPO (stable-baselines3)", "n_episodes": n,
-                                    **kwargs["settings"].metadata()}
-        return policies, pd.DataFrame({"episodes": [n_episodes], "MRP": [12]})
-
-    monkeypatch.setattr(grid_cadrl, "train_grid_sacadrl", fake_training)
+    trained = fake_grid_sacadrl_training(monkeypatch, {"MRP": [12]})
     scene = Scene(grand_central)
     pinned.retrained_grid_sacadrl(scene, smoke=True, data_home=real_data_home)
     log = models.grid_policy_path(smoke=True).with_suffix(".csv")
@@ -495,16 +479,7 @@ def small_windows(grand_central):
 
 @pytest.fixture(scope="module")
 def tiny_grid(real_data_home):
-    from crowdnav.policies.grid_cadrl import PPOSettings
-    from crowdnav.training.stopping import PairedStop
-    from crowdnav.training.validation import DenseValidation
-
-    # The stopping rule's small settings as in tests/test_training.py (the
-    # paired rule replaced the unpaired one and its min_episodes).
-    return dict(ppo=PPOSettings(n_envs=2, n_steps=16, batch_size=16, n_epochs=1, step_cap=20),
-                n_pool=12, n_validation=4, validate_every=4, paper_budget=4, seed=1,
-                dense=DenseValidation(n=6, step_cap=20),
-                stopping=PairedStop(min_steps=100, n_resamples=200))
+    return tiny_grid_settings()
 
 
 def test_merge_takes_another_branchs_new_models_and_upgrade_resaves_them(tmp_path):
