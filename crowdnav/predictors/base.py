@@ -592,6 +592,11 @@ class Predictor(Forecaster):
         many_steps = _declares(self, "rowwise") or _declares(self, "by_step")
         if not (many_steps and type(self).occupancy is Predictor.occupancy):
             return None
+        return self._paths_table(scene, steps)
+
+    def _paths_table(self, scene, steps) -> np.ndarray:
+        """:meth:`occupancy_table` of the forecast paths rasterised (the default
+        :meth:`occupancy`), :data:`TABLE_BLOCK` steps' pedestrians per call."""
         self._check_fitted()
         steps = np.asarray(steps, dtype=np.int64)
         out = np.zeros((len(steps), PACKED_BYTES), dtype=np.uint8)

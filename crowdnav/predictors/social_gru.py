@@ -50,10 +50,8 @@ from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
 from crowdnav.predictors.base import (
     PACKED_BYTES,
     TABLE_BLOCK,
-    check_forecast,
+    Predictor,
     histories_of_steps,
-    occupancy_from_paths,
-    occupancy_from_paths_of_steps,
     pack,
 )
 from crowdnav.predictors.torch_fit import Epochs, Halving, TorchPredictor, fit_epochs, one_thread
@@ -450,10 +448,8 @@ class SocialGRU(TorchPredictor):
                                     1)[0]
 
     def occupancy(self, past, ped_id=None, step=None) -> np.ndarray:
-        if self.tau is None:
-            past = check_past(past)
-            future = check_forecast(self, step, self.predict(past, ped_id, step), len(past))
-            return occupancy_from_paths(past[:, -1], future)
+        if self.tau is None:  # the mean paths, as every point predictor's
+            return Predictor.occupancy(self, past, ped_id, step)
         return self.probabilities(past, ped_id, step) >= self.tau
 
     def probability_table(self, scene, steps):
@@ -475,18 +471,11 @@ class SocialGRU(TorchPredictor):
         if self._recording is None:
             self.observe(scene.trajectories)
         steps = np.asarray(steps, dtype=np.int64)
+        if self.tau is None:
+            return self._paths_table(scene, steps)
         out = np.zeros((len(steps), PACKED_BYTES), dtype=np.uint8)
-        if self.tau is not None:
-            for lo, p in self.probability_table(scene, steps):
-                out[lo:lo + len(p)] = pack(p >= self.tau)
-            return out
-        for lo in range(0, len(steps), TABLE_BLOCK):
-            block = steps[lo:lo + TABLE_BLOCK]
-            index, ids, past = histories_of_steps(scene.trajectories, block)
-            future = check_forecast(self, block[index], self.predict(
-                past, ped_id=ids, step=block[index]), len(past))
-            out[lo:lo + len(block)] = pack(
-                occupancy_from_paths_of_steps(past[:, -1], future, index, len(block)))
+        for lo, p in self.probability_table(scene, steps):
+            out[lo:lo + len(p)] = pack(p >= self.tau)
         return out
 
     # -- training --------------------------------------------------------------
