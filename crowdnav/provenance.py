@@ -256,17 +256,19 @@ def read_records(path: os.PathLike | str) -> tuple[pd.DataFrame, dict | None]:
         When it is not a CSV, or its provenance line is not JSON.
     """
     with open(path, encoding="utf-8") as file:
-        first = file.readline()
-        provenance = None
-        if first.startswith(HEADER):
-            try:
-                provenance = json.loads(first[len(HEADER):])
-            except json.JSONDecodeError as err:
-                raise ValueError(f"{path}: its provenance line is not JSON ({err.msg})") from None
-        else:
-            file.seek(0)
         try:
+            first = file.readline()
+            provenance = None
+            if first.startswith(HEADER):
+                try:
+                    provenance = json.loads(first[len(HEADER):])
+                except json.JSONDecodeError as err:
+                    raise ValueError(f"{path}: its provenance line is not JSON ({err.msg})"
+                                     ) from None
+            else:
+                file.seek(0)
             records = pd.read_csv(file)
+        # Not text at all fails as early as the first line.
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
             raise ValueError(f"{path}: not a records CSV ({type(err).__name__})") from None
     return records, provenance

@@ -146,3 +146,13 @@ def test_a_kept_record_of_older_code_is_made_again_without_a_word(setting, monke
     prerun.records("test provenance", "older code", policy, scene, episodes, smoke=True)
     assert path.stat().st_mtime_ns != made and capsys.readouterr().err == ""
     assert cache.load_pickle(path)["key"]["code"] == cache.source_digest()
+
+
+@pytest.mark.parametrize("content", [b"\xff\xfe\x00 not text\n1,2\n",
+                                     provenance.HEADER.encode() + b"{not json\n"])
+def test_a_records_file_that_is_not_one_is_named_in_one_line(content, tmp_path):
+    path = tmp_path / "records.csv"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=r"records\.csv: ") as err:
+        provenance.read_records(path)
+    assert len(str(err.value).splitlines()) == 1
