@@ -33,7 +33,14 @@ from torch import nn
 
 from crowdnav import grid
 from crowdnav.features import N_FUTURE, N_PAST, check_past, make_windows
-from crowdnav.predictors.torch_fit import Epochs, Plateau, TorchPredictor, fit_epochs, one_thread
+from crowdnav.predictors.torch_fit import (
+    Epochs,
+    Plateau,
+    TorchPredictor,
+    fit_epochs,
+    one_thread,
+    start_fit,
+)
 
 __all__ = ["SCHEDULES", "BehaviorCNN", "BehaviorCNNNetwork", "decode", "encode", "masked_loss",
            "scene_windows"]
@@ -281,12 +288,7 @@ class BehaviorCNN(TorchPredictor):
             Called with each epoch's log row after its checkpoint is saved.
         """
         p = self.model_params()
-        # The caps are not part of the key: a capped run resumed with a larger
-        # cap goes on where it stopped.
-        key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),
-               "n_val": 0 if val is None else len(val), "annotation_digest": digest}
-        torch.manual_seed(p["seed"])
-        rng = np.random.default_rng(p["seed"])
+        key, rng = start_fit(p, train, val, digest)
         # One thread and channels-last tensors: on this small network a second
         # thread buys little and, beside other work on the machine, costs a lot
         # (measured: 0.52 s a 16-scene batch on one thread, 0.31 s channels-last),
@@ -298,19 +300,11 @@ class BehaviorCNN(TorchPredictor):
             train_scenes = scene_windows(train.step)
             val_scenes = scene_windows(val.step) if val is not None else []
 
-            def train_batches(order):
-                losses = []
-                for k in range(0, len(order), p["batch_size"]):
-                    chosen = order[k : k + p["batch_size"]]
-                    x, y = self._batch(train, [train_scenes[i] for i in chosen])
-                    loss = masked_loss(self.network(x.to(memory_format=torch.channels_last)), y)
-                    optimiser.zero_grad()
-                    loss.backward()
-                    optimiser.step()
-                    losses.append(loss.item())
-                return losses
+            def batch_loss(chosen):
+                x, y = self._batch(train, [train_scenes[i] for i in chosen])
+                return masked_loss(self.network(x.to(memory_format=torch.channels_last)), y)
 
-            epochs = Epochs(optimiser, len(train_scenes), train_batches,
+            epochs = Epochs(optimiser, len(train_scenes), batch_loss,
                             (lambda: self._loss(val, val_scenes)) if val_scenes else None,
                             Plateau(_scheduler(optimiser, p)), "relative",
                             "training Behavior-CNN")

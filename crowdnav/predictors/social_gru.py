@@ -54,7 +54,14 @@ from crowdnav.predictors.base import (
     histories_of_steps,
     pack,
 )
-from crowdnav.predictors.torch_fit import Epochs, Halving, TorchPredictor, fit_epochs, one_thread
+from crowdnav.predictors.torch_fit import (
+    Epochs,
+    Halving,
+    TorchPredictor,
+    fit_epochs,
+    one_thread,
+    start_fit,
+)
 
 __all__ = ["CHANCES", "HISTORY", "POOL", "Recording", "SocialGRU", "SocialGRUNetwork",
            "cell_probabilities", "gaussian_nll", "path_probabilities"]
@@ -527,30 +534,20 @@ class SocialGRU(TorchPredictor):
             Where the windows' histories and pooling grids are read.
         """
         p = self.model_params()
-        key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),
-               "n_val": 0 if val is None else len(val), "annotation_digest": digest}
-        torch.manual_seed(p["seed"])
-        rng = np.random.default_rng(p["seed"])
+        key, rng = start_fit(p, train, val, digest)
         with one_thread():
             self.network = SocialGRUNetwork(p["hidden"], p["pool_embed"])
             optimiser = torch.optim.Adam(self.network.parameters(), lr=p["lr"])
             motion, pools, target = self._arrays(train, recording)
             val_arrays = self._arrays(val, recording) if val is not None and len(val) else None
 
-            def train_batches(order):
-                losses = []
-                for lo in range(0, len(order), p["batch_size"]):
-                    chosen = np.sort(order[lo:lo + p["batch_size"]])
-                    mean, sigma = self.network(torch.from_numpy(motion[chosen]),
-                                               torch.from_numpy(pools[chosen].astype(np.float32)))
-                    loss = gaussian_nll(mean, sigma, torch.from_numpy(target[chosen]))
-                    optimiser.zero_grad()
-                    loss.backward()
-                    optimiser.step()
-                    losses.append(loss.item())
-                return losses
+            def batch_loss(chosen):
+                chosen = np.sort(chosen)
+                mean, sigma = self.network(torch.from_numpy(motion[chosen]),
+                                           torch.from_numpy(pools[chosen].astype(np.float32)))
+                return gaussian_nll(mean, sigma, torch.from_numpy(target[chosen]))
 
-            epochs = Epochs(optimiser, len(motion), train_batches,
+            epochs = Epochs(optimiser, len(motion), batch_loss,
                             (lambda: self._loss(val_arrays)) if val_arrays is not None else None,
                             Halving(), "absolute", "training SocialGRU")
             state = fit_epochs(self.network, epochs, p, key, rng, checkpoint, max_seconds,

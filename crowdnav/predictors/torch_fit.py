@@ -30,7 +30,7 @@ from crowdnav import cache
 from crowdnav.predictors.base import Predictor
 
 __all__ = ["MARGINS", "Epochs", "Halving", "Plateau", "TorchPredictor", "fit_epochs",
-           "one_thread"]
+           "one_thread", "start_fit"]
 
 
 @contextlib.contextmanager
@@ -127,9 +127,9 @@ class Epochs:
     optimiser : torch.optim.Optimizer
     n_units : int
         Training units (scenes or windows) an epoch permutes.
-    train_batches : callable
-        ``train_batches(order)`` runs the updates of one epoch over the units
-        in ``order`` and returns their losses.
+    batch_loss : callable
+        ``batch_loss(units)``: the loss (a tensor) of a batch of unit indices,
+        the next ``batch_size`` of the epoch's order; each is one update.
     validate : callable or None
         The validation loss; None when there is no validation (fixed epochs).
     schedule : Plateau or Halving
@@ -141,11 +141,26 @@ class Epochs:
 
     optimiser: torch.optim.Optimizer
     n_units: int
-    train_batches: Callable
+    batch_loss: Callable
     validate: Callable | None
     schedule: object = field(default_factory=Plateau)
     margin: str = "relative"
     desc: str = "training"
+
+
+def start_fit(p: dict, train, val, digest: str) -> tuple[dict, np.random.Generator]:
+    """Seed torch with ``p["seed"]`` (before the network is built: its initial
+    weights) and return the checkpoint's key and the epochs' generator.
+
+    The key is what a checkpoint must have been written for to be resumed: the
+    parameters but the cap on epochs (a capped run resumed with a larger cap
+    goes on where it stopped), the numbers of windows and the annotations'
+    ``digest``.
+    """
+    key = {"params": {k: v for k, v in p.items() if k != "epochs"}, "n_windows": len(train),
+           "n_val": 0 if val is None else len(val), "annotation_digest": digest}
+    torch.manual_seed(p["seed"])
+    return key, np.random.default_rng(p["seed"])
 
 
 def fit_epochs(network, epochs: Epochs, p: dict, key: dict, rng, checkpoint=None,
@@ -158,12 +173,11 @@ def fit_epochs(network, epochs: Epochs, p: dict, key: dict, rng, checkpoint=None
         Trained in place; left with the best epoch's weights, in eval mode.
     epochs : Epochs
     p : dict
-        The model's parameters: ``epochs`` (the cap), ``patience``,
-        ``min_delta`` and what ``epochs.schedule`` reads.
-    key : dict
-        What the checkpoint must have been written for to be resumed.
-    rng : numpy.random.Generator
-        The epochs' order; its state is checkpointed.
+        The model's parameters: ``epochs`` (the cap), ``batch_size``,
+        ``patience``, ``min_delta`` and what ``epochs.schedule`` reads.
+    key, rng
+        From :func:`start_fit`: what the checkpoint must have been written
+        for, and the epochs' order (its state is checkpointed).
     checkpoint : path-like, optional
         Where the state is saved after every epoch (atomically) and resumed from.
     max_seconds : float, optional
@@ -205,7 +219,14 @@ def fit_epochs(network, epochs: Epochs, p: dict, key: dict, rng, checkpoint=None
                 break
             schedule.start_epoch(state, optimiser)
             network.train()
-            losses = epochs.train_batches(rng.permutation(epochs.n_units))
+            order = rng.permutation(epochs.n_units)
+            losses = []
+            for k in range(0, len(order), p["batch_size"]):
+                loss = epochs.batch_loss(order[k : k + p["batch_size"]])
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                losses.append(loss.item())
             val_loss = epochs.validate() if epochs.validate is not None else np.nan
             state["epoch"] += 1
             state["cpu_seconds"] = time.process_time() - cpu0
