@@ -43,7 +43,7 @@ from crowdnav.data.home import cache_dir
 
 __all__ = ["CacheWarning", "CorruptEntry", "OutputRefused", "UntrustedFile", "atomic_write",
            "cached", "check_metadata", "check_target", "check_writable_dir",
-           "check_writable_file", "checkpoint_commits", "code_commit", "is_bundle",
+           "check_writable_file", "checkpoint_commits", "code_commit", "file_sha256", "is_bundle",
            "is_trusted", "load_checkpoint", "load_joblib", "load_model", "load_or_rebuild",
            "load_pickle", "load_torch", "lock", "save_checkpoint", "save_model", "save_npz",
            "save_pickle", "save_torch", "source_digest", "trust_file", "vouch", "write_bytes",
@@ -392,7 +392,7 @@ def vouch(digest: str) -> None:
 def trust_file(path: os.PathLike | str) -> str:
     """Trust the file at ``path`` for the rest of this process (``--trust-model``);
     its sha256."""
-    digest = _file_sha256(path)
+    digest = file_sha256(path)
     _TRUSTED.add(digest)
     return digest
 
@@ -411,7 +411,8 @@ def is_trusted(digest: str) -> bool:
     return any(isinstance(e, dict) and e.get("sha256") == digest for e in models.values())
 
 
-def _file_sha256(path) -> str:
+def file_sha256(path: os.PathLike | str) -> str:
+    """SHA-256 of a file's bytes, in hex, read in blocks of 1 MiB."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -431,7 +432,7 @@ def load_joblib(path: os.PathLike | str):
     UntrustedFile
         One line naming the file, and ``--trust-model``.
     """
-    digest = _file_sha256(path)
+    digest = file_sha256(path)
     if not is_trusted(digest):
         raise UntrustedFile(f"sha256 {digest[:12]}...: {_NOT_OURS}; a joblib file can run code "
                             "as it loads, so it is not loaded (--trust-model if you trust it)")
@@ -463,7 +464,7 @@ def save_model(path: os.PathLike | str, metadata: dict, dump, **payload) -> Path
         return save_torch(obj, path)
     with atomic_write(path, suffix=path.suffix) as tmp:
         dump(obj, tmp)
-        digest = _file_sha256(tmp)
+        digest = file_sha256(tmp)
     vouch(digest)
     return path
 

@@ -46,13 +46,8 @@ HEADER = "# crowdnav records "
 _SIMPLE = (bool, int, float, str, type(None))
 
 
-def file_sha256(path: os.PathLike | str) -> str:
-    """SHA-256 of a file's bytes, read in blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(functools.partial(file.read, 1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+file_sha256 = cache.file_sha256
+"""SHA-256 of a file's bytes (:func:`crowdnav.cache.file_sha256`)."""
 
 
 def stamp(model, path: os.PathLike | str):

@@ -41,3 +41,18 @@ def tiny_grid_settings() -> dict:
                 n_pool=12, n_validation=4, validate_every=4, paper_budget=4, seed=1,
                 dense=DenseValidation(n=6, step_cap=20),
                 stopping=PairedStop(min_steps=100, n_resamples=200))
+
+
+def refused(argv, capsys, status=2):
+    """Run the command ``crowdnav ARGV``; return its stderr's last line, asserting
+    the exit status and that no traceback was printed."""
+    from crowdnav import cli
+
+    try:
+        code = cli.main(argv)
+    except SystemExit as exit_:  # argparse's own usage errors
+        code = exit_.code
+    err = capsys.readouterr().err.strip()
+    assert code == status, err
+    assert "Traceback" not in err, err
+    return err.splitlines()[-1]

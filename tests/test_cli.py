@@ -13,21 +13,11 @@ from nbformat.v4 import new_code_cell, new_notebook
 from crowdnav import cli, grid, reproduce
 from crowdnav.data import DataError
 from crowdnav.sim import EpisodeSet
+from tests.helpers import refused
 
 HEADER = "# crowdnav episodes; seed=0; window=0:100; open_grid=0; source=generated\n"
 COLUMNS = "start_step,start_row,start_col,goal_row,goal_col,optimal_steps\n"
 
-
-def refused(argv, capsys):
-    """Run the command; return its one-line error (asserting exit status 2)."""
-    try:
-        status = cli.main(argv)
-    except SystemExit as exit_:  # argparse's own usage errors
-        status = exit_.code
-    err = capsys.readouterr().err.strip()
-    assert status == 2, err
-    assert "Traceback" not in err
-    return err.splitlines()[-1]
 
 
 # ---------------------------------------------------------------- options

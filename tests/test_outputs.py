@@ -23,22 +23,11 @@ from crowdnav import book, cache, cli, experiment, fetch, outputs, reproduce
 from crowdnav.data import DataError, load_grand_central
 from crowdnav.training import behavior_cnn as cnn_training
 from crowdnav.training import ppo
+from tests.helpers import refused
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "notebooks"
 
-
-def refused(argv, capsys, status=2):
-    """Run the command; its stderr's last line (asserting the exit status and
-    that no traceback was printed)."""
-    try:
-        code = cli.main(argv)
-    except SystemExit as exit_:  # argparse's own usage errors
-        code = exit_.code
-    err = capsys.readouterr().err.strip()
-    assert code == status, err
-    assert "Traceback" not in err, err
-    return err.splitlines()[-1]
 
 
 def no_work(*args, **kwargs):
@@ -419,7 +408,7 @@ def test_the_book_refuses_a_failed_run_or_a_file_that_is_not_a_notebook(
 _BUILD = """
 import sys
 from pathlib import Path
-sys.path.insert(0, {tests!r})
+sys.path[:0] = [{tests!r}, {root!r}]  # test_outputs, and the tests.helpers it imports
 from test_outputs import fake_sphinx
 from crowdnav import book, cli
 book.subprocess = fake_sphinx(Path({log!r}), Path({release!r}))
@@ -429,7 +418,8 @@ sys.exit(cli.main(["book", "--notebooks", {golden!r}, "--output", {site!r}]))
 
 def test_two_book_builds_into_one_folder_take_turns(tmp_path):
     site, log, release = tmp_path / "site", tmp_path / "sphinx.log", tmp_path / "release"
-    code = _BUILD.format(tests=str(ROOT / "tests"), log=str(log), release=str(release),
+    code = _BUILD.format(tests=str(ROOT / "tests"), root=str(ROOT), log=str(log),
+                         release=str(release),
                          golden=str(GOLDEN), site=str(site))
     builds = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE, text=True) for _ in range(2)]

@@ -23,24 +23,12 @@ from crowdnav.predictors import Baseline, Perfect, Predictor
 from crowdnav.predictors.base import ForecastError, check_forecast, check_occupancy
 from crowdnav.predictors.precomputed import precompute
 from crowdnav.sim import ActionError, Episode, EpisodeSet, Scene, check_action, run_episode
-from tests.helpers import fake_grid_sacadrl_training
+from tests.helpers import fake_grid_sacadrl_training, refused
 
 HEADER = "# crowdnav episodes; seed=0; window=0:100; open_grid=0; source=generated\n"
 COLUMNS = "start_step,start_row,start_col,goal_row,goal_col,optimal_steps\n"
 GOOD = (10, 5, 5, 5, 20, 15)
 
-
-def refused(argv, capsys, status=2):
-    """Run the command; return its stderr's last line (asserting the exit status
-    and that no traceback was printed)."""
-    try:
-        code = cli.main(argv)
-    except SystemExit as exit_:  # argparse's own usage errors
-        code = exit_.code
-    err = capsys.readouterr().err.strip()
-    assert code == status, err
-    assert "Traceback" not in err
-    return err.splitlines()[-1]
 
 
 def empty_scene(n_steps=100):

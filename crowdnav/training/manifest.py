@@ -62,13 +62,8 @@ def trained_dir() -> Path:
     return data.models_dir() / "trained"
 
 
-def file_digest(path) -> str:
-    """sha256 of a file, in hex."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+file_digest = cache.file_sha256
+"""sha256 of a file, in hex (:func:`crowdnav.cache.file_sha256`)."""
 
 
 def text_digest(text: str) -> str:
