@@ -14,7 +14,7 @@ from pathlib import Path
 
 from crowdnav import data, features, metrics, splits
 from crowdnav.training import manifest
-from crowdnav.training.torch_fit import check_caps, checkpoint_path, epoch_log, install_trained
+from crowdnav.training.torch_runs import check_caps, checkpoint_path, epoch_log, install_trained
 
 __all__ = ["PROTOCOLS", "BehaviorCNNTraining", "check_numbers", "protocol_windows",
            "test_nmse", "train_behavior_cnn"]

@@ -25,7 +25,7 @@ from crowdnav import cache, data, sim, splits
 from crowdnav.predictors import Perfect
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
-from crowdnav.training.torch_fit import check_caps, checkpoint_path, epoch_log, install_trained
+from crowdnav.training.torch_runs import check_caps, checkpoint_path, epoch_log, install_trained
 
 __all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "pinned_social_gru",
            "recording", "tau_sweep", "train_social_gru"]
