@@ -29,8 +29,46 @@ def _n(value, digits: int = 3) -> str:
     return str(format_number(float(value), digits))
 
 
-def plural(n: int) -> str:
-    return f"{n} episode" if n == 1 else f"{n} episodes"
+def plural(n: int, noun: str = "episode") -> str:
+    """``1 episode``, ``2 episodes``: a count with its noun in agreement."""
+    n = int(n)
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+LABELS = {"Baseline": "Baseline (3x3 block)",
+          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)"}
+"""Row labels as a reader sees them: crowdnav's Baseline predictor blocks the 3x3 block
+around each pedestrian (the glossary's "3x3 block"), which is neither notebook 03's
+constant-position forecast nor the authors' two-cell rule."""
+
+
+def label(name) -> str:
+    """``name`` as shown in tables and sentences (:data:`LABELS`)."""
+    return LABELS.get(name, name)
+
+
+def labelled(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with its row labels (every index level) as :func:`label` shows them."""
+    return frame.rename(index=LABELS)
+
+
+SMOKE = "too few episodes to tell (a smoke run)"
+"""What a generated sentence says instead of a verdict when its episodes are fewer than
+the paper's (:func:`is_paper_scale`)."""
+
+
+def _tell(what: str = "") -> str:
+    """:data:`SMOKE`, with what cannot be told: ``too few episodes to tell whether ...
+    (a smoke run)``."""
+    return f"too few episodes to tell{' ' + what if what else ''} (a smoke run)"
+
+
+def _few(n) -> bool:
+    """Whether ``n`` episodes are too few for a verdict (a smoke run); unknown: not."""
+    try:
+        return n is not None and np.isfinite(float(n)) and not is_paper_scale(int(n))
+    except (TypeError, ValueError):
+        return False
 
 
 def _pct(share) -> str:
@@ -69,12 +107,14 @@ def forest_subset(table: pd.DataFrame) -> str:
             f"validation NMSE ({_n(subset)} with the subset, {_n(full)} with every window).")
 
 
-def prediction_errors(errors: pd.DataFrame) -> str:
+def prediction_errors(errors: pd.DataFrame, smoke: bool = False) -> str:
     """Notebook 03, section V-A of the paper: the predictors ranked on each
     protocol, the forest beside the paper's "0.27" and the authors' skill score.
 
     ``errors``: columns ``protocol``, ``predictor``, ``NMSE (paper formula)``,
     ``skill score``, as :func:`crowdnav.metrics.evaluate_predictors` makes them.
+    ``smoke``: a smoke run's few windows and small forests are not compared with the
+    paper's or the authors' numbers; the sentence says so instead.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
@@ -87,9 +127,13 @@ def prediction_errors(errors: pd.DataFrame) -> str:
         authors = paper.AUTHORS_CODE_RFR_SKILL[40]
         side = ("above" if min(skills) > authors else "below" if max(skills) < authors
                 else "on both sides of")
-        lines.append(f"* **The forest** scores {by_formula} by the paper's formula, against the "
-                     f"paper's 0.27; its skill score ({' and '.join(_n(s) for s in skills)}) "
-                     f"is {side} the authors' {authors}.")
+        said = ' and '.join(_n(s) for s in skills)
+        lines.append(
+            f"* **The forest** scores {by_formula} by the paper's formula; its skill score is "
+            f"{said}. A smoke run (few windows, small forests): not compared with the paper's "
+            "0.27 or the authors' skill score." if smoke else
+            f"* **The forest** scores {by_formula} by the paper's formula, against the "
+            f"paper's 0.27; its skill score ({said}) is {side} the authors' {authors}.")
     for p in protocols:
         ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
         order = ", ".join(f"{name} ({_n(v)})" for name, v in ranked.items())
@@ -175,13 +219,18 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
         steps = paired[paired["a"].isin(oracle.index) & paired["b"].isin(oracle.index)
                        & (paired["statistic"] == "MRP")]
         fell = int((steps["differs"].astype(bool) & (steps["difference"] < 0)).sum())
-        steady = (f"beyond chance at {fell} of {len(steps)} steps of p, by the paired test"
-                  + ("" if fell == len(steps) else
-                     "; at the others the neighbouring p cannot be told apart"))
+        few = len(steps) and _few(steps["episodes"].iloc[0])
+        steady = (f"overall; by the paired test, {_tell('at each step of p')}" if few else
+                  f"beyond chance at every one of the {len(steps)} steps of p, by the paired "
+                  "test" if fell == len(steps) else
+                  f"overall, but at no step of p beyond chance by the paired test "
+                  f"({len(steps)} steps)" if fell == 0 else
+                  f"beyond chance at {fell} of the {len(steps)} steps of p, by the paired test; "
+                  "at the others the neighbouring p cannot be told apart")
     lines = [f"The oracle's MRP goes from {_n(mrp[0])} at p = {_n(oracle['p'].iloc[0])} to "
              f"{_n(mrp[-1])} at p = {_n(oracle['p'].iloc[-1])} "
-             f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its delay "
-             f"stays within {_span(delay)}%."]
+             f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its "
+             f"delay stays within {_span(delay)}%."]
     if len(shown):
         hits = shown["hit rate"].astype(float)
         order = np.argsort(oracle["hit rate"].astype(float).to_numpy())
@@ -241,6 +290,9 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     if not (np.isfinite(before) and np.isfinite(after)):
         return _trend(before, after, unit)
     interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]"
+    if _few(row.get("episodes")):
+        return (f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval}; "
+                f"{SMOKE})")
     if not bool(row["differs"]):
         return (f"cannot be told apart ({_n(before)}{unit} and {_n(after)}{unit}, "
                 f"difference {interval})")
@@ -271,7 +323,10 @@ def horizon(table: pd.DataFrame, changes: dict | None = None) -> str:
                      f"waiting among people) {said['held']}.")
     if changes:
         lines.append("* Each change is stated only where the paired bootstrap interval of the "
-                     "difference (the same episodes at both horizons) excludes zero.")
+                     "difference (the same episodes at both horizons) excludes zero"
+                     + (f", and not at all on a smoke run's episodes ({SMOKE})."
+                        if any(_few(c["episodes"].iloc[0]) for c in changes.values()
+                               if "episodes" in c) else "."))
     return "\n".join(lines)
 
 
@@ -361,14 +416,6 @@ def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: f
             _span(table.loc[labels, "delay (%)"].astype(float)))
 
 
-def _too_few(table: pd.DataFrame, labels) -> str:
-    """A verdict's caveat when its rows count fewer episodes than Table I (a smoke run)."""
-    if "episodes" not in table.columns:
-        return ""
-    n = int(table.loc[list(labels), "episodes"].astype(float).min())
-    return "" if is_paper_scale(n) else f", on {plural(n)}: too few to decide it"
-
-
 def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
     """Notebook 04 and 05: does Grid-SA-CADRL make fewer MRP collisions than
     D* Lite + RandomForest at no more than ``max_delay`` percent delay (the
@@ -377,11 +424,11 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     ``rl``: summaries by policy label; ``labels``: the seeds' rows to judge;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    verdict, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
+    _, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
-            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) holds for "
-            f"{verdict} here{_too_few(rl, labels)}.")
+            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) needs a paired "
+            "test on the same episodes; without one it is not judged here.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -391,11 +438,55 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
     ``table``: summaries by policy label; ``labels``: its seeds' rows;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    verdict, seeds, mrp, delay = _against_forest(table, labels, forest,
-                                                 float(forest["delay (%)"]))
+    _, seeds, mrp, delay = _against_forest(table, labels, forest, float(forest["delay (%)"]))
     return (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against D* Lite + RandomForest's "
-            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The goal (fewer MRP "
-            f"collisions at no more delay) is reached by {verdict}{_too_few(table, labels)}.")
+            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. Whether it reaches "
+            "its goal (fewer MRP collisions at no more delay) is judged by the paired test "
+            "under \"What we found\".")
+
+
+def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
+                   name: str = "Ego-grid PPO", forest: str = "D* Lite + RandomForest") -> str:
+    """Notebook 04: :func:`rl_goal` by the paired test: a seed reaches the goal when its
+    MRP lies below the forest's and its delay not above it, each by the paired interval
+    of the difference on the same episodes.
+
+    ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows (``a`` the forest, ``b``
+    each seed's row) with ``MRP`` and ``delay (%)``; ``table``: MRP and delay by method
+    (the forest's row named ``forest``).
+    """
+    labels = list(labels)
+    seeds = f"{plural(len(labels), 'seed')}{_training(labels)}"
+    mrp = _span(table.loc[labels, "MRP"].astype(float))
+    delay = _span(table.loc[labels, "delay (%)"].astype(float))
+    f = table.loc[forest]
+    head = (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against {forest}'s MRP "
+            f"{_n(f['MRP'])} at {_n(f['delay (%)'])}% delay.")
+    rows = comparisons[(comparisons["a"] == forest) & comparisons["b"].isin(labels)]
+    n = rows["episodes"].min() if "episodes" in rows and len(rows) else None
+    if _few(n):
+        return f"{head} On {plural(n)}: {_tell('whether it reaches its goal')}."
+    reached, why = [], {"more": 0, "apart": 0, "slower": 0}
+    for lab in labels:
+        mine = rows[rows["b"] == lab].set_index("statistic")
+        m, d = mine.loc["MRP"], mine.loc["delay (%)"]
+        if not bool(m["differs"]):
+            why["apart"] += 1
+        elif m["difference"] > 0:
+            why["more"] += 1
+        elif bool(d["differs"]) and d["difference"] > 0:
+            why["slower"] += 1
+        else:
+            reached.append(lab)
+    verdict = ("every seed" if len(reached) == len(labels) else "no seed" if not reached
+               else f"{len(reached)} of {len(labels)} seeds")
+    said = [f"{k} {text}" for k, text in (
+        (why["more"], "with more MRP than the forest"),
+        (why["apart"], "whose MRP cannot be told apart from the forest's"),
+        (why["slower"], "with fewer MRP but more delay")) if k]
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions "
+            f"at no more delay) is reached by {verdict}"
+            + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
 # --------------------------------------------------------------------------
@@ -524,12 +615,16 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     return bullets(lines)
 
 
-def predictions_found(errors: pd.DataFrame) -> str:
+def predictions_found(errors: pd.DataFrame, paired: dict | None = None) -> str:
     """Notebook 03, "What we found": the best predictor of each protocol by
     the paper's formula, the forest beside constant velocity, and the
     paper's "0.27" as a skill score.
 
-    ``errors``: as in :func:`prediction_errors`.
+    ``errors``: as in :func:`prediction_errors`.  ``paired``: protocol ->
+    :func:`crowdnav.stats.compare_samples` of constant velocity's per-window NMSE
+    (``a``) against the forest's (``b``) on the same test windows, with ``windows``;
+    the forest is said to beat constant velocity only where that interval lies below
+    zero.  Without it the two are not compared.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
@@ -541,10 +636,15 @@ def predictions_found(errors: pd.DataFrame) -> str:
                      f"({_n(ranked.iloc[-1])}).")
     if {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
         p = nmse.columns[0]
-        rf, cv = nmse.loc["RandomForest", p], nmse.loc["ConstantVelocity", p]
-        verb = "beats" if rf < cv else "does not beat"
-        lines.append(f"The random forest {verb} constant velocity, which learns nothing "
-                     f"({_n(rf)} against {_n(cv)} on the {p}).")
+        for protocol, c in (paired or {}).items():
+            interval = (f"difference {_signed(c['difference'])} [{_signed(c['low'])}, "
+                        f"{_signed(c['high'])}], paired over the {_n(c['windows'], 6)} test "
+                        "windows")
+            numbers = f"{_n(c['b'])} against {_n(c['a'])} on the {protocol}, {interval}"
+            verdict = ("beats" if c["differs"] and c["difference"] < 0 else
+                       "does worse than" if c["differs"] else "cannot be told apart from")
+            lines.append(f"The random forest {verdict} constant velocity, which learns nothing, "
+                         f"by NMSE ({numbers}).")
         lines.append(f"The forest's skill score is {_n(skill.loc['RandomForest', p])}; the "
                      "paper's \"0.27\" is a skill score too (the authors' code), not the "
                      "formula it names.")
@@ -568,10 +668,10 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
     n = int(rows["episodes"].iloc[0])
     lines = [
         f"Over {plural(n)}, among the predictors, the fewest collisions the robot causes "
-        f"(SP + MRP; swaps are counted apart) come with {caused.index[0]} "
-        f"({_n(caused.iloc[0])}), the most with {caused.index[-1]} ({_n(caused.iloc[-1])}).",
-        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
-        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"(SP + MRP; swaps are counted apart) come with {label(caused.index[0])} "
+        f"({_n(caused.iloc[0])}), the most with {label(caused.index[-1])} ({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({label(delay.index[0])}) to "
+        f"{_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
         *[_blind_line(held_out.loc[name].astype(float)) for name in blind],
         _perfect_leaves(rows),
         f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
@@ -642,6 +742,8 @@ def compared(row) -> str:
     numbers = (f"{_n(row['value b'])}{unit} against {_n(row['value a'])}{unit}, difference "
                f"{_signed(row['difference'])}{unit} [{_signed(row['low'])}, "
                f"{_signed(row['high'])}]")
+    if _few(row.get("episodes")):
+        return f"{b} against {a}, {what}: {numbers}; on {plural(row['episodes'])}, {SMOKE}"
     if not bool(row["differs"]):
         return f"{b} and {a} cannot be told apart by {what} ({numbers})"
     more = "more" if row["difference"] > 0 else "less"
@@ -679,9 +781,10 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
     delay = held["delay (%)"].astype(float).sort_values()
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
-        f"{caused.index[0]} ({_n(caused.iloc[0])}) and the most with {caused.index[-1]} "
+        f"{label(caused.index[0])} ({_n(caused.iloc[0])}) and the most with "
+        f"{label(caused.index[-1])} "
         f"({_n(caused.iloc[-1])}); the delay ranges from {_n(delay.iloc[0])}% "
-        f"({delay.index[0]}) to {_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"({label(delay.index[0])}) to {_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
     ]
     held_pairs = _of_set(comparisons, "held-out")
     if held_pairs is not None:
@@ -764,6 +867,14 @@ def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     mrp = _span(table.loc[list(labels), "MRP"].astype(float))
     delay = _span(table.loc[list(labels), "delay (%)"].astype(float))
     f = table.loc[forest]
+    n = table.loc[list(labels), "episodes"].min() if "episodes" in table else \
+        comparisons.get("episodes", pd.Series(dtype=float)).min()
+    if _few(n):
+        return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + "
+                f"RandomForest: MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. On "
+                f"{plural(n)}: "
+                + _tell(f"whether the paper's claim (fewer MRP collisions at no more than "
+                        f"{_n(max_delay)}% delay) holds") + ".")
     why = [f"{len(group)} {text}" for group, text in (
         (more, "with more MRP than the forest"),
         (apart, "whose MRP cannot be told apart from the forest's"),
@@ -846,7 +957,7 @@ def authors_counts(block: pd.DataFrame, row: str = "Baseline") -> str:
                   f"{'fewer' if gap > 0 else 'more'} than its own code counts")
     episodes = f" on {plural(int(r['episodes']))}" if "episodes" in r else ""
     return (f"**One count, three numbers.** For the {row} robot ({name}), the authors' code "
-            f"counts {_n(total)} collisions{episodes} (their count, the README's headline); "
+            f"counts {plural(total, 'collision')}{episodes} (their count, the README's headline); "
             f"crowdnav's rule splits them into {' and '.join(split) or 'none'} and "
             f"{_n(r['at start'])} at the start (the robot placed on an occupied cell before "
             f"any move): the {_n(r['MRP'])} is this block's MRP column{paper_says}.")
@@ -868,10 +979,12 @@ def formatted_comparisons(comparisons: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def draws_found(draws: pd.DataFrame) -> str:
+def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
     """Notebook 05: how far the headline rows move between two draws of held-out
-    episodes, from :func:`crowdnav.stats.between_draws`."""
+    episodes, from :func:`crowdnav.stats.between_draws`; ``n_episodes`` per draw, when
+    known: fewer than the paper's and no row is said to move beyond chance."""
     first, second = (c.removesuffix(" value") for c in draws.columns[2:4])
+    few = _few(n_episodes)
     lines = []
     for stat, rows in draws.groupby("statistic", sort=False):
         unit = "%" if stat == "delay (%)" else ""
@@ -883,7 +996,9 @@ def draws_found(draws: pd.DataFrame) -> str:
             f"{_n(biggest[f'{first} value'])}{unit} to {_n(biggest[f'{second} value'])}{unit} "
             f"({_signed(biggest['difference'])}{unit} [{_signed(biggest['low'])}, "
             f"{_signed(biggest['high'])}]); "
-            + (f"{len(moved)} of {len(rows)} rows differ between the draws beyond chance "
+            + (f"on {plural(n_episodes)} a draw, {SMOKE}" if few else
+               f"{len(moved)} of {len(rows)} rows {'differs' if len(moved) == 1 else 'differ'} "
+               f"between the draws beyond chance "
                f"({', '.join(_short(m) for m in moved['method'])})" if len(moved) else
                f"no row's two draws can be told apart ({len(rows)} rows)") + ".")
     return bullets(lines)

@@ -32,6 +32,7 @@ __all__ = [
     "fde",
     "next_cell_hit_rate",
     "nmse",
+    "nmse_per_window",
     "px_to_world",
     "skill_score",
 ]
@@ -54,6 +55,15 @@ def nmse(true, pred) -> float:
     true, pred = _pair(true, pred)
     d = (true - pred) / np.array([grid.WIDTH_PX, grid.HEIGHT_PX])
     return float(np.sqrt((d**2).sum(axis=-1)).mean())
+
+
+def nmse_per_window(true, pred) -> np.ndarray:
+    """:func:`nmse` of each window apart (its five steps averaged): the samples a paired
+    comparison of two predictors on the same windows resamples
+    (:func:`crowdnav.stats.compare_samples`)."""
+    true, pred = _pair(true, pred)
+    d = (true - pred) / np.array([grid.WIDTH_PX, grid.HEIGHT_PX])
+    return np.sqrt((d**2).sum(axis=-1)).reshape(len(true), -1).mean(axis=1)
 
 
 def skill_score(true, pred, current) -> float:

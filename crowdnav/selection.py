@@ -231,18 +231,26 @@ def describe_selection(table: pd.DataFrame) -> str:
         sel, allc = (rows[rows.episodes == name].iloc[0] for name in (published, everything))
         bits = []
         for stat, unit, digits in (("delay (%)", "%", 2), ("collisions per 1000", "", 1)):
-            change = allc[stat] - sel[stat]
-            verb = "lowers" if change > 0 else "raises" if change < 0 else "changes"
             what = "delay" if unit else "collisions per 1000 finished episodes"
-            size = f"{abs(change):.{digits}f}{' points' if unit else ''}"
-            bits.append(f"{verb} {what} by {size} (all candidates {allc[stat]:.{digits}f}{unit} "
-                        f"[{allc[f'{stat} low']:.{digits}f}, {allc[f'{stat} high']:.{digits}f}] "
-                        f"→ published {sel[stat]:.{digits}f}{unit} "
-                        f"[{sel[f'{stat} low']:.{digits}f}, {sel[f'{stat} high']:.{digits}f}])")
+            values = (f"all candidates {allc[stat]:.{digits}f}{unit} "
+                      f"[{allc[f'{stat} low']:.{digits}f}, {allc[f'{stat} high']:.{digits}f}], "
+                      f"published {sel[stat]:.{digits}f}{unit} "
+                      f"[{sel[f'{stat} low']:.{digits}f}, {sel[f'{stat} high']:.{digits}f}]")
+            # The published episodes are a selection of the candidates, not the same
+            # episodes run twice: no paired test; only intervals that do not overlap count.
+            lower = sel[f"{stat} high"] < allc[f"{stat} low"]
+            higher = sel[f"{stat} low"] > allc[f"{stat} high"]
+            verdict = ("is lower on the published episodes, beyond the overlap of the two "
+                       "intervals" if lower else "is higher on the published episodes, beyond "
+                       "the overlap of the two intervals" if higher else
+                       "cannot be told apart between the two sets (the intervals overlap)")
+            bits.append(f"{what} {verdict} ({values})")
         lines.append(f"* **{robot}**: of {allc['candidates']:.0f} candidates, "
-                     f"{allc['cycle']:.0f} end in a cycle of the path extraction and "
+                     f"{allc['cycle']:.0f} end{'s' if allc['cycle'] == 1 else ''} in a "
+                     "cycle of the path extraction and "
                      f"{allc['capped']:.0f} at the step cap; {allc['finished']:.0f} finish. "
-                     f"The selection " + "; it ".join(bits) + ".")
+                     + "; ".join(b[0].upper() + b[1:] if i == 0 else b
+                                 for i, b in enumerate(bits)) + ".")
     text = "\n".join(lines)
     base = table[(table.robot == "Baseline") & (table.episodes == everything)]
     filter_text = ("The filter was the Baseline robot's planner finishing: the authors kept a "

@@ -25,6 +25,7 @@ __all__ = [
     "compare",
     "between_draws",
     "compare_pairs",
+    "compare_samples",
     "differs",
     "collisions_of",
     "interval",
@@ -478,6 +479,43 @@ def compare_pairs(records: dict, pairs, statistics=("caused", "MRP", "delay (%)"
     if not rows:
         return pd.DataFrame(columns=columns)
     return pd.concat(rows, ignore_index=True)[columns]
+
+
+def compare_samples(a, b, n_resamples: int = 2000, level: float = 0.95,
+                    seed: int = 0) -> dict:
+    """Paired percentile bootstrap of ``mean(b) - mean(a)`` over samples that both
+    sides share (notebook 03: two predictors' errors on the same test windows).
+
+    Each resample draws the samples once, with replacement (:func:`resample_weights`),
+    and takes both means on that one draw, as :func:`compare` does for episodes.
+
+    Parameters
+    ----------
+    a, b : array-like of float
+        One value per sample, the same samples in the same order: ``ValueError``
+        when their lengths differ or a value is not finite.
+    n_resamples, level, seed
+
+    Returns
+    -------
+    dict
+        ``a, b`` (the means), ``difference`` (``b - a``), ``low, high`` (the interval)
+        and ``differs`` (the interval excludes zero).
+    """
+    a, b = (np.asarray(x, dtype=float).ravel() for x in (a, b))
+    if len(a) != len(b) or not len(a):
+        raise ValueError(f"compare_samples: a has {len(a)} samples and b {len(b)}; "
+                         "expected the same samples on both sides")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("compare_samples: a value is not finite")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    weights = resample_weights(len(a), n_resamples, seed)
+    spread = weights @ (b - a) / len(a)
+    tail = (1 - level) / 2 * 100
+    low, high = np.percentile(spread, [tail, 100 - tail])
+    return {"a": float(a.mean()), "b": float(b.mean()), "difference": float((b - a).mean()),
+            "low": float(low), "high": float(high), "differs": bool(low > 0 or high < 0)}
 
 
 def between_draws(first: dict, second: dict, statistics=("caused", "MRP", "delay (%)"),

@@ -183,8 +183,9 @@ def test_results_findings_use_the_paired_tests():
     claims = [line for line in lines if "The paper's claim" in line]
     held = next(line for line in claims if line.startswith("* On the held-out episodes"))
     assert "by the paired test" in held and "holds for no seed here (3 with more MRP" in held
-    # The authors' 975 block has no paired rows here: the plain comparison, no scale caveat.
-    assert any("authors' 975 episodes (in-sample" in line for line in claims)
+    # The authors' 975 block has no paired rows here: its numbers, and no verdict.
+    authors = next(line for line in claims if "authors' 975 episodes (in-sample" in line)
+    assert "not judged here" in authors and "holds for" not in authors
     flat = changes.assign(differs=False)
     assert "0 of 2 changes" in findings.results_found(table, flat, comparisons)
 
@@ -237,7 +238,9 @@ def test_the_draws_say_how_far_a_row_moves():
     assert "largest move between the two draws is RandomForest's, 586 to 650" in text
     assert "no row's two draws can be told apart (2 rows)" in text
     moved = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]))
-    assert "1 of 2 rows differ between the draws beyond chance (RandomForest)" in moved
+    assert "1 of 2 rows differs between the draws beyond chance (RandomForest)" in moved
+    few = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]), 12)
+    assert "too few episodes to tell (a smoke run)" in few and "beyond chance" not in few
 
 
 def test_prediction_and_feature_findings_are_bullets_from_the_tables():
@@ -249,6 +252,33 @@ def test_prediction_and_feature_findings_are_bullets_from_the_tables():
     assert "309112 windows" in lines[0]
     # The median step is a little under a cell: about one cell per step, not "no move".
     assert "about one cell per step" in lines[1] and "no move" not in lines[1]
+
+
+def test_the_forest_beats_constant_velocity_only_by_the_paired_test():
+    errors_table = pd.read_csv(FIGURES / "03_prediction_errors.csv")
+    unpaired = findings.predictions_found(errors_table)
+    assert "beats" not in unpaired
+    apart = {"random split": {"a": 0.0169, "b": 0.0141, "difference": -0.0028, "low": -0.006,
+                              "high": 0.0004, "differs": False, "windows": 500}}
+    said = findings.predictions_found(errors_table, apart)
+    assert "cannot be told apart from constant velocity" in said and "[-0.006, +0.0004]" in said
+    beyond = {k: {**v, "high": -0.001, "differs": True} for k, v in apart.items()}
+    assert "The random forest beats constant velocity" in findings.predictions_found(
+        errors_table, beyond)
+
+
+def test_a_smoke_run_does_not_set_the_forest_beside_the_paper():
+    errors_table = pd.read_csv(FIGURES / "03_prediction_errors.csv")
+    assert "the authors' 0.265" in findings.prediction_errors(errors_table)
+    smoke = findings.prediction_errors(errors_table, smoke=True)
+    assert "against the paper's" not in smoke and "0.265" not in smoke
+    assert "smoke run" in smoke.lower()
+
+
+def test_the_3x3_block_is_labelled_as_such():
+    table = pd.DataFrame({"MRP": [1, 2]}, index=["Baseline", "D* Lite + Baseline"])
+    assert list(findings.labelled(table).index) == ["Baseline (3x3 block)",
+                                                    "D* Lite + Baseline (3x3 block)"]
 
 
 def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
@@ -284,11 +314,34 @@ def test_rl_verdicts_say_which_training_they_rest_on():
 
 def test_a_verdict_on_a_few_episodes_says_they_are_too_few():
     labels = ["Grid-SA-CADRL, converged at 9001 episodes, seed 0"]
-    forest = pd.Series({"MRP": 5, "delay (%)": 8.5})
-    few = pd.DataFrame({"MRP": [3], "delay (%)": [2.0], "episodes": [12]}, index=labels)
-    assert "holds for every seed here, on 12 episodes: too few to decide it." in \
-        findings.grid_claim(few, labels, forest)
-    assert "too few" not in findings.grid_claim(few.assign(episodes=1000), labels, forest)
+    forest = "D* Lite + RandomForest"
+    table = pd.DataFrame({"MRP": [3.0, 5.0], "delay (%)": [2.0, 8.5], "episodes": [12, 12]},
+                         index=labels + [forest])
+    pairs = pd.DataFrame([_comparison(forest, labels[0], "MRP", 5, 3, -4, -1),
+                          _comparison(forest, labels[0], "delay (%)", 8.5, 2, -8, -4)])
+    few = findings.grid_claim_paired(pairs.assign(episodes=12), labels, table)
+    assert "On 12 episodes: too few episodes to tell whether the paper's claim" in few
+    assert "holds for" not in few
+    full = findings.grid_claim_paired(pairs.assign(episodes=1000), labels,
+                                      table.assign(episodes=1000))
+    assert "holds for every seed here" in full and "too few" not in full
+    goal = findings.rl_goal_paired(pairs.assign(episodes=12), labels, table)
+    assert "too few episodes to tell whether it reaches its goal" in goal
+    assert "reached by every seed" in findings.rl_goal_paired(pairs.assign(episodes=1000),
+                                                              labels, table)
+    # A paired comparison on a smoke run's episodes gives the interval, not a verdict.
+    row = pd.Series({**_comparison(forest, labels[0], "MRP", 5, 3, -4, -1), "episodes": 12})
+    said = findings.compared(row)
+    assert "too few episodes to tell (a smoke run)" in said and "fewer" not in said
+    # Without a paired test, the unpaired numbers carry no verdict.
+    plain = findings.grid_claim(table, labels, table.loc[forest])
+    assert "holds for" not in plain and "not judged here" in plain
+
+
+def test_counts_agree_with_their_nouns():
+    assert findings.plural(1, "collision") == "1 collision"
+    assert findings.plural(2, "collision") == "2 collisions"
+    assert findings.plural(1) == "1 episode"
 
 
 def test_perfect_prediction_names_only_what_it_leaves():

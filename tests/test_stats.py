@@ -129,3 +129,20 @@ def test_unknown_statistics_and_levels_are_refused():
         stats.compare(a, b, ("collisions per metre",))
     with pytest.raises(ValueError, match="level"):
         stats.compare(a, b, level=1.5)
+
+
+def test_compare_samples_is_paired_over_the_shared_samples():
+    rng = np.random.default_rng(0)
+    shared = rng.gamma(2.0, 1.0, 400)  # what both predictors find hard
+    a, b = shared + 0.1, shared + 0.1 - 0.05
+    out = stats.compare_samples(a, b, n_resamples=500, seed=1)
+    assert out["difference"] == pytest.approx(-0.05)
+    # The shared part cancels: the interval is the width of the (constant) gap, not of the
+    # samples' spread, and excludes zero.
+    assert out["differs"] and out["high"] < 0
+    noisy = stats.compare_samples(shared, shared + rng.normal(0, 0.5, 400), n_resamples=500,
+                                  seed=1)
+    assert noisy["low"] < 0 < noisy["high"] and not noisy["differs"]
+    assert stats.compare_samples(a, b, n_resamples=500, seed=1) == out
+    with pytest.raises(ValueError, match="same samples"):
+        stats.compare_samples(a, b[:-1])
