@@ -529,9 +529,9 @@ def table() -> pd.DataFrame:
 def _change(row) -> str:
     unit, digits = ("%", 2) if row["statistic"] == "delay (%)" else ("", 0)
     name = "delay" if row["statistic"] == "delay (%)" else row["statistic"]
+    # The difference is after - before; its interval says it is beyond chance.
     return (f"**{name} {row['before']:.{digits}f}{unit} → {row['after']:.{digits}f}{unit}** "
-            f"(difference {row['difference']:+.{digits}f}{unit}, "
-            f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}])")
+            f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}]")
 
 
 def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
+import pandas as pd
 
 __all__ = ["COLORS", "PREDICTOR_COLORS", "STYLE", "predictor_color", "subplots", "use_style"]
 
@@ -54,8 +55,14 @@ def predictor_color(name: str, default: str | None = None) -> str | None:
 
 
 def use_style() -> None:
-    """Apply :data:`STYLE` to matplotlib's rcParams (call once in a notebook)."""
+    """Apply :data:`STYLE` to matplotlib's rcParams, and show tables' labels whole (call
+    once in a notebook).
+
+    pandas cuts a label at 50 characters by default, and two seeds' rows (``...,
+    seed 0`` and ``..., seed 1``) then read the same.
+    """
     mpl.rcParams.update(STYLE)
+    pd.set_option("display.max_colwidth", None)
 
 
 def subplots(*args, **kwargs):
