@@ -1026,11 +1026,20 @@ SHORT_COLUMNS = {"paper delay (%)": "paper delay (%)", "paper MRP": "paper MRP",
 
 SHORT_LABELS = (
     (r"^D\* Lite \+ Baseline$", "D* Lite + Baseline (3x3 block)"),
+    (r" \(not in the paper\)", ""),
     (r"^(.*?), converged at \d+ episodes, seed \d+$", r"\1, trained to its stopping rule"),
     (r"^(.*?), NOT converged at \d+ episodes, seed \d+$", r"\1, stopped by its cap"),
     (r"^(.*?), (\d+) episodes \(the paper's budget\), seed \d+$", r"\1, \2 episodes"),
 )
-"""Table I's method names as the README's short rows: the seeds of one training merged."""
+"""Table I's method names as the README's short rows: the seeds of one training merged.
+(What is not in the paper says so by its empty paper columns.)"""
+
+TWO_CELL = {"D* Lite + Baseline (3x3 block)": "the authors' Baseline (two-cell rule)"}
+"""Short rows whose authors' code columns belong to another robot: crowdnav's 3x3 block is
+not the authors' dummy robot, which follows the two-cell rule, so its replay gets a row of
+its own."""
+
+AUTHORS_COLUMNS = ("authors' code: delay (%)", "authors' code: their count")
 
 
 def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
@@ -1047,6 +1056,11 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
             values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
+        if label in TWO_CELL:  # the authors' replay is of another robot: a row of its own
+            own = {k: "" for k in row} | {"method": TWO_CELL[label]}
+            for column in AUTHORS_COLUMNS:
+                own[column], row[column] = row[column], ""
+            rows.append(own)
     return pd.DataFrame(rows)
 
 

@@ -18,6 +18,7 @@ Run after ``crowdnav reproduce``::
 row or several, and when a result number of the documents stands outside a block.
 """
 
+import json
 import re
 import sys
 from pathlib import Path
@@ -103,7 +104,46 @@ def _draws(root: Path) -> str:
     return findings.draws_found(_read_csv("05_episode_draws.csv", root)) + "\n"
 
 
-GENERATED = {"verdicts": _verdicts, "grid-claim": _grid_claim, "draws": _draws}
+def _short_table(root: Path) -> str:
+    """The README's short Table I, from the full headline table
+    (:func:`crowdnav.findings.short_headline`)."""
+    headline = _read_csv("05_table_one_headline.csv", root)
+    short = findings.short_headline(headline).map(lambda v: format_number(v, 3))
+    return short.to_markdown(index=False, disable_numparse=True) + "\n"
+
+
+def _found(path: Path) -> int:
+    """The bullets of an executed notebook's "What we found" (the output of the code cell
+    after that heading)."""
+    cells = json.loads(path.read_text())["cells"]
+    heading = next(i for i, c in enumerate(cells) if c["cell_type"] == "markdown"
+                   and "".join(c["source"]).startswith("## What we found"))
+    cell = next(c for c in cells[heading + 1:] if c["cell_type"] == "code")
+    text = "".join("".join(o.get("data", {}).get("text/markdown", ""))
+                   for o in cell.get("outputs", []))
+    return sum(line.startswith("* ") for line in text.splitlines())
+
+
+def _findings_count(root: Path) -> str:
+    """How many findings the published notebooks close with, and how many exercises."""
+    published = sorted((root / "docs" / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    if not published:
+        raise ValueError("no executed notebooks in docs/notebooks/ to count findings in")
+    found = [_found(p) for p in published]
+    exercises = []
+    for path in sorted((root / "notebooks").glob("[0-9][0-9]_*.ipynb")):
+        cells = json.loads(path.read_text())["cells"]
+        listed = [c for c in cells if "".join(c["source"]).startswith("## Exercises")]
+        exercises.append(sum(bool(re.match(r"\d+\. \*\*\d\d\.\d", line))
+                             for c in listed for line in "".join(c["source"]).splitlines()))
+    def span(v):
+        return f"{min(v)}" if min(v) == max(v) else f"{min(v)} to {max(v)}"
+    return (f"closes with \"What we found\" ({span(found)} bullets computed from its own "
+            f"tables) and {span(exercises)} exercises, whose solutions a test runs.\n")
+
+
+GENERATED = {"verdicts": _verdicts, "grid-claim": _grid_claim, "draws": _draws,
+             "short-table": _short_table, "findings-count": _findings_count}
 """Sentences built from figures/ by name (``<!-- begin generated:NAME -->``)."""
 
 

@@ -36,7 +36,8 @@ def test_generated_blocks_and_values_match_the_figures(name):
 def test_the_results_pages_have_generated_blocks(name):
     module = _module()
     text = (ROOT / name).read_text()
-    assert module.BLOCK.search(text) or module.VALUE.search(text), \
+    assert (module.BLOCK.search(text) or module.VALUE.search(text)
+            or module.GENERATED_BLOCK.search(text)), \
         f"{name} has no generated table or value"
 
 
@@ -108,8 +109,37 @@ def test_readme_is_a_front_page():
                     "## What is exact, and what depends on the processor",
                     "## Where to read the rest"):
         assert heading in text
-    assert "figures/05_table_one_short.md" in text
+    assert "<!-- begin generated:short-table -->" in text
+    assert "<!-- begin generated:findings-count -->" in text
     assert "figures/05_table_one_headline.md" in text  # the full table, linked
     for kind in ("SR", "SP", "MRP"):
         assert re.search(rf"^\* \*\*{kind}\*\*: ", text, re.M), f"{kind} is not defined"
     assert "<!-- begin generated:verdicts -->" in text
+
+
+def _short_table():
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- begin generated:short-table -->\n(.*?)<!-- end -->", text, re.S)
+    rows = [[c.strip() for c in line.strip("|").split("|")]
+            for line in block.group(1).splitlines()[2:]]
+    header = [c.strip() for c in block.group(1).splitlines()[0].strip("|").split("|")]
+    return [dict(zip(header, r)) for r in rows]
+
+
+def test_the_short_table_has_short_labels_and_no_column_of_another_robot():
+    rows = _short_table()
+    assert all(len(r["method"]) <= 60 for r in rows), [r["method"] for r in rows]
+    # The 3x3 block is not the authors' Baseline robot (two-cell rule): the replay of their
+    # code stands in a row of its own, never in the 3x3 block's.
+    block = next(r for r in rows if "3x3 block" in r["method"])
+    assert not block["authors' code: delay (%)"] and not block["authors' code: their count"]
+    two_cell = next(r for r in rows if "two-cell rule" in r["method"])
+    assert two_cell["authors' code: their count"] and not two_cell["held-out MRP"]
+
+
+def test_the_readme_counts_the_findings_the_notebooks_have():
+    module = _module()
+    counts = [module._found(p) for p in sorted((ROOT / "docs" / "notebooks").glob("0*.ipynb"))]
+    said = module._findings_count(ROOT)
+    low, high = min(counts), max(counts)
+    assert (f"({low} to {high} bullets" if low < high else f"({low} bullets") in said
