@@ -726,7 +726,7 @@ _WHAT = {"caused": "caused collisions (SP + MRP)", "MRP": "MRP", "delay (%)": "d
 
 
 def _short(method: str) -> str:
-    return method.removeprefix("D* Lite + ")
+    return label(method).removeprefix("D* Lite + ")
 
 
 def _signed(value, digits: int = 3) -> str:
