@@ -17,7 +17,7 @@ import pandas as pd
 
 from crowdnav import paper
 from crowdnav.authors.robots import PAPER_ROBOTS
-from crowdnav.plotting import format_number
+from crowdnav.plotting import format_number, style
 
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
            "prediction_errors", "quality_vs_navigation", "rl_goal", "seed_learning_curves"]
@@ -35,22 +35,13 @@ def plural(n: int, noun: str = "episode") -> str:
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
-LABELS = {"Baseline": "Baseline (3x3 block)",
-          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)"}
-"""Row labels as a reader sees them: crowdnav's Baseline predictor blocks the 3x3 block
-around each pedestrian (the glossary's "3x3 block"), which is neither notebook 03's
-constant-position forecast nor the authors' two-cell rule."""
-
-
-def label(name) -> str:
-    """``name`` as shown in tables and sentences (:data:`LABELS`)."""
-    return LABELS.get(name, name)
-
-
 def labelled(frame: pd.DataFrame) -> pd.DataFrame:
     """``frame`` with its row labels (every index level) as :func:`label` shows them."""
     return frame.rename(index=LABELS)
 
+
+LABELS = style.LABELS
+label = style.label  # the row labels a reader sees, shared with the figures
 
 SMOKE = "too few episodes to tell (a smoke run)"
 """What a generated sentence says instead of a verdict when its episodes are fewer than
@@ -796,7 +787,11 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
             lines.append("Paired on the held-out episodes: " + " ".join(found))
     rungs = sorted(set(changes["rung"]))
     moved = sorted(set(changes.loc[changes["differs"].astype(bool), "rung"].astype(int)))
-    if rungs:
+    n = held["episodes"].astype(float).min() if "episodes" in held else None
+    if rungs and _few(n):
+        lines.append(f"On the ladder's {len(rungs)} changes: {_tell()}; their intervals are "
+                     "in figures/05_ladder_steps.csv.")
+    elif rungs:
         named = ", ".join(str(r) for r in moved)
         lines.append(f"On the ladder, {len(moved)} of {len(rungs)} changes move some robot's "
                      "delay or collisions by more than chance (the interval on the difference "

@@ -557,6 +557,12 @@ def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) ->
             parts.append(f"{robot} {row['delay (%)']:.2f}% / {row[count]:.0f}{beside}")
     lines = [f"* **Rung {first}, {names[first]}** (delay / {_count_of(first)}): "
              + "; ".join(parts) + "."]
+    fewest = int(ladder["episodes"].min()) if "episodes" in ladder and len(ladder) else None
+    if fewest is not None and fewest < 975:  # fewer than the authors' 975: a smoke run's
+        lines.append(f"* Rungs {rungs[1]}-{rungs[-1]}: on as few as {fewest} episodes a rung, "
+                     "too few episodes to tell which change moves a robot beyond chance (a "
+                     "smoke run); every change with its interval is in the table.")
+        return "\n".join(lines)
     quiet = []
     for rung in rungs[1:]:
         here = changes[changes["rung"] == rung]

@@ -188,6 +188,10 @@ def test_results_findings_use_the_paired_tests():
     assert "not judged here" in authors and "holds for" not in authors
     flat = changes.assign(differs=False)
     assert "0 of 2 changes" in findings.results_found(table, flat, comparisons)
+    # A smoke run's dozen episodes: the ladder's changes are not judged.
+    few = findings.results_found(table.assign(episodes=12), changes, comparisons)
+    assert "On the ladder's 2 changes: too few episodes to tell" in few
+    assert "changes move" not in few
 
 
 def test_the_grid_claim_needs_the_paired_interval_below_zero():

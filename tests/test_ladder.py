@@ -46,7 +46,7 @@ def _simulator_runs(loop, rng):
 
 def test_steps_are_paired_and_describe_states_only_what_differs():
     rng = np.random.default_rng(0)
-    base = {robot: _loop_runs(rng) for robot in ladder.ROBOTS}
+    base = {robot: _loop_runs(rng, n=1000) for robot in ladder.ROBOTS}  # the paper's scale
     records = {(0, robot): recs for robot, recs in base.items()}
     # Rung 1: the same runs but Baseline, with one more collision in every third episode.
     records.update({(1, robot): recs for robot, recs in base.items()})
@@ -63,13 +63,16 @@ def test_steps_are_paired_and_describe_states_only_what_differs():
     assert at7["caused"].notna().all() and at7["their count"].isna().all()
     assert at0["MRP"].isna().all() and (at7["caused"] == at7["SP"] + at7["MRP"]).all()
     one = changes[(changes.rung == 1) & (changes.statistic == "their count")].set_index("robot")
-    assert one.loc["Baseline", "differs"] and one.loc["Baseline", "difference"] == 100
+    assert one.loc["Baseline", "differs"] and one.loc["Baseline", "difference"] == 334  # 1000 / 3
     assert not one.drop(index="Baseline")["differs"].any()
     assert changes[changes.rung == 1]["paired"].all()
     seven = changes[changes.rung == 7]
     assert set(seven["statistic"]) == {"delay (%)", "caused"}
     assert not seven.loc[seven.statistic == "caused", "compared"].any()
     text = ladder.describe(table, changes)
+    # A smoke run's dozen episodes a rung: no change is stated, only that they are too few.
+    few = ladder.describe(table.assign(episodes=12), changes)
+    assert "too few episodes to tell" in few and "**their count" not in few
     assert "Rung 1, optimal on their grid**: Baseline: **their count" in text
     assert "Perfect: **" not in text.split("Rung 1")[1].split("\n")[0]
     assert "only the delay is compared" in text

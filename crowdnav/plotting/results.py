@@ -7,7 +7,7 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-from crowdnav.plotting.style import STYLE
+from crowdnav.plotting.style import STYLE, label
 
 __all__ = [
     "horizon_lines",
@@ -38,7 +38,7 @@ def results_bars(axes, results, title: str = ""):
     """
     paper_marker = {"marker": "D", "color": "black", "mfc": "white", "mew": 1.2,
                     "linestyle": "none", "zorder": 3}
-    names = list(results.index)
+    names = [label(name) for name in results.index]
     y = np.arange(len(names))
     ax = axes[0]
     values, err = _error_bars(results, "delay (%)")

@@ -6,7 +6,20 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import pandas as pd
 
-__all__ = ["COLORS", "PREDICTOR_COLORS", "STYLE", "predictor_color", "subplots", "use_style"]
+__all__ = ["COLORS", "LABELS", "PREDICTOR_COLORS", "STYLE", "label", "predictor_color",
+           "subplots", "use_style"]
+
+
+LABELS = {"Baseline": "Baseline (3x3 block)",
+          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)"}
+"""Row labels as a reader sees them in tables, figures and sentences: crowdnav's Baseline
+predictor blocks the 3x3 block around each pedestrian (the glossary's "3x3 block"), which is
+neither notebook 03's constant-position forecast nor the authors' two-cell rule."""
+
+
+def label(name) -> str:
+    """``name`` as a reader sees it (:data:`LABELS`)."""
+    return LABELS.get(name, name)
 
 
 STYLE = {
