@@ -281,9 +281,8 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     if not (np.isfinite(before) and np.isfinite(after)):
         return _trend(before, after, unit)
     interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]"
-    if _few(row.get("episodes")):
-        return (f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval}; "
-                f"{SMOKE})")
+    if _few(row.get("episodes")):  # no verdict: the caller says why, once
+        return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):
         return (f"cannot be told apart ({_n(before)}{unit} and {_n(after)}{unit}, "
                 f"difference {interval})")
@@ -312,12 +311,14 @@ def horizon(table: pd.DataFrame, changes: dict | None = None) -> str:
         lines.append(f"* **{name}**, from {h}: the delay {said['delay (%)']}, MRP "
                      f"{said['MRP']}, and held (steps of a collision going on, the robot "
                      f"waiting among people) {said['held']}.")
-    if changes:
+    few = [int(c["episodes"].iloc[0]) for c in (changes or {}).values()
+           if "episodes" in c and _few(c["episodes"].iloc[0])]
+    if few:
+        lines.append(f"* On {plural(min(few))}: {_tell('which of these changes is beyond chance')}"
+                     "; the paired intervals are given.")
+    elif changes:
         lines.append("* Each change is stated only where the paired bootstrap interval of the "
-                     "difference (the same episodes at both horizons) excludes zero"
-                     + (f", and not at all on a smoke run's episodes ({SMOKE})."
-                        if any(_few(c["episodes"].iloc[0]) for c in changes.values()
-                               if "episodes" in c) else "."))
+                     "difference (the same episodes at both horizons) excludes zero.")
     return "\n".join(lines)
 
 
@@ -951,9 +952,11 @@ def authors_counts(block: pd.DataFrame, row: str = "Baseline") -> str:
                   f"; and the paper printed {_n(printed)}, {_n(abs(gap))} "
                   f"{'fewer' if gap > 0 else 'more'} than its own code counts")
     episodes = f" on {plural(int(r['episodes']))}" if "episodes" in r else ""
-    return (f"**One count, three numbers.** For the {row} robot ({name}), the authors' code "
-            f"counts {plural(total, 'collision')}{episodes} (their count, the README's headline); "
-            f"crowdnav's rule splits them into {' and '.join(split) or 'none'} and "
+    return (f"**One count, three numbers.** For the authors' {row} robot ({name}, the "
+            f"two-cell rule), their code counts {plural(total, 'collision')}{episodes} (their "
+            "count, the README's headline); "
+            f"crowdnav's rule splits {'it' if total == 1 else 'them'} into "
+            f"{' and '.join(split) or 'none'} and "
             f"{_n(r['at start'])} at the start (the robot placed on an occupied cell before "
             f"any move): the {_n(r['MRP'])} is this block's MRP column{paper_says}.")
 
@@ -969,7 +972,10 @@ def formatted_comparisons(comparisons: pd.DataFrame) -> pd.DataFrame:
         "a's value": comparisons["value a"].map(_n), "b's value": comparisons["value b"].map(_n),
         "b - a [95% interval]": [f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]" for d, lo, hi
                                  in comparisons[["difference", "low", "high"]].to_numpy()],
-        "verdict": ["differs" if d else "cannot be told apart" for d in comparisons["differs"]],
+        "verdict": [f"too few episodes ({n})" if _few(n) else "differs" if d else
+                    "cannot be told apart" for d, n in zip(
+                        comparisons["differs"],
+                        comparisons.get("episodes", pd.Series(np.nan, comparisons.index)))],
     })
     return out.reset_index(drop=True)
 

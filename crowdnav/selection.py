@@ -240,11 +240,11 @@ def describe_selection(table: pd.DataFrame) -> str:
             # episodes run twice: no paired test; only intervals that do not overlap count.
             lower = sel[f"{stat} high"] < allc[f"{stat} low"]
             higher = sel[f"{stat} low"] > allc[f"{stat} high"]
-            verdict = ("is lower on the published episodes, beyond the overlap of the two "
-                       "intervals" if lower else "is higher on the published episodes, beyond "
-                       "the overlap of the two intervals" if higher else
-                       "cannot be told apart between the two sets (the intervals overlap)")
-            bits.append(f"{what} {verdict} ({values})")
+            verdict = ("lower on the published episodes (the intervals do not overlap)"
+                       if lower else "higher on the published episodes (the intervals do not "
+                       "overlap)" if higher else "the two sets cannot be told apart (the "
+                       "intervals overlap)")
+            bits.append(f"{what}: {values}; {verdict}")
         lines.append(f"* **{robot}**: of {allc['candidates']:.0f} candidates, "
                      f"{allc['cycle']:.0f} end{'s' if allc['cycle'] == 1 else ''} in a "
                      "cycle of the path extraction and "

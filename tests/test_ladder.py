@@ -200,8 +200,9 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     perfect = text.split("\n")[0]
     sel = table[(table.robot == "Perfect") & (table.episodes == "975 published")].iloc[0]
     apart = sel["delay (%) high"] < everything["delay (%) low"]
-    assert ("Delay is lower on the published episodes" in perfect) == apart
-    assert ("Delay cannot be told apart" in perfect) == (not apart)
+    assert ("lower on the published episodes" in perfect.split("; collisions")[0]) == apart
+    assert ("the two sets cannot be told apart" in perfect.split("; collisions")[0]) == \
+        (not apart)
     assert "all candidates 70.00%" in perfect and "lowers" not in text
     assert "Baseline robot's planner finishing" in text and "1 of 3 candidates" in text
 
