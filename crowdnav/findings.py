@@ -211,7 +211,8 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
                        & (paired["statistic"] == "MRP")]
         fell = int((steps["differs"].astype(bool) & (steps["difference"] < 0)).sum())
         few = len(steps) and _few(steps["episodes"].iloc[0])
-        steady = (f"overall; by the paired test, {_tell('at each step of p')}" if few else
+        steady = (f"overall; on {plural(steps['episodes'].iloc[0])}, a smoke run, too few "
+                  "episodes to tell by the paired test at which steps of p" if few else
                   f"beyond chance at every one of the {len(steps)} steps of p, by the paired "
                   "test" if fell == len(steps) else
                   f"overall, but at no step of p beyond chance by the paired test "
@@ -237,6 +238,11 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
             "the cells they mark are empty (false alarms, which the oracle never raises).")
     if paired is not None and len(paired):
         against = paired[paired["a"].isin(oracle.index) & ~paired["b"].isin(oracle.index)]
+        if len(against) and _few(against["episodes"].min()):
+            lines.append(f"Each real predictor paired with the oracle nearest its hit rate, on "
+                         f"{plural(against['episodes'].min())}: {_tell()}; the intervals are "
+                         "in figures/05_prediction_sweep_paired.csv.")
+            against = against.iloc[:0]
         for _, rows in against.groupby(["a", "b"], sort=False):
             lines.append("Paired with the oracle nearest its hit rate: "
                          + "; ".join(compared(r) for _, r in rows.iterrows()) + ".")
@@ -265,7 +271,7 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     for name in left_out:
         if name in real.index:
             r = real.loc[name]
-            lines.append(f"{name.removeprefix('D* Lite + ')} is left out of the figure: it warns "
+            lines.append(f"{_short(name)} is left out of the figure: it warns "
                          f"about {_pct(float(r['hit rate']))} of the occupied cells, but "
                          f"{_pct(float(r['false alarms']))} of the cells it marks are empty "
                          f"(delay {_n(r['delay (%)'])}%, MRP {_n(r['MRP'])}; its row is in "
@@ -750,9 +756,15 @@ def pairs_found(comparisons: pd.DataFrame, statistics=("caused", "delay (%)"),
     """Table I's paired comparisons (:func:`crowdnav.stats.compare_pairs`), one line per
     pair: the D* Lite rows (``rl`` False) or the RL rows against the forest (True)."""
     lines = []
-    for (_, b), rows in comparisons.groupby(["a", "b"], sort=False):
-        if b.startswith(RL_PREFIXES) != rl:
-            continue
+    chosen = comparisons[comparisons["b"].str.startswith(RL_PREFIXES) == rl]
+    if len(chosen) and _few(chosen.get("episodes", pd.Series(dtype=float)).min()):
+        # A smoke run's few episodes: the numbers and intervals, and why no verdict, once.
+        parts = [f"{_short(r['b'])} against {_short(r['a'])}, {_WHAT.get(r['statistic'])}: "
+                 f"{_n(r['value b'])} against {_n(r['value a'])} [{_signed(r['low'])}, "
+                 f"{_signed(r['high'])}]" for _, r in chosen.iterrows()
+                 if r["statistic"] in statistics]
+        return [f"On {plural(chosen['episodes'].min())}, {_tell()}: " + "; ".join(parts) + "."]
+    for _, rows in chosen.groupby(["a", "b"], sort=False):
         parts = [compared(row) for _, row in rows.iterrows() if row["statistic"] in statistics]
         lines.append("; ".join(parts) + ".")
     return lines
@@ -952,8 +964,9 @@ def authors_counts(block: pd.DataFrame, row: str = "Baseline") -> str:
                   f"; and the paper printed {_n(printed)}, {_n(abs(gap))} "
                   f"{'fewer' if gap > 0 else 'more'} than its own code counts")
     episodes = f" on {plural(int(r['episodes']))}" if "episodes" in r else ""
-    return (f"**One count, three numbers.** For the authors' {row} robot ({name}, the "
-            f"two-cell rule), their code counts {plural(total, 'collision')}{episodes} (their "
+    return (f"**One count, three numbers.** For the authors' {row} robot "
+            f"({name.split(' (')[0]}, the two-cell rule), their code counts "
+            f"{plural(total, 'collision')}{episodes} (their "
             "count, the README's headline); "
             f"crowdnav's rule splits {'it' if total == 1 else 'them'} into "
             f"{' and '.join(split) or 'none'} and "

@@ -64,7 +64,7 @@ def test_quality_compares_at_equal_hit_rate():
     assert "p = 1 to cause no more than the paper's RFR row" in text
     # The paper's rows were the authors' oracles under their protocol, not learned models.
     assert "the authors' oracle of p = 0.732" in text and "learned" not in text
-    assert "Baseline is left out of the figure: it warns about 93%" in text
+    assert "Baseline (3x3 block) is left out of the figure: it warns about 93%" in text
     uneven = findings.quality_vs_navigation(quality([1000.0, 1200.0, 0.0]), 1000)
     assert "overall, not at every step" in uneven
 
@@ -340,6 +340,16 @@ def test_a_verdict_on_a_few_episodes_says_they_are_too_few():
     # Without a paired test, the unpaired numbers carry no verdict.
     plain = findings.grid_claim(table, labels, table.loc[forest])
     assert "holds for" not in plain and "not judged here" in plain
+
+
+def test_a_smoke_runs_pairs_give_their_intervals_and_one_caveat():
+    rows = pd.DataFrame([_comparison("D* Lite + ConstantVelocity", "D* Lite + RandomForest",
+                                     "caused", 13, 10, -15, 8),
+                         _comparison("D* Lite + RandomForest", "D* Lite + BehaviorCNN",
+                                     "caused", 10, 28, 2, 40)]).assign(episodes=12)
+    (line,) = findings.pairs_found(rows, ("caused",))
+    assert line.count("too few episodes to tell") == 1 and "[+2, +40]" in line
+    assert "more" not in line and "cannot be told apart" not in line
 
 
 def test_counts_agree_with_their_nouns():
