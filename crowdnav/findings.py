@@ -83,19 +83,31 @@ def _trend(before, after, unit: str = "") -> str:
     return f"{verb} from {_n(before)}{unit} to {_n(after)}{unit}"
 
 
-def forest_subset(table: pd.DataFrame) -> str:
+def forest_subset(table: pd.DataFrame, paired: dict | None = None) -> str:
     """Notebook 03: the validation error of the forest fitted on every
     training window against the one fitted on the tuning subset.
 
     ``table``: index ``"all training windows"``, ``"tuning subset only"``,
-    one column of NMSE values.
+    one column of NMSE values.  ``paired``: :func:`crowdnav.stats.compare_samples` of
+    the subset forest's per-window NMSE (``a``) against the full one's (``b``) on the
+    same validation windows; a change is stated only where its interval excludes zero,
+    and without it none is.
     """
     column = table.columns[0]
     full, subset = (float(table.loc[k, column]) for k in ("all training windows",
                                                             "tuning subset only"))
-    verb = ("lowers" if full < subset else "raises" if full > subset else "leaves")
+    numbers = f"{_n(subset)} with the subset, {_n(full)} with every window"
+    if paired is None:
+        return (f"The validation NMSE is {numbers}; without a paired test on the same "
+                "windows the two are not compared here.")
+    interval = (f"difference {_signed(paired['difference'])} [{_signed(paired['low'])}, "
+                f"{_signed(paired['high'])}], paired over the same validation windows")
+    if not paired["differs"]:
+        return (f"Fitting on every training window instead of the tuning subset: the "
+                f"validation NMSE cannot be told apart ({numbers}; {interval}).")
+    verb = "lowers" if paired["difference"] < 0 else "raises"
     return (f"Fitting on every training window instead of the tuning subset {verb} the "
-            f"validation NMSE ({_n(subset)} with the subset, {_n(full)} with every window).")
+            f"validation NMSE ({numbers}; {interval}).")
 
 
 def prediction_errors(errors: pd.DataFrame, smoke: bool = False) -> str:
@@ -797,7 +809,9 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
         found = pairs_found(held_pairs[[(a, b) in learned for a, b in
                                         held_pairs[["a", "b"]].to_numpy()]], ("caused",))
         if found:
-            lines.append("Paired on the held-out episodes: " + " ".join(found))
+            said = " ".join(found)
+            lines.append("Paired on the held-out episodes" + (
+                f", o{said[1:]}" if said.startswith("On ") else f": {said}"))
     rungs = sorted(set(changes["rung"]))
     moved = sorted(set(changes.loc[changes["differs"].astype(bool), "rung"].astype(int)))
     n = held["episodes"].astype(float).min() if "episodes" in held else None

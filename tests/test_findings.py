@@ -41,8 +41,17 @@ def test_forest_subset_says_lowers_or_raises():
     def table(full, subset):
         return pd.DataFrame({"NMSE": {"all training windows": full, "tuning subset only": subset}})
 
-    assert " lowers " in findings.forest_subset(table(0.011, 0.012))
-    assert " raises " in findings.forest_subset(table(0.013, 0.012))
+    def paired(difference, low, high):
+        return {"difference": difference, "low": low, "high": high, "differs": low > 0 or high < 0}
+
+    assert " lowers " in findings.forest_subset(table(0.011, 0.012),
+                                                paired(-0.001, -0.002, -0.0005))
+    assert " raises " in findings.forest_subset(table(0.013, 0.012), paired(0.001, 0.0005, 0.002))
+    apart = findings.forest_subset(table(0.011, 0.012), paired(-0.001, -0.003, 0.001))
+    assert "cannot be told apart" in apart and "lowers" not in apart
+    # Without the paired test no change is stated.
+    plain = findings.forest_subset(table(0.011, 0.012))
+    assert "lowers" not in plain and "not compared" in plain
 
 
 def quality(oracle_mrp, forest_mrp=586.0):
@@ -191,6 +200,7 @@ def test_results_findings_use_the_paired_tests():
     # A smoke run's dozen episodes: the ladder's changes are not judged.
     few = findings.results_found(table.assign(episodes=12), changes, comparisons)
     assert "On the ladder's 2 changes: too few episodes to tell" in few
+    assert "Paired on the held-out episodes, on 1000 episodes" not in few
     assert "changes move" not in few
 
 
