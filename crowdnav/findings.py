@@ -531,7 +531,7 @@ def _in_words(value) -> str:
     return str(value)
 
 
-def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
+def scale_banner(smoke: bool, sizes: dict | None = None, scaled: bool = True) -> str:
     """The line an executed notebook opens with: which scale it ran at.
 
     Parameters
@@ -542,9 +542,16 @@ def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
         ``{what: how many}`` this run used (episodes, windows, resamples, ...);
         a list reads as its choices (``20 or 40``), a dict as ``name value``
         pairs (a search grid), so that no Python repr reaches the reader.
+    scaled : bool, default True
+        False for a notebook that nothing of ``smoke`` changes (no model trained, no
+        episode run): its smoke copy has the full run's numbers and says so.
     """
     used = "; ".join(f"{k}: {_in_words(v)}" for k, v in (sizes or {}).items())
     used = f" This run: {used}." if used else ""
+    if smoke and not scaled:
+        return ("> **Smoke run.** This copy was executed with `smoke=True`, but this notebook "
+                "trains no model and runs no episode: nothing in it is scaled down, and its "
+                f"numbers are a full run's.{used}")
     if smoke:
         return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`), the "
                 "fast configuration that checks the code end to end: where a notebook trains "

@@ -298,6 +298,9 @@ def test_the_3x3_block_is_labelled_as_such():
 def test_the_banner_says_smoke_and_the_label_says_budget_only_at_the_papers():
     assert "Smoke run" in findings.scale_banner(True, {"episodes": 12})
     assert "not comparable" in findings.scale_banner(True)
+    unscaled = findings.scale_banner(True, scaled=False)
+    assert "Smoke run" in unscaled and "not comparable" not in unscaled
+    assert "a full run's" in unscaled
     assert "Full run" in findings.scale_banner(False)
     assert findings.budget_label("Grid-SA-CADRL", 4) == "Grid-SA-CADRL, 4 episodes"
     assert findings.budget_label("Grid-SA-CADRL", 1000).endswith("(the paper's budget)")
