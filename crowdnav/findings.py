@@ -864,7 +864,10 @@ def _grid_claims(table_one: pd.DataFrame, comparisons=None) -> list[str]:
             claim = grid_claim_paired(pairs, labels, numbers)
         else:
             claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
-        lines.append(f"On the {set_name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
+        n = numbers["episodes"].min() if "episodes" in numbers else None
+        name = (f"first {int(n)} of the authors' 975" if set_name == "authors' 975"
+                and _few(n) else set_name)  # a smoke run's share of them
+        lines.append(f"On the {name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
     return lines
 
 
