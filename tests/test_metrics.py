@@ -53,3 +53,12 @@ def test_next_cell_hit_rate():
 def test_shapes_are_checked():
     with pytest.raises(ValueError, match="both be"):
         metrics.nmse(np.zeros((1, 5, 2)), np.zeros((1, 4, 2)))
+
+
+def test_nmse_per_window_averages_to_the_papers_nmse():
+    rng = np.random.default_rng(3)
+    true, pred = rng.normal(500, 100, (40, 5, 2)), rng.normal(500, 100, (40, 5, 2))
+    per_window = metrics.nmse_per_window(true, pred)
+    assert per_window.shape == (40,)
+    assert per_window.mean() == pytest.approx(metrics.nmse(true, pred))
+    assert metrics.nmse_per_window(true, true).max() == 0
