@@ -222,6 +222,12 @@ def selection_table(loop: dict, unfiltered: dict, n_resamples: int = 2000,
     return pd.DataFrame(rows)
 
 
+def _shown(row, stat: str, unit: str, digits: int) -> str:
+    """``value [low, high]`` of ``stat`` in a row of :func:`selection_table`."""
+    return (f"{row[stat]:.{digits}f}{unit} [{row[f'{stat} low']:.{digits}f}, "
+            f"{row[f'{stat} high']:.{digits}f}]")
+
+
 def describe_selection(table: pd.DataFrame) -> str:
     """What the planner filter does to rung 0, in sentences (Markdown) built
     from :func:`selection_table`."""
@@ -229,31 +235,34 @@ def describe_selection(table: pd.DataFrame) -> str:
     lines = []
     for robot, rows in table.groupby("robot", sort=False):
         sel, allc = (rows[rows.episodes == name].iloc[0] for name in (published, everything))
-        bits = []
+        values, verdicts = [], []
         for stat, unit, digits in (("delay (%)", "%", 2), ("collisions per 1000", "", 1)):
-            what = "delay" if unit else "collisions per 1000 finished episodes"
-            values = (f"all candidates {allc[stat]:.{digits}f}{unit} "
-                      f"[{allc[f'{stat} low']:.{digits}f}, {allc[f'{stat} high']:.{digits}f}], "
-                      f"published {sel[stat]:.{digits}f}{unit} "
-                      f"[{sel[f'{stat} low']:.{digits}f}, {sel[f'{stat} high']:.{digits}f}]")
+            what = "delay" if unit else "collisions per 1000 finished"
+
+            values.append(f"{what} {_shown(allc, stat, unit, digits)} on all candidates, "
+                          f"{_shown(sel, stat, unit, digits)} on the published")
             # The published episodes are a selection of the candidates, not the same
             # episodes run twice: no paired test; only intervals that do not overlap count.
             lower = sel[f"{stat} high"] < allc[f"{stat} low"]
             higher = sel[f"{stat} low"] > allc[f"{stat} high"]
-            verdict = ("lower on the published episodes (the intervals do not overlap)"
-                       if lower else "higher on the published episodes (the intervals do not "
-                       "overlap)" if higher else "the two sets cannot be told apart (the "
-                       "intervals overlap)")
-            bits.append(f"{what}: {values}; {verdict}")
-        lines.append(f"* **{robot}**: of {allc['candidates']:.0f} candidates, "
-                     f"{allc['cycle']:.0f} end{'s' if allc['cycle'] == 1 else ''} in a "
-                     "cycle of the path extraction and "
-                     f"{allc['capped']:.0f} at the step cap; {allc['finished']:.0f} finish. "
-                     + "; ".join(b[0].upper() + b[1:] if i == 0 else b
-                                 for i, b in enumerate(bits)) + ".")
+            verdicts.append((what, "lower" if lower else "higher" if higher else None))
+        apart = [f"{what} {'is' if what == 'delay' else 'are'} {side} on the published episodes"
+                 for what, side in verdicts if side]
+        verdict = ("; ".join(apart) + " (the intervals do not overlap)" if apart else "")
+        rest = [what for what, side in verdicts if not side]
+        if rest:
+            verdict += ("; " if verdict else "") + (
+                f"{' and '.join(rest)} cannot be told apart between the two sets (the "
+                "intervals overlap)")
+        cycle = int(allc["cycle"])
+        lines.append(f"* **{robot}**: {allc['finished']:.0f} of {allc['candidates']:.0f} "
+                     f"candidates finish ({cycle} end{'s' if cycle == 1 else ''} in a cycle of "
+                     f"the path extraction, {allc['capped']:.0f} at the step cap). "
+                     + "; ".join(values).capitalize() + ". " + verdict[0].upper() + verdict[1:]
+                     + ".")
     text = "\n".join(lines)
     base = table[(table.robot == "Baseline") & (table.episodes == everything)]
-    filter_text = ("The filter was the Baseline robot's planner finishing: the authors kept a "
+    filter_text = ("The filter was the authors' Baseline robot's planner finishing: they kept a "
                    "candidate only when their dummy robot reached the goal within 5 s")
     if len(base):
         b = base.iloc[0]

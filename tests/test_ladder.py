@@ -195,15 +195,15 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert everything["collisions per 1000"] == pytest.approx(1500)
     assert np.isnan(everything["delay (%) (paper)"])
     text = ladder.describe_selection(table)
-    assert "**Perfect**: of 4 candidates, 1 ends in a cycle" in text
+    assert "**Perfect**: 2 of 4 candidates finish (1 ends in a cycle" in text
     # Not the same episodes: no difference is stated unless the two intervals part.
     perfect = text.split("\n")[0]
     sel = table[(table.robot == "Perfect") & (table.episodes == "975 published")].iloc[0]
     apart = sel["delay (%) high"] < everything["delay (%) low"]
-    assert ("lower on the published episodes" in perfect.split("; collisions")[0]) == apart
-    assert ("the two sets cannot be told apart" in perfect.split("; collisions")[0]) == \
-        (not apart)
-    assert "all candidates 70.00%" in perfect and "lowers" not in text
+    assert ("Delay is lower on the published episodes" in perfect) == apart
+    assert ("Delay and collisions per 1000 finished cannot be told apart" in perfect
+            or "delay cannot be told apart" in perfect.lower()) == (not apart)
+    assert "70.00% [" in perfect and "lowers" not in text
     assert "Baseline robot's planner finishing" in text and "1 of 3 candidates" in text
 
 
