@@ -17,7 +17,7 @@ import pandas as pd
 
 from crowdnav import paper
 from crowdnav.authors.robots import PAPER_ROBOTS
-from crowdnav.plotting import format_number
+from crowdnav.plotting import format_number, style
 
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
            "prediction_errors", "quality_vs_navigation", "rl_goal", "seed_learning_curves"]
@@ -29,8 +29,37 @@ def _n(value, digits: int = 3) -> str:
     return str(format_number(float(value), digits))
 
 
-def plural(n: int) -> str:
-    return f"{n} episode" if n == 1 else f"{n} episodes"
+def plural(n: int, noun: str = "episode") -> str:
+    """``1 episode``, ``2 episodes``: a count with its noun in agreement."""
+    n = int(n)
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def labelled(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with its row labels (every index level) as :func:`label` shows them."""
+    return frame.rename(index=LABELS)
+
+
+LABELS = style.LABELS
+label = style.label  # the row labels a reader sees, shared with the figures
+
+SMOKE = "too few episodes to tell (a smoke run)"
+"""What a generated sentence says instead of a verdict when its episodes are fewer than
+the paper's (:func:`is_paper_scale`)."""
+
+
+def _tell(what: str = "") -> str:
+    """:data:`SMOKE`, with what cannot be told: ``too few episodes to tell whether ...
+    (a smoke run)``."""
+    return f"too few episodes to tell{' ' + what if what else ''} (a smoke run)"
+
+
+def _few(n) -> bool:
+    """Whether ``n`` episodes are too few for a verdict (a smoke run); unknown: not."""
+    try:
+        return n is not None and np.isfinite(float(n)) and not is_paper_scale(int(n))
+    except (TypeError, ValueError):
+        return False
 
 
 def _pct(share) -> str:
@@ -54,27 +83,41 @@ def _trend(before, after, unit: str = "") -> str:
     return f"{verb} from {_n(before)}{unit} to {_n(after)}{unit}"
 
 
-def forest_subset(table: pd.DataFrame) -> str:
+def forest_subset(table: pd.DataFrame, paired: dict | None = None) -> str:
     """Notebook 03: the validation error of the forest fitted on every
     training window against the one fitted on the tuning subset.
 
     ``table``: index ``"all training windows"``, ``"tuning subset only"``,
-    one column of NMSE values.
+    one column of NMSE values.  ``paired``: :func:`crowdnav.stats.compare_samples` of
+    the subset forest's per-window NMSE (``a``) against the full one's (``b``) on the
+    same validation windows; a change is stated only where its interval excludes zero,
+    and without it none is.
     """
     column = table.columns[0]
     full, subset = (float(table.loc[k, column]) for k in ("all training windows",
                                                             "tuning subset only"))
-    verb = ("lowers" if full < subset else "raises" if full > subset else "leaves")
+    numbers = f"{_n(subset)} with the subset, {_n(full)} with every window"
+    if paired is None:
+        return (f"The validation NMSE is {numbers}; without a paired test on the same "
+                "windows the two are not compared here.")
+    interval = (f"difference {_signed(paired['difference'])} [{_signed(paired['low'])}, "
+                f"{_signed(paired['high'])}], paired over the same validation windows")
+    if not paired["differs"]:
+        return (f"Fitting on every training window instead of the tuning subset: the "
+                f"validation NMSE cannot be told apart ({numbers}; {interval}).")
+    verb = "lowers" if paired["difference"] < 0 else "raises"
     return (f"Fitting on every training window instead of the tuning subset {verb} the "
-            f"validation NMSE ({_n(subset)} with the subset, {_n(full)} with every window).")
+            f"validation NMSE ({numbers}; {interval}).")
 
 
-def prediction_errors(errors: pd.DataFrame) -> str:
+def prediction_errors(errors: pd.DataFrame, smoke: bool = False) -> str:
     """Notebook 03, section V-A of the paper: the predictors ranked on each
     protocol, the forest beside the paper's "0.27" and the authors' skill score.
 
     ``errors``: columns ``protocol``, ``predictor``, ``NMSE (paper formula)``,
     ``skill score``, as :func:`crowdnav.metrics.evaluate_predictors` makes them.
+    ``smoke``: a smoke run's few windows and small forests are not compared with the
+    paper's or the authors' numbers; the sentence says so instead.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
@@ -87,9 +130,13 @@ def prediction_errors(errors: pd.DataFrame) -> str:
         authors = paper.AUTHORS_CODE_RFR_SKILL[40]
         side = ("above" if min(skills) > authors else "below" if max(skills) < authors
                 else "on both sides of")
-        lines.append(f"* **The forest** scores {by_formula} by the paper's formula, against the "
-                     f"paper's 0.27; its skill score ({' and '.join(_n(s) for s in skills)}) "
-                     f"is {side} the authors' {authors}.")
+        said = ' and '.join(_n(s) for s in skills)
+        lines.append(
+            f"* **The forest** scores {by_formula} by the paper's formula; its skill score is "
+            f"{said}. A smoke run (few windows, small forests): not compared with the paper's "
+            "0.27 or the authors' skill score." if smoke else
+            f"* **The forest** scores {by_formula} by the paper's formula, against the "
+            f"paper's 0.27; its skill score ({said}) is {side} the authors' {authors}.")
     for p in protocols:
         ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
         order = ", ".join(f"{name} ({_n(v)})" for name, v in ranked.items())
@@ -175,13 +222,19 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
         steps = paired[paired["a"].isin(oracle.index) & paired["b"].isin(oracle.index)
                        & (paired["statistic"] == "MRP")]
         fell = int((steps["differs"].astype(bool) & (steps["difference"] < 0)).sum())
-        steady = (f"beyond chance at {fell} of {len(steps)} steps of p, by the paired test"
-                  + ("" if fell == len(steps) else
-                     "; at the others the neighbouring p cannot be told apart"))
+        few = len(steps) and _few(steps["episodes"].iloc[0])
+        steady = (f"overall; on {plural(steps['episodes'].iloc[0])}, a smoke run, too few "
+                  "episodes to tell by the paired test at which steps of p" if few else
+                  f"beyond chance at every one of the {len(steps)} steps of p, by the paired "
+                  "test" if fell == len(steps) else
+                  f"overall, but at no step of p beyond chance by the paired test "
+                  f"({len(steps)} steps)" if fell == 0 else
+                  f"beyond chance at {fell} of the {len(steps)} steps of p, by the paired test; "
+                  "at the others the neighbouring p cannot be told apart")
     lines = [f"The oracle's MRP goes from {_n(mrp[0])} at p = {_n(oracle['p'].iloc[0])} to "
              f"{_n(mrp[-1])} at p = {_n(oracle['p'].iloc[-1])} "
-             f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its delay "
-             f"stays within {_span(delay)}%."]
+             f"({'falling ' + steady if mrp[-1] < mrp[0] else 'not falling'}), while its "
+             f"delay stays within {_span(delay)}%."]
     if len(shown):
         hits = shown["hit rate"].astype(float)
         order = np.argsort(oracle["hit rate"].astype(float).to_numpy())
@@ -197,6 +250,11 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
             "the cells they mark are empty (false alarms, which the oracle never raises).")
     if paired is not None and len(paired):
         against = paired[paired["a"].isin(oracle.index) & ~paired["b"].isin(oracle.index)]
+        if len(against) and _few(against["episodes"].min()):
+            lines.append(f"Each real predictor paired with the oracle nearest its hit rate, on "
+                         f"{plural(against['episodes'].min())}: {_tell()}; the intervals are "
+                         "in figures/05_prediction_sweep_paired.csv.")
+            against = against.iloc[:0]
         for _, rows in against.groupby(["a", "b"], sort=False):
             lines.append("Paired with the oracle nearest its hit rate: "
                          + "; ".join(compared(r) for _, r in rows.iterrows()) + ".")
@@ -225,7 +283,7 @@ def quality_vs_navigation(quality: pd.DataFrame, n_episodes: int,
     for name in left_out:
         if name in real.index:
             r = real.loc[name]
-            lines.append(f"{name.removeprefix('D* Lite + ')} is left out of the figure: it warns "
+            lines.append(f"{_short(name)} is left out of the figure: it warns "
                          f"about {_pct(float(r['hit rate']))} of the occupied cells, but "
                          f"{_pct(float(r['false alarms']))} of the cells it marks are empty "
                          f"(delay {_n(r['delay (%)'])}%, MRP {_n(r['MRP'])}; its row is in "
@@ -241,6 +299,8 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     if not (np.isfinite(before) and np.isfinite(after)):
         return _trend(before, after, unit)
     interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]"
+    if _few(row.get("episodes")):  # no verdict: the caller says why, once
+        return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):
         return (f"cannot be told apart ({_n(before)}{unit} and {_n(after)}{unit}, "
                 f"difference {interval})")
@@ -269,7 +329,12 @@ def horizon(table: pd.DataFrame, changes: dict | None = None) -> str:
         lines.append(f"* **{name}**, from {h}: the delay {said['delay (%)']}, MRP "
                      f"{said['MRP']}, and held (steps of a collision going on, the robot "
                      f"waiting among people) {said['held']}.")
-    if changes:
+    few = [int(c["episodes"].iloc[0]) for c in (changes or {}).values()
+           if "episodes" in c and _few(c["episodes"].iloc[0])]
+    if few:
+        lines.append(f"* On {plural(min(few))}: {_tell('which of these changes is beyond chance')}"
+                     "; the paired intervals are given.")
+    elif changes:
         lines.append("* Each change is stated only where the paired bootstrap interval of the "
                      "difference (the same episodes at both horizons) excludes zero.")
     return "\n".join(lines)
@@ -361,14 +426,6 @@ def _against_forest(table: pd.DataFrame, labels, forest: pd.Series, max_delay: f
             _span(table.loc[labels, "delay (%)"].astype(float)))
 
 
-def _too_few(table: pd.DataFrame, labels) -> str:
-    """A verdict's caveat when its rows count fewer episodes than Table I (a smoke run)."""
-    if "episodes" not in table.columns:
-        return ""
-    n = int(table.loc[list(labels), "episodes"].astype(float).min())
-    return "" if is_paper_scale(n) else f", on {plural(n)}: too few to decide it"
-
-
 def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5.0) -> str:
     """Notebook 04 and 05: does Grid-SA-CADRL make fewer MRP collisions than
     D* Lite + RandomForest at no more than ``max_delay`` percent delay (the
@@ -377,11 +434,11 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     ``rl``: summaries by policy label; ``labels``: the seeds' rows to judge;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    verdict, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
+    _, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
-            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) holds for "
-            f"{verdict} here{_too_few(rl, labels)}.")
+            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) needs a paired "
+            "test on the same episodes; without one it is not judged here.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -391,11 +448,55 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
     ``table``: summaries by policy label; ``labels``: its seeds' rows;
     ``forest``: D* Lite + RandomForest's summary on the same episodes.
     """
-    verdict, seeds, mrp, delay = _against_forest(table, labels, forest,
-                                                 float(forest["delay (%)"]))
+    _, seeds, mrp, delay = _against_forest(table, labels, forest, float(forest["delay (%)"]))
     return (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against D* Lite + RandomForest's "
-            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The goal (fewer MRP "
-            f"collisions at no more delay) is reached by {verdict}{_too_few(table, labels)}.")
+            f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. Whether it reaches "
+            "its goal (fewer MRP collisions at no more delay) is judged by the paired test "
+            "under \"What we found\".")
+
+
+def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
+                   name: str = "Ego-grid PPO", forest: str = "D* Lite + RandomForest") -> str:
+    """Notebook 04: :func:`rl_goal` by the paired test: a seed reaches the goal when its
+    MRP lies below the forest's and its delay not above it, each by the paired interval
+    of the difference on the same episodes.
+
+    ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows (``a`` the forest, ``b``
+    each seed's row) with ``MRP`` and ``delay (%)``; ``table``: MRP and delay by method
+    (the forest's row named ``forest``).
+    """
+    labels = list(labels)
+    seeds = f"{plural(len(labels), 'seed')}{_training(labels)}"
+    mrp = _span(table.loc[labels, "MRP"].astype(float))
+    delay = _span(table.loc[labels, "delay (%)"].astype(float))
+    f = table.loc[forest]
+    head = (f"{name} ({seeds}): MRP {mrp} at {delay}% delay, against {forest}'s MRP "
+            f"{_n(f['MRP'])} at {_n(f['delay (%)'])}% delay.")
+    rows = comparisons[(comparisons["a"] == forest) & comparisons["b"].isin(labels)]
+    n = rows["episodes"].min() if "episodes" in rows and len(rows) else None
+    if _few(n):
+        return f"{head} On {plural(n)}: {_tell('whether it reaches its goal')}."
+    reached, why = [], {"more": 0, "apart": 0, "slower": 0}
+    for lab in labels:
+        mine = rows[rows["b"] == lab].set_index("statistic")
+        m, d = mine.loc["MRP"], mine.loc["delay (%)"]
+        if not bool(m["differs"]):
+            why["apart"] += 1
+        elif m["difference"] > 0:
+            why["more"] += 1
+        elif bool(d["differs"]) and d["difference"] > 0:
+            why["slower"] += 1
+        else:
+            reached.append(lab)
+    verdict = ("every seed" if len(reached) == len(labels) else "no seed" if not reached
+               else f"{len(reached)} of {len(labels)} seeds")
+    said = [f"{k} {text}" for k, text in (
+        (why["more"], "with more MRP than the forest"),
+        (why["apart"], "whose MRP cannot be told apart from the forest's"),
+        (why["slower"], "with fewer MRP but more delay")) if k]
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions "
+            f"at no more delay) is reached by {verdict}"
+            + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
 # --------------------------------------------------------------------------
@@ -430,7 +531,7 @@ def _in_words(value) -> str:
     return str(value)
 
 
-def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
+def scale_banner(smoke: bool, sizes: dict | None = None, scaled: bool = True) -> str:
     """The line an executed notebook opens with: which scale it ran at.
 
     Parameters
@@ -441,9 +542,16 @@ def scale_banner(smoke: bool, sizes: dict | None = None) -> str:
         ``{what: how many}`` this run used (episodes, windows, resamples, ...);
         a list reads as its choices (``20 or 40``), a dict as ``name value``
         pairs (a search grid), so that no Python repr reaches the reader.
+    scaled : bool, default True
+        False for a notebook that nothing of ``smoke`` changes (no model trained, no
+        episode run): its smoke copy has the full run's numbers and says so.
     """
     used = "; ".join(f"{k}: {_in_words(v)}" for k, v in (sizes or {}).items())
     used = f" This run: {used}." if used else ""
+    if smoke and not scaled:
+        return ("> **Smoke run.** This copy was executed with `smoke=True`, but this notebook "
+                "trains no model and runs no episode: nothing in it is scaled down, and its "
+                f"numbers are a full run's.{used}")
     if smoke:
         return ("> **Smoke run.** This copy was executed at smoke scale (`smoke=True`), the "
                 "fast configuration that checks the code end to end: where a notebook trains "
@@ -524,12 +632,16 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     return bullets(lines)
 
 
-def predictions_found(errors: pd.DataFrame) -> str:
+def predictions_found(errors: pd.DataFrame, paired: dict | None = None) -> str:
     """Notebook 03, "What we found": the best predictor of each protocol by
     the paper's formula, the forest beside constant velocity, and the
     paper's "0.27" as a skill score.
 
-    ``errors``: as in :func:`prediction_errors`.
+    ``errors``: as in :func:`prediction_errors`.  ``paired``: protocol ->
+    :func:`crowdnav.stats.compare_samples` of constant velocity's per-window NMSE
+    (``a``) against the forest's (``b``) on the same test windows, with ``windows``;
+    the forest is said to beat constant velocity only where that interval lies below
+    zero.  Without it the two are not compared.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
@@ -541,10 +653,15 @@ def predictions_found(errors: pd.DataFrame) -> str:
                      f"({_n(ranked.iloc[-1])}).")
     if {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
         p = nmse.columns[0]
-        rf, cv = nmse.loc["RandomForest", p], nmse.loc["ConstantVelocity", p]
-        verb = "beats" if rf < cv else "does not beat"
-        lines.append(f"The random forest {verb} constant velocity, which learns nothing "
-                     f"({_n(rf)} against {_n(cv)} on the {p}).")
+        for protocol, c in (paired or {}).items():
+            interval = (f"difference {_signed(c['difference'])} [{_signed(c['low'])}, "
+                        f"{_signed(c['high'])}], paired over the {_n(c['windows'], 6)} test "
+                        "windows")
+            numbers = f"{_n(c['b'])} against {_n(c['a'])} on the {protocol}, {interval}"
+            verdict = ("beats" if c["differs"] and c["difference"] < 0 else
+                       "does worse than" if c["differs"] else "cannot be told apart from")
+            lines.append(f"The random forest {verdict} constant velocity, which learns nothing, "
+                         f"by NMSE ({numbers}).")
         lines.append(f"The forest's skill score is {_n(skill.loc['RandomForest', p])}; the "
                      "paper's \"0.27\" is a skill score too (the authors' code), not the "
                      "formula it names.")
@@ -568,10 +685,10 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
     n = int(rows["episodes"].iloc[0])
     lines = [
         f"Over {plural(n)}, among the predictors, the fewest collisions the robot causes "
-        f"(SP + MRP; swaps are counted apart) come with {caused.index[0]} "
-        f"({_n(caused.iloc[0])}), the most with {caused.index[-1]} ({_n(caused.iloc[-1])}).",
-        f"The delay ranges from {_n(delay.iloc[0])}% ({delay.index[0]}) to "
-        f"{_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"(SP + MRP; swaps are counted apart) come with {label(caused.index[0])} "
+        f"({_n(caused.iloc[0])}), the most with {label(caused.index[-1])} ({_n(caused.iloc[-1])}).",
+        f"The delay ranges from {_n(delay.iloc[0])}% ({label(delay.index[0])}) to "
+        f"{_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
         *[_blind_line(held_out.loc[name].astype(float)) for name in blind],
         _perfect_leaves(rows),
         f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
@@ -626,7 +743,7 @@ _WHAT = {"caused": "caused collisions (SP + MRP)", "MRP": "MRP", "delay (%)": "d
 
 
 def _short(method: str) -> str:
-    return method.removeprefix("D* Lite + ")
+    return label(method).removeprefix("D* Lite + ")
 
 
 def _signed(value, digits: int = 3) -> str:
@@ -642,6 +759,8 @@ def compared(row) -> str:
     numbers = (f"{_n(row['value b'])}{unit} against {_n(row['value a'])}{unit}, difference "
                f"{_signed(row['difference'])}{unit} [{_signed(row['low'])}, "
                f"{_signed(row['high'])}]")
+    if _few(row.get("episodes")):
+        return f"{b} against {a}, {what}: {numbers}; on {plural(row['episodes'])}, {SMOKE}"
     if not bool(row["differs"]):
         return f"{b} and {a} cannot be told apart by {what} ({numbers})"
     more = "more" if row["difference"] > 0 else "less"
@@ -656,9 +775,15 @@ def pairs_found(comparisons: pd.DataFrame, statistics=("caused", "delay (%)"),
     """Table I's paired comparisons (:func:`crowdnav.stats.compare_pairs`), one line per
     pair: the D* Lite rows (``rl`` False) or the RL rows against the forest (True)."""
     lines = []
-    for (_, b), rows in comparisons.groupby(["a", "b"], sort=False):
-        if b.startswith(RL_PREFIXES) != rl:
-            continue
+    chosen = comparisons[comparisons["b"].str.startswith(RL_PREFIXES) == rl]
+    if len(chosen) and _few(chosen.get("episodes", pd.Series(dtype=float)).min()):
+        # A smoke run's few episodes: the numbers and intervals, and why no verdict, once.
+        parts = [f"{_short(r['b'])} against {_short(r['a'])}, {_WHAT.get(r['statistic'])}: "
+                 f"{_n(r['value b'])} against {_n(r['value a'])} [{_signed(r['low'])}, "
+                 f"{_signed(r['high'])}]" for _, r in chosen.iterrows()
+                 if r["statistic"] in statistics]
+        return [f"On {plural(chosen['episodes'].min())}, {_tell()}: " + "; ".join(parts) + "."]
+    for _, rows in chosen.groupby(["a", "b"], sort=False):
         parts = [compared(row) for _, row in rows.iterrows() if row["statistic"] in statistics]
         lines.append("; ".join(parts) + ".")
     return lines
@@ -679,9 +804,10 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
     delay = held["delay (%)"].astype(float).sort_values()
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
-        f"{caused.index[0]} ({_n(caused.iloc[0])}) and the most with {caused.index[-1]} "
+        f"{label(caused.index[0])} ({_n(caused.iloc[0])}) and the most with "
+        f"{label(caused.index[-1])} "
         f"({_n(caused.iloc[-1])}); the delay ranges from {_n(delay.iloc[0])}% "
-        f"({delay.index[0]}) to {_n(delay.iloc[-1])}% ({delay.index[-1]}).",
+        f"({label(delay.index[0])}) to {_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
     ]
     held_pairs = _of_set(comparisons, "held-out")
     if held_pairs is not None:
@@ -690,10 +816,16 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
         found = pairs_found(held_pairs[[(a, b) in learned for a, b in
                                         held_pairs[["a", "b"]].to_numpy()]], ("caused",))
         if found:
-            lines.append("Paired on the held-out episodes: " + " ".join(found))
+            said = " ".join(found)
+            lines.append("Paired on the held-out episodes" + (
+                f", o{said[1:]}" if said.startswith("On ") else f": {said}"))
     rungs = sorted(set(changes["rung"]))
     moved = sorted(set(changes.loc[changes["differs"].astype(bool), "rung"].astype(int)))
-    if rungs:
+    n = held["episodes"].astype(float).min() if "episodes" in held else None
+    if rungs and _few(n):
+        lines.append(f"On the ladder's {len(rungs)} changes: {_tell()}; their intervals are "
+                     "in figures/05_ladder_steps.csv.")
+    elif rungs:
         named = ", ".join(str(r) for r in moved)
         lines.append(f"On the ladder, {len(moved)} of {len(rungs)} changes move some robot's "
                      "delay or collisions by more than chance (the interval on the difference "
@@ -732,7 +864,10 @@ def _grid_claims(table_one: pd.DataFrame, comparisons=None) -> list[str]:
             claim = grid_claim_paired(pairs, labels, numbers)
         else:
             claim = grid_claim(numbers, labels, numbers.loc["D* Lite + RandomForest"])
-        lines.append(f"On the {set_name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
+        n = numbers["episodes"].min() if "episodes" in numbers else None
+        name = (f"first {int(n)} of the authors' 975" if set_name == "authors' 975"
+                and _few(n) else set_name)  # a smoke run's share of them
+        lines.append(f"On the {name} episodes{_IN_SAMPLE.get(set_name, '')}: {claim}")
     return lines
 
 
@@ -764,6 +899,14 @@ def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     mrp = _span(table.loc[list(labels), "MRP"].astype(float))
     delay = _span(table.loc[list(labels), "delay (%)"].astype(float))
     f = table.loc[forest]
+    n = table.loc[list(labels), "episodes"].min() if "episodes" in table else \
+        comparisons.get("episodes", pd.Series(dtype=float)).min()
+    if _few(n):
+        return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + "
+                f"RandomForest: MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. On "
+                f"{plural(n)}: "
+                + _tell(f"whether the paper's claim (fewer MRP collisions at no more than "
+                        f"{_n(max_delay)}% delay) holds") + ".")
     why = [f"{len(group)} {text}" for group, text in (
         (more, "with more MRP than the forest"),
         (apart, "whose MRP cannot be told apart from the forest's"),
@@ -845,9 +988,12 @@ def authors_counts(block: pd.DataFrame, row: str = "Baseline") -> str:
                   f"; and the paper printed {_n(printed)}, {_n(abs(gap))} "
                   f"{'fewer' if gap > 0 else 'more'} than its own code counts")
     episodes = f" on {plural(int(r['episodes']))}" if "episodes" in r else ""
-    return (f"**One count, three numbers.** For the {row} robot ({name}), the authors' code "
-            f"counts {_n(total)} collisions{episodes} (their count, the README's headline); "
-            f"crowdnav's rule splits them into {' and '.join(split) or 'none'} and "
+    return (f"**One count, three numbers.** For the authors' {row} robot "
+            f"({name.split(' (')[0]}, the two-cell rule), their code counts "
+            f"{plural(total, 'collision')}{episodes} (their "
+            "count, the README's headline); "
+            f"crowdnav's rule splits {'it' if total == 1 else 'them'} into "
+            f"{' and '.join(split) or 'none'} and "
             f"{_n(r['at start'])} at the start (the robot placed on an occupied cell before "
             f"any move): the {_n(r['MRP'])} is this block's MRP column{paper_says}.")
 
@@ -863,15 +1009,20 @@ def formatted_comparisons(comparisons: pd.DataFrame) -> pd.DataFrame:
         "a's value": comparisons["value a"].map(_n), "b's value": comparisons["value b"].map(_n),
         "b - a [95% interval]": [f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]" for d, lo, hi
                                  in comparisons[["difference", "low", "high"]].to_numpy()],
-        "verdict": ["differs" if d else "cannot be told apart" for d in comparisons["differs"]],
+        "verdict": [f"too few episodes ({n})" if _few(n) else "differs" if d else
+                    "cannot be told apart" for d, n in zip(
+                        comparisons["differs"],
+                        comparisons.get("episodes", pd.Series(np.nan, comparisons.index)))],
     })
     return out.reset_index(drop=True)
 
 
-def draws_found(draws: pd.DataFrame) -> str:
+def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
     """Notebook 05: how far the headline rows move between two draws of held-out
-    episodes, from :func:`crowdnav.stats.between_draws`."""
+    episodes, from :func:`crowdnav.stats.between_draws`; ``n_episodes`` per draw, when
+    known: fewer than the paper's and no row is said to move beyond chance."""
     first, second = (c.removesuffix(" value") for c in draws.columns[2:4])
+    few = _few(n_episodes)
     lines = []
     for stat, rows in draws.groupby("statistic", sort=False):
         unit = "%" if stat == "delay (%)" else ""
@@ -883,7 +1034,9 @@ def draws_found(draws: pd.DataFrame) -> str:
             f"{_n(biggest[f'{first} value'])}{unit} to {_n(biggest[f'{second} value'])}{unit} "
             f"({_signed(biggest['difference'])}{unit} [{_signed(biggest['low'])}, "
             f"{_signed(biggest['high'])}]); "
-            + (f"{len(moved)} of {len(rows)} rows differ between the draws beyond chance "
+            + (f"on {plural(n_episodes)} a draw, {SMOKE}" if few else
+               f"{len(moved)} of {len(rows)} rows {'differs' if len(moved) == 1 else 'differ'} "
+               f"between the draws beyond chance "
                f"({', '.join(_short(m) for m in moved['method'])})" if len(moved) else
                f"no row's two draws can be told apart ({len(rows)} rows)") + ".")
     return bullets(lines)
@@ -911,11 +1064,20 @@ SHORT_COLUMNS = {"paper delay (%)": "paper delay (%)", "paper MRP": "paper MRP",
 
 SHORT_LABELS = (
     (r"^D\* Lite \+ Baseline$", "D* Lite + Baseline (3x3 block)"),
+    (r" \(not in the paper\)", ""),
     (r"^(.*?), converged at \d+ episodes, seed \d+$", r"\1, trained to its stopping rule"),
     (r"^(.*?), NOT converged at \d+ episodes, seed \d+$", r"\1, stopped by its cap"),
     (r"^(.*?), (\d+) episodes \(the paper's budget\), seed \d+$", r"\1, \2 episodes"),
 )
-"""Table I's method names as the README's short rows: the seeds of one training merged."""
+"""Table I's method names as the README's short rows: the seeds of one training merged.
+(What is not in the paper says so by its empty paper columns.)"""
+
+TWO_CELL = {"D* Lite + Baseline (3x3 block)": "the authors' Baseline (two-cell rule)"}
+"""Short rows whose authors' code columns belong to another robot: crowdnav's 3x3 block is
+not the authors' dummy robot, which follows the two-cell rule, so its replay gets a row of
+its own."""
+
+AUTHORS_COLUMNS = ("authors' code: delay (%)", "authors' code: their count")
 
 
 def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
@@ -932,6 +1094,11 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
             values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
+        if label in TWO_CELL:  # the authors' replay is of another robot: a row of its own
+            own = {k: "" for k in row} | {"method": TWO_CELL[label]}
+            for column in AUTHORS_COLUMNS:
+                own[column], row[column] = row[column], ""
+            rows.append(own)
     return pd.DataFrame(rows)
 
 

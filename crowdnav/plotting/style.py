@@ -4,8 +4,22 @@ from __future__ import annotations
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
+import pandas as pd
 
-__all__ = ["COLORS", "PREDICTOR_COLORS", "STYLE", "predictor_color", "subplots", "use_style"]
+__all__ = ["COLORS", "LABELS", "PREDICTOR_COLORS", "STYLE", "label", "predictor_color",
+           "subplots", "use_style"]
+
+
+LABELS = {"Baseline": "Baseline (3x3 block)",
+          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)"}
+"""Row labels as a reader sees them in tables, figures and sentences: crowdnav's Baseline
+predictor blocks the 3x3 block around each pedestrian (the glossary's "3x3 block"), which is
+neither notebook 03's constant-position forecast nor the authors' two-cell rule."""
+
+
+def label(name) -> str:
+    """``name`` as a reader sees it (:data:`LABELS`)."""
+    return LABELS.get(name, name)
 
 
 STYLE = {
@@ -54,8 +68,14 @@ def predictor_color(name: str, default: str | None = None) -> str | None:
 
 
 def use_style() -> None:
-    """Apply :data:`STYLE` to matplotlib's rcParams (call once in a notebook)."""
+    """Apply :data:`STYLE` to matplotlib's rcParams, and show tables' labels whole (call
+    once in a notebook).
+
+    pandas cuts a label at 50 characters by default, and two seeds' rows (``...,
+    seed 0`` and ``..., seed 1``) then read the same.
+    """
     mpl.rcParams.update(STYLE)
+    pd.set_option("display.max_colwidth", None)
 
 
 def subplots(*args, **kwargs):
