@@ -417,9 +417,11 @@ def compare(a, b, statistics=("caused", "MRP", "delay (%)"), paired: bool = True
     Returns
     -------
     pandas.DataFrame
-        Indexed by statistic: ``a``, ``b`` and ``difference`` (``b - a``) on all the
-        episodes, ``low`` and ``high`` of the difference, ``differs`` (the interval
-        excludes zero), ``episodes`` and ``left out``.
+        Indexed by statistic: ``a``, ``b`` and ``difference`` (``b - a``) on the
+        episodes the statistic is taken over (all of them, but for delay: paired,
+        those both robots reached; unpaired, each robot's own), ``low`` and ``high``
+        of the difference, ``differs`` (the interval excludes zero), ``episodes`` and
+        ``left out`` (the episodes, of either side, that the statistic did not use).
     """
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
@@ -446,7 +448,8 @@ def compare(a, b, statistics=("caused", "MRP", "delay (%)"), paired: bool = True
                       "low": float(low), "high": float(high),
                       "differs": bool(low > 0 or high < 0),
                       "episodes": len(a) if paired else len(a) + len(b),
-                      "left out": int((~m_a).sum()) if paired else 0}
+                      "left out": int((~m_a).sum()) if paired
+                      else int((~m_a).sum() + (~m_b).sum())}
     return pd.DataFrame(rows).T.rename_axis("statistic")
 
 

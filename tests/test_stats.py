@@ -146,3 +146,18 @@ def test_compare_samples_is_paired_over_the_shared_samples():
     assert stats.compare_samples(a, b, n_resamples=500, seed=1) == out
     with pytest.raises(ValueError, match="same samples"):
         stats.compare_samples(a, b[:-1])
+
+
+def test_unpaired_delay_counts_each_robots_failures_as_left_out():
+    rng = np.random.default_rng(3)
+    optimal = np.full(100, 10)
+    reached_a = np.ones(100, bool)
+    reached_a[:7] = False
+    reached_b = np.ones(120, bool)
+    reached_b[:5] = False
+    a = records(rng, 100, steps=np.full(100, 11), optimal=optimal, reached=reached_a)
+    b = records(rng, 120, steps=np.full(120, 12), optimal=np.full(120, 10), reached=reached_b)
+    out = stats.compare(a, b, ("delay (%)", "MRP"), paired=False)
+    assert out.loc["delay (%)", "left out"] == 12
+    assert out.loc["MRP", "left out"] == 0
+    assert out.loc["delay (%)", "episodes"] == 220
