@@ -48,7 +48,7 @@ OUTCOMES = ("finished", "cycle", "capped")
 """How an unfiltered run ends: at the goal, in the authors' path extraction
 revisiting a cell (their code would loop for ever), or at the step cap."""
 
-SELECTION_SETS = ("975 published", "all candidates")
+SELECTION_SETS = ("published", "all candidates")  # the count is in the candidates column
 
 
 def robot_unfiltered(robot: str, data_home, n=None, seed: int = 0,

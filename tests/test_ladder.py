@@ -178,7 +178,7 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
         "collisions per 1000 high", "delay (%) (paper)", "collisions per 1000 (paper)"]
     assert list(table["episodes"]) == list(ladder.SELECTION_SETS) * 2
     for robot, recs in rung0.items():
-        row = table[(table.robot == robot) & (table.episodes == "975 published")].iloc[0]
+        row = table[(table.robot == robot) & (table.episodes == "published")].iloc[0]
         expected = ladder.interval(recs, n_resamples=300, seed=2)
         for key in ("delay (%)", "delay (%) low", "delay (%) high"):
             assert row[key] == expected[key]
@@ -198,7 +198,7 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert "**Perfect**: 2 of 4 candidates finish (1 ends in a cycle" in text
     # Not the same episodes: no difference is stated unless the two intervals part.
     perfect = text.split("\n")[0]
-    sel = table[(table.robot == "Perfect") & (table.episodes == "975 published")].iloc[0]
+    sel = table[(table.robot == "Perfect") & (table.episodes == "published")].iloc[0]
     apart = sel["delay (%) high"] < everything["delay (%) low"]
     assert ("Delay is lower on the published episodes" in perfect) == apart
     assert ("Delay and collisions per 1000 finished cannot be told apart" in perfect
