@@ -1,0 +1,91 @@
+"""SocialGRU's threshold chosen by D* Lite on validation episodes
+(crowdnav.training.occupancy_threshold)."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from crowdnav import grid
+from crowdnav.predictors import precompute
+from crowdnav.predictors.social_gru import SocialGRU
+from crowdnav.sim import Scene
+from crowdnav.training import occupancy_threshold as threshold
+from crowdnav.training.occupancy_threshold import (
+    ThresholdRule,
+    check_tau,
+    choose,
+    chosen_tau,
+    save_choices,
+    thresholded_tables,
+)
+from tests.test_social_gru import recording  # noqa: F401 - the fixture
+
+
+def sweep(delays, mrp, reference_delay=8.0, taus=(0.3, 0.4, 0.5, 0.6)):
+    rows = [{"predictor": "RandomForest", "tau": np.nan, "MRP": 100.0,
+             "delay (%)": reference_delay},
+            {"predictor": "ConstantVelocity", "tau": np.nan, "MRP": 1.0, "delay (%)": 0.0}]
+    rows += [{"predictor": "SocialGRU", "tau": t, "MRP": m, "delay (%)": d}
+             for t, d, m in zip(taus, delays, mrp)]
+    return pd.DataFrame(rows)
+
+
+def test_fewest_mrp_within_the_forests_delay():
+    # tau 0.3 has the fewest MRP but more delay than the forest: not allowed.
+    choice = choose(sweep(delays=[12.0, 8.0, 6.0, 4.0], mrp=[50, 70, 90, 120]))
+    assert choice.tau == 0.4 and choice.met
+    assert choice.table.loc[choice.table["chosen"], "tau"].tolist() == [0.4]
+    # Equal MRP: the larger tau (fewer cells marked); constant velocity is no reference.
+    assert choose(sweep(delays=[9.0, 7.0, 6.0, 5.0], mrp=[50, 70, 70, 90])).tau == 0.5
+    # Another budget statistic and reference are data too.
+    assert choose(sweep(delays=[12.0, 8.0, 6.0, 4.0], mrp=[50, 70, 90, 120]),
+                  ThresholdRule(reference="ConstantVelocity", objective="delay (%)",
+                                budget="MRP")).tau == 0.3
+
+
+def test_when_no_tau_keeps_the_budget_the_least_delay_is_taken_and_said():
+    choice = choose(sweep(delays=[12.0, 11.0, 10.0, 9.0], mrp=[50, 70, 90, 120]))
+    assert choice.tau == 0.6 and not choice.met
+
+
+@pytest.mark.parametrize("bad", [0, -0.1, 1.5, float("nan"), float("inf"), "high", None, True])
+def test_bad_tau_refused_in_one_line(bad):
+    with pytest.raises(ValueError, match="tau must be a number in \\(0, 1\\]") as err:
+        ThresholdRule(taus=(0.4, bad))
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="tau"):
+        check_tau(bad)
+    with pytest.raises(ValueError, match="distinct"):
+        ThresholdRule(taus=(0.4, 0.4))
+
+
+def test_the_tables_of_one_pass_are_the_models_own_at_each_tau(recording):  # noqa: F811
+    model = SocialGRU(hidden=8, pool_embed=4, epochs=1, batch_size=16).fit(recording)
+    scene = Scene(recording, walkable=np.ones(grid.SHAPE, bool))
+    steps = range(5, 30)
+    tables = thresholded_tables(model, scene, steps, (0.2, 0.6))
+    for tau, table in tables.items():
+        alone = SocialGRU(**model.model_params(), tau=tau)
+        alone.network, alone._fitted = model.network, True
+        own = precompute(alone.observe(recording), scene, steps)
+        np.testing.assert_array_equal(table.packed, own.packed)
+    assert tables[0.2].packed.sum() >= tables[0.6].packed.sum()
+
+
+def test_the_record_is_refused_for_other_weights(tmp_path):
+    (tmp_path / "tuning").mkdir()
+    (tmp_path / "MANIFEST").write_text(json.dumps({"format": 2, "models": {
+        "social_gru_time_split_seed0": {"sha256": "a" * 64, "file": "x.pt"}}}))
+    choice = choose(sweep(delays=[12.0, 8.0, 6.0, 4.0], mrp=[50, 70, 90, 120]))
+    save_choices({0: choice}, ThresholdRule(), {0: "a" * 64}, tmp_path / "tuning")
+    assert chosen_tau(0, tmp_path) == 0.4
+    table, meta = threshold.load_choices(tmp_path / "tuning")
+    assert meta["seeds"]["0"]["met"] and table["seed"].eq(0).all()
+    save_choices({0: choice}, ThresholdRule(), {0: "b" * 64}, tmp_path / "tuning")
+    with pytest.raises(ValueError, match="no tau chosen for the pinned"):
+        chosen_tau(0, tmp_path)
+    (tmp_path / "tuning" / "social_gru_tau.json").write_text("{not json")
+    with pytest.raises(ValueError, match="missing or unreadable"):
+        chosen_tau(0, tmp_path)
