@@ -12,26 +12,17 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import torch
 
-from crowdnav import data, grid, metrics, pinned
+from crowdnav import data, metrics, pinned
 from crowdnav.forests import split_protocols, windows_of
 from crowdnav.predictors import ConstantVelocity, RandomForest
-from crowdnav.predictors.social_gru import POOL, Recording, SocialGRU
+from crowdnav.predictors.social_gru import Recording, SocialGRU, shares_cell
 from crowdnav.training import manifest
 from crowdnav.training import social_gru as training
 
 SEEDS = (0, 1, 2)
-
-
-def sharing(rec: Recording, windows) -> np.ndarray:
-    """Whether each window's pedestrian shares its current cell with another
-    (the recording's count of that cell at that step is two or more)."""
-    cells = grid.px_to_cell(windows.current)
-    half = POOL // 2  # the counts are padded by this much a side
-    return rec.padded[windows.step, cells[:, 0] + half, cells[:, 1] + half] >= 2
 
 
 def main(out: str, forests: dict, models=None) -> None:
@@ -62,7 +53,7 @@ def main(out: str, forests: dict, models=None) -> None:
                                                                step=test.step)
         table = metrics.error_table(test, preds, homography).assign(protocol=protocol)
         rows.append(table)
-        shared = sharing(rec, test)
+        shared = shares_cell(rec, test)
         for name, pred in preds.items():
             for label, mask in (("shares its cell", shared), ("alone in its cell", ~shared)):
                 shared_rows.append({"protocol": protocol, "predictor": name, "windows": label,

@@ -89,3 +89,36 @@ def test_the_record_is_refused_for_other_weights(tmp_path):
     (tmp_path / "tuning" / "social_gru_tau.json").write_text("{not json")
     with pytest.raises(ValueError, match="missing or unreadable"):
         chosen_tau(0, tmp_path)
+
+
+def _pairs(mrp_differs, delay_difference):
+    rows = []
+    for other in ("RandomForest", "ConstantVelocity"):
+        rows += [{"a": f"D* Lite + {other}", "b": "D* Lite + SocialGRU", "statistic": "MRP",
+                  "value a": 586.0, "value b": 530.0, "difference": -56.0,
+                  "low": -100.0 if mrp_differs else -90.0, "high": -6.0 if mrp_differs else 8.0,
+                  "differs": mrp_differs},
+                 {"a": f"D* Lite + {other}", "b": "D* Lite + SocialGRU",
+                  "statistic": "delay (%)", "value a": 8.5, "value b": 8.5 + delay_difference,
+                  "difference": delay_difference, "low": delay_difference - 1,
+                  "high": delay_difference + 1, "differs": abs(delay_difference) > 1}]
+    return pd.DataFrame(rows)
+
+
+def test_what_better_prediction_bought_is_said_as_far_as_the_paired_test_goes():
+    quality = pd.DataFrame({"hit rate": [0.77], "false alarms": [0.21]},
+                           index=["D* Lite + SocialGRU"])
+    curve = pd.DataFrame({"tau": [0.3, 0.4, 0.5], "hit rate": [0.87, 0.82, 0.75],
+                          "false alarms": [0.32, 0.25, 0.19]})
+    lines = threshold.bought(_pairs(True, 0.0), quality, curve, 0.45)
+    assert "does not reach the target" in lines[0]
+    assert "No tau of its held-out sweep reaches it" in lines[1] and "0.250 or more" in lines[1]
+    assert "fewer MRP collisions than both, by more than the paired interval" in lines[-1]
+    # Not told apart: no claim of fewer collisions.
+    lines = threshold.bought(_pairs(False, 0.0), quality, curve, 0.45)
+    assert "cannot be told apart by MRP" in lines[2] and "did not buy" in lines[-1]
+    # Fewer collisions, but more delay by more than the interval: not "at no more delay".
+    assert "did not buy" in threshold.bought(_pairs(True, 3.0), quality, curve, 0.45)[-1]
+    reached = curve.assign(**{"false alarms": [0.32, 0.14, 0.1]})
+    assert "reached at tau = 0.4" in threshold.bought(_pairs(True, 0.0), quality, reached,
+                                                        0.45)[1]

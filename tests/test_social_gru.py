@@ -201,3 +201,22 @@ def test_path_chances_mark_what_the_paths_mark():
     assert (wide > 0).sum() > (sure > 0).sum() and wide.max() < 1
     np.testing.assert_array_equal(path_probabilities(current[:0], mean[:0], mean[:0], [], 2),
                                   np.zeros((2, 5, *grid.SHAPE)))
+
+
+def test_errors_across_seeds_and_their_sentence():
+    from crowdnav.training.social_gru import across_seeds, seeds_found
+
+    errors = pd.DataFrame({
+        "protocol": ["time split"] * 5,
+        "predictor": ["RandomForest", "SocialGRU seed0", "SocialGRU seed1", "SocialGRU seed2",
+                      "BehaviorCNN seed0"],
+        "NMSE (paper formula)": [0.012, 0.011, 0.013, 0.0115, 0.015],
+        "ADE (px)": [20.0, 17.0, 18.0, 19.0, 25.0], "FDE (px)": [40.0, 30.0, 31.0, 35.0, 50.0]})
+    table = across_seeds(errors)
+    row = table.loc[("time split", "SocialGRU")]
+    assert row["seeds"] == 3 and row["NMSE (paper formula) min"] == 0.011
+    assert row["NMSE (paper formula) max"] == 0.013 and row["ADE (px)"] == 18.0
+    assert table.loc[("time split", "BehaviorCNN"), "seeds"] == 1
+    (line,) = seeds_found(table)  # one seed only: no sentence for Behavior-CNN
+    assert "SocialGRU, time split" in line and "the seeds on both sides of it" in line
+    assert "ADE 18.0 [17.0, 19.0] against 20.0, every seed below it" in line

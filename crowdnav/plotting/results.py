@@ -81,9 +81,10 @@ def results_bars(axes, results, title: str = ""):
     return axes
 
 
-def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)")):
+def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)"), curves=None):
     """Navigation against prediction quality: the noisy oracle as a curve with
-    its 95% band, the real predictors as labelled points.
+    its 95% band, the real predictors as labelled points, and a thresholded
+    predictor's sweep as a dashed curve with each threshold written beside it.
 
     Parameters
     ----------
@@ -91,6 +92,8 @@ def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)")):
     sweep, predictors : pandas.DataFrame
         :func:`crowdnav.results.table` rows with a ``hit rate`` column: the
         oracle at each ``p``, and the real predictors.
+    curves : dict of str to pandas.DataFrame, optional
+        Label to rows of the same kind with a ``tau`` column (one per threshold).
     """
     sweep = sweep.sort_values("hit rate")
     for ax, stat in zip(axes, stats):
@@ -103,6 +106,13 @@ def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)")):
             ax.errorbar(row["hit rate"], row[stat],
                         yerr=[[row[stat] - row[f"{stat} low"]], [row[f"{stat} high"] - row[stat]]],
                         fmt="s", color=color, ms=6, capsize=2, label=name)
+        for j, (name, curve) in enumerate((curves or {}).items()):
+            curve = curve.sort_values("hit rate")
+            line, = ax.plot(curve["hit rate"], curve[stat], "--^", ms=4, color=f"C{6 + j}",
+                            label=name)
+            for _, row in curve.iterrows():
+                ax.annotate(f"{row['tau']:g}", (row["hit rate"], row[stat]), fontsize=6,
+                            xytext=(2, 3), textcoords="offset points", color=line.get_color())
         ax.set(xlabel="occupancy hit rate (share of next-step occupied cells marked)", ylabel=stat)
         if stat != "delay (%)":
             ax.set_yscale("symlog", linthresh=10)

@@ -65,7 +65,7 @@ from crowdnav.predictors.base import (
 )
 
 __all__ = ["CHANCES", "HISTORY", "POOL", "Recording", "SocialGRU", "SocialGRUNetwork",
-           "cell_probabilities", "gaussian_nll", "path_probabilities"]
+           "cell_probabilities", "gaussian_nll", "path_probabilities", "shares_cell"]
 
 MODEL_FORMAT = 1
 HISTORY = 8
@@ -119,6 +119,14 @@ class Recording:
         present = back >= t.first_step[index, None]
         since = np.clip(back - t.first_step[index, None], 0, None)
         return t.xy[t.offsets[index, None] + since], present
+
+
+def shares_cell(recording: Recording, windows) -> np.ndarray:
+    """Whether each window's pedestrian shares its current cell with someone else
+    (the recording's count of that cell at that step is two or more)."""
+    cells = np.clip(grid.px_to_cell(windows.current), 0, np.array(grid.SHAPE) - 1)
+    half = POOL // 2  # the counts are padded by this much a side
+    return recording.padded[windows.step, cells[:, 0] + half, cells[:, 1] + half] >= 2
 
 
 def pad_counts(counts) -> np.ndarray:

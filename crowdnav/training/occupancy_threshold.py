@@ -42,9 +42,9 @@ from crowdnav.predictors.precomputed import Precomputed, precompute, steps_for
 from crowdnav.training import manifest
 from crowdnav.training.validation import DenseValidation, dense_validation
 
-__all__ = ["RECORD", "TAUS", "TauChoice", "ThresholdRule", "check_tau", "choose",
-           "chosen_tau", "load_choices", "save_choices", "thresholded_tables",
-           "validation_sweep"]
+__all__ = ["RECORD", "TARGET", "TAUS", "TauChoice", "ThresholdRule", "bought", "check_tau",
+           "choose", "chosen_tau", "load_choices", "save_choices", "target_met",
+           "thresholded_tables", "validation_sweep"]
 
 TAUS = (0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.7)
 """The thresholds tried: from one that marks a third more cells than are occupied to
@@ -258,6 +258,75 @@ def chosen_tau(seed: int = 0, models_dir=None) -> float:
                          f"social_gru_time_split_seed{seed}; run python -m "
                          "crowdnav.training.occupancy_threshold")
     return check_tau(choice["tau"])
+
+
+TARGET = {"hit rate": 0.80, "false alarms": 0.15}
+"""The occupancy forecast aimed for: at least this hit rate at no more than these
+false alarms (between the forest, 0.78 and 0.20, and the noisy oracle at p = 0.8, 0.80 and 0)."""
+
+
+def target_met(row) -> bool:
+    """Whether a row with ``hit rate`` and ``false alarms`` reaches :data:`TARGET`."""
+    return bool(row["hit rate"] >= TARGET["hit rate"]
+                and row["false alarms"] <= TARGET["false alarms"])
+
+
+def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
+           name: str = "D* Lite + SocialGRU", others=("RandomForest", "ConstantVelocity")) -> list:
+    """Notebook 05's sentences on what SocialGRU's better prediction bought D* Lite.
+
+    Parameters
+    ----------
+    comparisons : pandas.DataFrame
+        :func:`crowdnav.stats.compare_pairs` rows with ``a`` each of
+        ``D* Lite + <other>`` and ``b`` ``name`` (held-out episodes).
+    quality : pandas.DataFrame
+        Indexed by method, with ``hit rate`` and ``false alarms`` (notebook 05's).
+    curve : pandas.DataFrame
+        The held-out sweep, one row per ``tau``, ``hit rate`` and ``false alarms``.
+    tau : float
+        The threshold chosen on validation.
+    """
+    from crowdnav import findings
+
+    row = quality.loc[name]
+    reach = "reaches" if target_met(row) else "does not reach"
+    lines = [f"At the threshold chosen on the validation episodes (tau = {tau:g}) SocialGRU "
+             f"marks {row['hit rate']:.3f} of the next step's occupied cells with "
+             f"{row['false alarms']:.3f} false alarms: it {reach} the target of a hit rate "
+             f"of at least {TARGET['hit rate']:g} at false alarms of at most "
+             f"{TARGET['false alarms']:g}."]
+    met = curve[[target_met(r) for _, r in curve.iterrows()]]
+    high = curve[curve["hit rate"] >= TARGET["hit rate"]]
+    if len(met):
+        lines.append(f"On its held-out sweep the target is reached at tau = "
+                     f"{', '.join(f'{t:g}' for t in met['tau'])}.")
+    elif len(high):
+        lines.append(f"No tau of its held-out sweep reaches it: where the hit rate is at least "
+                     f"{TARGET['hit rate']:g} (tau <= {high['tau'].max():g}) the false alarms are "
+                     f"{high['false alarms'].min():.3f} or more.")
+    else:
+        lines.append(f"No tau of its held-out sweep reaches a hit rate of {TARGET['hit rate']:g}.")
+    mine = comparisons[comparisons["b"] == name]
+    fewer, no_slower = [], []
+    for other in others:
+        rows = mine[mine["a"] == f"D* Lite + {other}"].set_index("statistic")
+        if rows.empty:
+            continue
+        said = [findings.compared({**r.to_dict(), "statistic": s})
+                for s, r in rows.iterrows() if s in ("MRP", "delay (%)")]
+        lines.append("; ".join(said) + ".")
+        fewer.append(bool(rows.loc["MRP", "differs"]) and rows.loc["MRP", "difference"] < 0)
+        no_slower.append(not (bool(rows.loc["delay (%)", "differs"])
+                              and rows.loc["delay (%)", "difference"] > 0))
+    if fewer and all(fewer) and all(no_slower):
+        lines.append("So the better forecast bought fewer MRP collisions than both, by more "
+                     "than the paired interval, at no more delay.")
+    elif fewer:
+        lines.append("So the better forecast did not buy fewer MRP collisions than both the "
+                     "forest and constant velocity by more than the paired interval at no more "
+                     "delay; the differences the paired test supports are the ones above.")
+    return lines
 
 
 def main(argv=None) -> int:

@@ -27,8 +27,9 @@ from crowdnav.predictors import Perfect
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
 
-__all__ = ["TAUS", "SocialGRUTraining", "TauRule", "choose_tau", "pinned_social_gru",
-           "recording", "tau_sweep", "train_social_gru"]
+__all__ = ["ERRORS", "TAUS", "SocialGRUTraining", "TauRule", "across_seeds", "choose_tau",
+           "pinned_seeds", "pinned_social_gru", "recording", "seed_predictions", "seeds_found",
+           "sharing_errors", "tau_sweep", "train_social_gru"]
 
 
 @dataclass(frozen=True)
@@ -250,3 +251,94 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+ERRORS = ("NMSE (paper formula)", "ADE (px)", "FDE (px)")
+"""The errors notebook 03 gives across seeds."""
+
+
+def pinned_seeds(kind: str, protocol: str, models_dir=None) -> dict:
+    """The pinned seeds of ``kind`` ("social-gru" or "behavior-cnn") for
+    ``protocol``: seed to MANIFEST name, those ``models/`` holds."""
+    prefix = f"{kind.replace('-', '_')}_{protocol.replace(' ', '_')}_seed"
+    found = {}
+    for name in manifest.read_manifest(models_dir):
+        if name.startswith(prefix) and name[len(prefix):].isdigit():
+            found[int(name[len(prefix):])] = name
+    return dict(sorted(found.items()))
+
+
+def seed_predictions(test, protocol: str, seen, models_dir=None) -> dict:
+    """Every pinned SocialGRU and Behavior-CNN seed's forecasts of ``test``'s windows
+    (label ``"<model> seed<S>"``); ``seen`` is the recording SocialGRU reads its
+    histories from (:func:`recording`)."""
+    from crowdnav.predictors.behavior_cnn import BehaviorCNN
+
+    preds = {}
+    for seed in pinned_seeds("social-gru", protocol, models_dir):
+        model = pinned_social_gru(protocol, seed, models_dir=models_dir).observe(seen)
+        preds[f"SocialGRU seed{seed}"] = model.predict(test.past, ped_id=test.ped_id,
+                                                       step=test.step)
+    for seed, name in pinned_seeds("behavior-cnn", protocol, models_dir).items():
+        cnn = BehaviorCNN.load(manifest.verify_file(name, models_dir))
+        preds[f"BehaviorCNN seed{seed}"] = cnn.predict(test.past, ped_id=test.ped_id,
+                                                       step=test.step)
+    return preds
+
+
+def across_seeds(errors: pd.DataFrame) -> pd.DataFrame:
+    """Notebook 03's error rows (``protocol``, ``predictor``, :data:`ERRORS`) of
+    models with seeds (``"<model> seed<S>"``) as mean, lowest and highest over the
+    seeds, the others as they are (one seed); columns as
+    :func:`crowdnav.results.across_seeds`."""
+    from crowdnav import results
+
+    frame = errors.assign(model=errors["predictor"].str.replace(r" seed\d+$", "", regex=True))
+    frame.index = frame["protocol"] + " | " + frame["predictor"]
+    groups = {(protocol, model): list(part.index)
+              for (protocol, model), part in frame.groupby(["protocol", "model"], sort=False)}
+    table = results.across_seeds(frame, {f"{p} | {m}": labels
+                                         for (p, m), labels in groups.items()}, ERRORS)
+    table.index = pd.MultiIndex.from_tuples(list(groups), names=["protocol", "predictor"])
+    return table
+
+
+def sharing_errors(test, predictions: dict, shared) -> pd.DataFrame:
+    """ADE and FDE of each predictor over the windows whose pedestrian shares its
+    current cell (``shared``) and over the others."""
+    from crowdnav import metrics
+
+    rows = []
+    for name, pred in predictions.items():
+        for label, mask in (("shares its cell", shared), ("alone in its cell", ~shared)):
+            rows.append({"predictor": name, "windows": label, "n": int(mask.sum()),
+                         "ADE (px)": metrics.ade(test.future[mask], pred[mask]),
+                         "FDE (px)": metrics.fde(test.future[mask], pred[mask])})
+    return pd.DataFrame(rows)
+
+
+def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
+    """One sentence per protocol and seeded model of an :func:`across_seeds` table:
+    its NMSE, ADE and FDE as mean [lowest, highest] over the seeds against
+    ``reference``'s, and whether every seed, no seed or only some are below it."""
+    out = []
+    for protocol in table.index.get_level_values("protocol").unique():
+        part = table.loc[protocol]
+        if reference not in part.index:
+            continue
+        ref = part.loc[reference]
+        for model in part.index:
+            row = part.loc[model]
+            if int(row["seeds"]) < 2:
+                continue
+            said = []
+            for stat in ERRORS:
+                d = 4 if stat.startswith("NMSE") else 1
+                low, high = row[f"{stat} min"], row[f"{stat} max"]
+                side = ("every seed below it" if high < ref[stat] else "every seed above it"
+                        if low > ref[stat] else "the seeds on both sides of it")
+                said.append(f"{stat.split(' (')[0]} {row[stat]:.{d}f} [{low:.{d}f}, "
+                            f"{high:.{d}f}] against {ref[stat]:.{d}f}, {side}")
+            out.append(f"**{model}, {protocol}** ({int(row['seeds'])} seeds, mean [lowest, "
+                       f"highest]) against the {reference}: " + "; ".join(said) + ".")
+    return out
