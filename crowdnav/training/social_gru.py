@@ -7,8 +7,10 @@ recording (up to each window's current step only).  Resumable as
 :mod:`crowdnav.training.behavior_cnn` is: the state is saved in the model
 cache after every epoch and the same call continues from there.
 
-The occupancy threshold ``tau`` is chosen on the time split's validation
-window (:func:`choose_tau`), never on the held-out test window.
+The occupancy threshold ``tau`` of the pinned models is chosen by D* Lite on
+validation episodes (:mod:`crowdnav.training.occupancy_threshold`);
+:func:`choose_tau` is the quicker screen by the cells it gets wrong on the
+validation window.  Neither sees the held-out test window.
 """
 
 from __future__ import annotations
