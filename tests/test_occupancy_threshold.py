@@ -122,3 +122,42 @@ def test_what_better_prediction_bought_is_said_as_far_as_the_paired_test_goes():
     reached = curve.assign(**{"false alarms": [0.32, 0.14, 0.1]})
     assert "reached at tau = 0.4" in threshold.bought(_pairs(True, 0.0), quality, reached,
                                                         0.45)[1]
+
+
+def test_the_sweep_is_cached_and_a_corrupt_cache_is_computed_again(tmp_path, monkeypatch,
+                                                                  recording):  # noqa: F811
+    monkeypatch.setenv("CROWDNAV_CACHE", str(tmp_path))
+    runs = []
+    monkeypatch.setattr(threshold, "dense_validation", lambda scene, settings, home: (
+        scene, None, {}))
+    monkeypatch.setattr(threshold, "steps_for", lambda episodes, scene, cap: range(0, 3))
+    monkeypatch.setattr(threshold, "precompute", lambda predictor, scene, steps: predictor)
+    monkeypatch.setattr(threshold, "thresholded_tables",
+                        lambda model, scene, steps, taus: {t: t for t in taus})
+
+    def row(name, tau, table, truth, steps, scene, episodes, horizon):
+        runs.append(name)
+        delay = 8.0 if name == "RandomForest" else 10 * (1 - tau) if tau == tau else 0.0
+        return {"predictor": name, "tau": tau, "MRP": 100 * tau if tau == tau else 90.0,
+                "delay (%)": delay}
+
+    monkeypatch.setattr(threshold, "_row", row)
+
+    class Model:
+        def observe(self, trajectories):
+            return self
+
+    class Scene:
+        trajectories = recording
+
+    rule = ThresholdRule(taus=(0.3, 0.5))
+    refs = {"RandomForest": "forest", "ConstantVelocity": "cv"}
+    first = threshold.validation_sweep(Model(), "c" * 64, refs, rule, Scene())
+    assert first.tau == 0.3 and len(runs) == 4  # delays 7 and 5 are both within 8
+    again = threshold.validation_sweep(Model(), "c" * 64, refs, rule, Scene())
+    assert again.tau == 0.3 and len(runs) == 4  # read from the cache
+    threshold._cache_path("c" * 64).write_text("{truncated")
+    threshold.validation_sweep(Model(), "c" * 64, refs, rule, Scene())
+    assert len(runs) == 8  # rebuilt
+    threshold.validation_sweep(Model(), "c" * 64, refs, ThresholdRule(taus=(0.5,)), Scene())
+    assert len(runs) == 11  # another rule: another key
