@@ -11,13 +11,14 @@ used to choose).  Differences with the forest and constant velocity are
 :func:`crowdnav.stats.compare`'s paired bootstrap over the same episodes.
 
 Usage: python scripts/social_gru_navigation.py OUT_DIR [--forest FOREST.joblib] [--n 1000]
-       [--record models/tuning/social_gru_held_out.csv]
+       [--record models/tuning/social_gru_held_out.csv] [--reuse]
 (the forest of notebook 03 on the time split, by default where notebook 03 saves it).
 """
 
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import torch
 
@@ -36,7 +37,7 @@ STATISTICS = ("caused", "MRP", "delay (%)", "success rate")
 
 
 def main(out: str, forest_path: str | None = None, n: int = 1000, seeds=SEEDS,
-         record: str | None = None) -> None:
+         record: str | None = None, reuse: bool = False) -> None:
     torch.set_num_threads(1)
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -53,10 +54,13 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, seeds=SEEDS,
     records, rows = {}, []
 
     def run(set_name, label, table):
-        rec = evaluate(DStarLitePolicy(table, horizon=HORIZON[set_name]), scene, sets[set_name],
-                       n_jobs=1, seed=0)
+        path = out_dir / f"records {set_name} {label}.csv"
+        rec = pd.read_csv(path) if reuse and path.exists() else None
+        if rec is None or not np.array_equal(rec["start_step"], sets[set_name].start_step):
+            rec = evaluate(DStarLitePolicy(table, horizon=HORIZON[set_name]), scene,
+                           sets[set_name], n_jobs=1, seed=0)
+            rec.to_csv(path, index=False)
         records[(set_name, label)] = rec
-        rec.to_csv(out_dir / f"records {set_name} {label}.csv", index=False)
         summary["summaries"][f"{set_name} | {label}"] = {
             k: float(v) for k, v in summarise(rec).items()}
         if set_name == "held-out":
@@ -82,7 +86,8 @@ def main(out: str, forest_path: str | None = None, n: int = 1000, seeds=SEEDS,
                 for other in baselines:
                     compared = stats.compare(records[(set_name, other)],
                                              records[(set_name, label)], STATISTICS)
-                    rows.append(compared.reset_index().assign(
+                    rows.append(compared.rename(columns={"a": "value a", "b": "value b"})
+                                .reset_index().assign(
                         **{"episode set": set_name, "seed": seed, "tau": t,
                            "chosen": t == tau, "a": f"D* Lite + {other}",
                            "b": "D* Lite + SocialGRU"}))
@@ -108,5 +113,7 @@ if __name__ == "__main__":
                         help=f"also write the chosen rows here (e.g. "
                              f"{manifest.default_models_dir().name}/tuning/"
                              "social_gru_held_out.csv)")
+    parser.add_argument("--reuse", action="store_true",
+                        help="take the records OUT_DIR already holds of the same episodes")
     args = parser.parse_args()
-    main(args.out, args.forest, args.n, args.seeds, args.record)
+    main(args.out, args.forest, args.n, args.seeds, args.record, args.reuse)
