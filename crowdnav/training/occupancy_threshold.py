@@ -43,7 +43,7 @@ from crowdnav.training import manifest
 from crowdnav.training.validation import DenseValidation, dense_validation
 
 __all__ = ["RECORD", "TARGET", "TAUS", "TauChoice", "ThresholdRule", "bought", "check_tau",
-           "choose", "chosen_tau", "load_choices", "save_choices", "target_met",
+           "choose", "chosen_tau", "load_choices", "save_choices", "seeds_compared", "target_met",
            "thresholded_tables", "validation_sweep"]
 
 TAUS = (0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.7)
@@ -272,7 +272,8 @@ def target_met(row) -> bool:
 
 
 def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
-           name: str = "D* Lite + SocialGRU", others=("RandomForest", "ConstantVelocity")) -> list:
+           name: str = "D* Lite + SocialGRU", others=("RandomForest", "ConstantVelocity"),
+           scope: str = "") -> list:
     """Notebook 05's sentences on what SocialGRU's better prediction bought D* Lite.
 
     Parameters
@@ -286,6 +287,8 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
         The held-out sweep, one row per ``tau``, ``hit rate`` and ``false alarms``.
     tau : float
         The threshold chosen on validation.
+    scope : str
+        Said in the closing sentence after "So" (e.g. ", for seed 0,").
     """
     from crowdnav import findings
 
@@ -320,13 +323,22 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
         no_slower.append(not (bool(rows.loc["delay (%)", "differs"])
                               and rows.loc["delay (%)", "difference"] > 0))
     if fewer and all(fewer) and all(no_slower):
-        lines.append("So the better forecast bought fewer MRP collisions than both, by more "
-                     "than the paired interval, at no more delay.")
+        lines.append(f"So{scope} the better forecast bought fewer MRP collisions than both, by "
+                     "more than the paired interval, at no more delay.")
     elif fewer:
-        lines.append("So the better forecast did not buy fewer MRP collisions than both the "
-                     "forest and constant velocity by more than the paired interval at no more "
-                     "delay; the differences the paired test supports are the ones above.")
+        lines.append(f"So{scope} the better forecast did not buy fewer MRP collisions than both "
+                     "the forest and constant velocity by more than the paired interval at no "
+                     "more delay; the differences the paired test supports are the ones above.")
     return lines
+
+
+def seeds_compared(comparisons: pd.DataFrame) -> list:
+    """One line per seed of paired comparisons (:func:`crowdnav.stats.compare_pairs`
+    rows with a ``seed`` column), in the words of :func:`crowdnav.findings.compared`."""
+    from crowdnav import findings
+
+    return [f"Seed {seed}: " + "; ".join(findings.compared(row) for _, row in rows.iterrows())
+            + "." for seed, rows in comparisons.groupby("seed")]
 
 
 def main(argv=None) -> int:
