@@ -81,6 +81,10 @@ def results_bars(axes, results, title: str = ""):
     return axes
 
 
+CURVE_COLOURS = ("#5e3c99", "#8c510a")
+"""Dark, so that the thresholds written beside a swept curve can be read."""
+
+
 def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)"), curves=None):
     """Navigation against prediction quality: the noisy oracle as a curve with
     its 95% band, the real predictors as labelled points, and a thresholded
@@ -108,10 +112,10 @@ def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)"), c
                         fmt="s", color=color, ms=6, capsize=2, label=name)
         for j, (name, curve) in enumerate((curves or {}).items()):
             curve = curve.sort_values("hit rate")
-            line, = ax.plot(curve["hit rate"], curve[stat], "--^", ms=4, color=f"C{6 + j}",
-                            label=name)
+            line, = ax.plot(curve["hit rate"], curve[stat], "--^", ms=4,
+                            color=CURVE_COLOURS[j % len(CURVE_COLOURS)], label=name)
             for _, row in curve.iterrows():
-                ax.annotate(f"{row['tau']:g}", (row["hit rate"], row[stat]), fontsize=6,
+                ax.annotate(f"{row['tau']:g}", (row["hit rate"], row[stat]), fontsize=7,
                             xytext=(2, 3), textcoords="offset points", color=line.get_color())
         ax.set(xlabel="occupancy hit rate (share of next-step occupied cells marked)", ylabel=stat)
         if stat != "delay (%)":
