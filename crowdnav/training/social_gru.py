@@ -335,7 +335,7 @@ def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
                 continue
             said = []
             for stat in ERRORS:
-                d = 4 if stat.startswith("NMSE") else 1
+                d = 5 if stat.startswith("NMSE") else 1
                 low, high = row[f"{stat} min"], row[f"{stat} max"]
                 side = ("every seed below it" if high < ref[stat] else "every seed above it"
                         if low > ref[stat] else "the seeds on both sides of it")
