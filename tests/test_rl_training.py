@@ -81,6 +81,13 @@ def test_new_settings_leave_the_pinned_keys_alone():
     # A screening run is stopped by its step cap, never by the stopping rule.
     assert field.stopping.min_steps > field.max_steps
     assert field.name == "residual_rf_screen_seed0"
+    # Under the rule, the rule's own floor applies and the cap sits above it.
+    ruled = screen.config("residual-rf", seed=1, max_steps=2_150_000, rule=True)
+    assert ruled.stopping.min_steps == 2_000_000 < ruled.max_steps
+    assert ruled.name == "residual_rf_rule_seed1"
+    assert ruled.key() != screen.config("residual-rf", seed=1, max_steps=2_150_000).key()
+    with pytest.raises(ValueError, match="floor"):
+        screen.config("residual-rf", max_steps=1000, rule=True)
 
 
 def test_learning_rate_falls_linearly_to_its_floor():

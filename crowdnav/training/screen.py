@@ -8,6 +8,11 @@ steps is above the cap), so every screened design sees the same number of
 environment steps and is stopped by the cap, reported as not converged; the
 best checkpoint on the dense validation set is the one kept.
 
+``--rule`` trains the design to the paired stopping rule instead (its floor
+of 2 M steps, :class:`~crowdnav.training.stopping.PairedStop`), with
+``--max-steps`` as the cap above it; the model is named ``..._rule_seedS``,
+and its log records at every validation what the rule decided and why.
+
 The PPO settings are those the field runs (Schulman et al. 2017's defaults as
 stable-baselines3 and CrowdNav++ use them): 16 environments x 256 steps per
 rollout, clip 0.2, 10 epochs of mini-batches of 512, the learning rate
@@ -63,19 +68,24 @@ behaviour-cloned warm start (:mod:`crowdnav.training.imitation`); and the
 frontier's collision weights (:data:`crowdnav.frontier.COLLISION_WEIGHTS`)."""
 
 
-def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS,
+def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS, rule: bool = False,
            **overrides) -> ppo.PPOTraining:
-    """The training of one screened design."""
+    """The training of one design: screened (to the step cap, the rule held
+    off), or with ``rule`` to the paired stopping rule, ``max_steps`` its cap."""
     d = DESIGNS[design]
+    stopping = PairedStop() if rule else PairedStop(min_steps=int(max_steps) + 1)
+    if rule and max_steps < stopping.min_steps:
+        raise ValueError(f"--max-steps {max_steps} is below the stopping rule's floor of "
+                         f"{stopping.min_steps} steps: the rule could never fire")
     settings = dataclasses.replace(d.ppo, lr_decay_steps=max_steps)
     if d.caused is not None:
         settings = settings.with_reward(caused=d.caused)
     return ppo.PPOTraining(**{
         "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
-        "stopping": PairedStop(min_steps=int(max_steps) + 1), "max_episodes": 10**9,
+        "stopping": stopping, "max_episodes": 10**9,
         "paper_budget": None,
         "max_steps": int(max_steps), "warm_start": d.warm_start,
-        "label": "screen" + ("_bc" if d.warm_start else "")
+        "label": ("rule" if rule else "screen") + ("_bc" if d.warm_start else "")
                  + ("" if d.caused is None else f"_caused{abs(d.caused):g}"), **overrides})
 
 
@@ -85,12 +95,15 @@ def main(argv=None) -> None:
     parser.add_argument("design", choices=sorted(DESIGNS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, default=SCREEN_STEPS)
+    parser.add_argument("--rule", action="store_true",
+                        help="train to the paired stopping rule, --max-steps its cap")
     parser.add_argument("--out", default=None, help="models folder (default: the model cache's, "
                         "crowdnav.training.manifest.trained_dir)")
     args = parser.parse_args(argv)
     command = (f"python -m crowdnav.training.screen {args.design} --seed {args.seed} "
-               f"--max-steps {args.max_steps}")
-    items = ppo.train_seed(config(args.design, args.seed, args.max_steps), out_dir=args.out,
+               f"--max-steps {args.max_steps}" + (" --rule" if args.rule else ""))
+    items = ppo.train_seed(config(args.design, args.seed, args.max_steps, args.rule),
+                           out_dir=args.out,
                            progress=False, command=command)
     for name, item in items.items():
         print(name, item["stopped"], item["validation"])
