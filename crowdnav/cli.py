@@ -240,6 +240,8 @@ def _evaluate(args) -> int:
         from crowdnav.policies.cadrl import SACADRLPolicy
 
         policy = SACADRLPolicy(data_home=args.data_home)
+    elif args.policy == "residual-rf":
+        policy = _residual_robot(args)
     elif args.policy in RL_ROBOTS:
         robot = ppo.ROBOTS[args.policy].code
         # The pinned seed 0 (sha256 checked), or weights of the user's; those of
@@ -266,7 +268,27 @@ def _evaluate(args) -> int:
     return 0
 
 
-RL_ROBOTS = ("grid-sacadrl", "ego-grid")
+def _residual_robot(args):
+    """The residual robot over D* Lite + RandomForest: ``--model``'s weights or the
+    lowest pinned seed's (sha256 checked), seeing the time split's forest."""
+    # Imported here: torch (seconds to import), which no other command needs.
+    from crowdnav import pinned
+    from crowdnav.training.forecasts import load_robot
+
+    if args.model:
+        path = Path(args.model)
+    else:
+        seeds = pinned.residual_seeds()
+        if not seeds:
+            raise manifest.ModelFileError(
+                "models/MANIFEST lists no residual robot: train it with `python -m "
+                "crowdnav.training.screen residual-rf --rule --out models/`")
+        path = manifest.verify_file(seeds[min(seeds)])
+    return models.load_model(lambda p: load_robot(p, args.data_home), path, "residual-rf", "04",
+                             given=bool(args.model))
+
+
+RL_ROBOTS = ("grid-sacadrl", "ego-grid", "residual-rf")
 """The RL robots ``--policy`` names, pinned in ``models/``."""
 
 
@@ -358,16 +380,18 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--policy", default="dstar",
                    help="dstar: D* Lite with --predictor; sacadrl: the cadrl_ros "
                    "GA3C-CADRL checkpoint (the paper's 'SA-CADRL'); grid-sacadrl: its "
-                   "trained grid variant; ego-grid: the RL robot beyond the paper (both: the "
-                   "pinned seed 0 of models/); or module:ClassName, a Policy of your own")
+                   "trained grid variant; ego-grid: the RL robot beyond the paper; "
+                   "residual-rf: PPO's corrections to D* Lite + RandomForest (these three: "
+                   "the lowest pinned seed of models/); or module:ClassName, a Policy of "
+                   "your own")
     e.add_argument("--predictor",
                    help=f"{', '.join(PREDICTORS)}, or module:ClassName, a Predictor of your own "
                    "(default perfect; --policy dstar only)")
     e.add_argument("--horizon", type=int, help="steps of prediction used (1..5, default 5)")
     e.add_argument("--radius", type=int, help="Baseline block radius (default 1)")
     e.add_argument("--model", help="a saved model for --predictor random-forest or "
-                   "behavior-cnn, or --policy grid-sacadrl or ego-grid (default: notebook "
-                   "03's forest, the pinned models of models/)")
+                   "behavior-cnn, or --policy grid-sacadrl, ego-grid or residual-rf (default: "
+                   "notebook 03's forest, the pinned models of models/)")
     e.add_argument("--trust-model", action="store_true", help="load a --model joblib file "
                    "(a random forest) that neither this machine wrote nor models/MANIFEST "
                    "lists: loading it runs any code it holds, so only for a file you trust")

@@ -26,7 +26,7 @@ from crowdnav.training import manifest
 
 __all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
            "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
-           "retrained_grid_sacadrl", "start_behavior_cnns"]
+           "residual_robots", "residual_seeds", "retrained_grid_sacadrl", "start_behavior_cnns"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
@@ -328,3 +328,65 @@ def retrained_grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=
         return policies, log
 
     return (*cache.cached(weights.with_suffix(".csv"), saved, train), validation)
+
+
+RESIDUAL_KIND = "residual-rf"
+RESIDUAL_NAME = "Residual PPO over D* Lite + RandomForest (not in the paper)"
+RESIDUAL_RUNS = ("rule", "screen")
+"""The residual robot's runs of the default reward and no warm start, by preference:
+trained to the paired stopping rule (``screen --rule``), else the screening run."""
+
+
+def residual_seeds(models_dir=None) -> dict:
+    """``{seed: MANIFEST name}`` of the pinned residual robot over D* Lite +
+    RandomForest (:data:`RESIDUAL_RUNS`; the frontier's other collision weights
+    and warm starts are other designs)."""
+    found = {}
+    for name, item in manifest.read_manifest(models_dir).items():
+        label = item.get("settings", {}).get("label")
+        if item.get("kind") != RESIDUAL_KIND or label not in RESIDUAL_RUNS:
+            continue
+        seed = int(item["seed"])
+        rank = RESIDUAL_RUNS.index(label)
+        if seed not in found or rank < found[seed][0]:
+            found[seed] = (rank, name)
+    return {seed: found[seed][1] for seed in sorted(found)}
+
+
+def residual_robots(predictor, models_dir=None) -> GridModels:
+    """Every pinned seed of the residual robot (:func:`residual_seeds`), its sha256
+    and log checked, seeing ``predictor`` (D* Lite's and the network's forecasts:
+    the fitted forest, or a table of its forecasts).
+
+    ``stopped`` gives, per seed, where its training stopped (steps and
+    episodes), why, the steps of the checkpoint kept (the best on the dense
+    validation set) and the processor time."""
+    from crowdnav.policies.forecast_grid import ResidualPolicy, load_policy  # torch
+
+    names = residual_seeds(models_dir)
+    if not names:
+        raise manifest.ModelFileError(
+            "models/MANIFEST lists no residual robot: train it with `python -m "
+            "crowdnav.training.screen residual-rf --rule --out models/`")
+    entries = manifest.read_manifest(models_dir)
+    checked = manifest.verify_all(models_dir, list(names.values()))
+    policies, slugs, logs, stopped = {}, {}, {}, {}
+    for seed, name in names.items():
+        item, log = entries[name], checked[name]
+        where = item["stopped"]
+        steps = int(where.get("stopped at steps", log["timesteps"].iloc[-1]))
+        state = "converged" if where["converged"] else "NOT converged"
+        label = f"{RESIDUAL_NAME}, {state} at {steps / 1e6:.2f} M steps, seed {seed}"
+        policies[label] = load_policy(manifest.verify_file(name, models_dir), predictor,
+                                      expect=ResidualPolicy)
+        slugs[label] = f"Residual-RF-seed{seed}"
+        logs[seed] = log
+        stopped[seed] = {"model": name, **manifest.log_stop(item, log), "steps": steps,
+                         "reason": where["reason"], "converged": where["converged"],
+                         "kept at steps": int(where.get("best at steps", steps)),
+                         # Screened before the paired rule: no rule, the last checkpoint kept.
+                         "rule": where.get("rule", "none (screened to its step cap)"),
+                         "processor minutes": round(item["processor_seconds"] / 60, 1)}
+    k = f"{len(names)} seed" + ("s" if len(names) > 1 else "")
+    return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({k})": list(policies)}, logs,
+                      stopped, None, "pinned")

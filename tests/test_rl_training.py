@@ -3,11 +3,13 @@ PPO settings that leave the pinned robots' keys as they were."""
 
 import dataclasses
 import functools
+import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from crowdnav import pinned
 from crowdnav.evaluate import evaluate
 from crowdnav.frontier import planner_points
 from crowdnav.plotting import style
@@ -176,3 +178,54 @@ def test_paired_difference_of_a_robot_with_itself_is_zero(scene):
     other = paired_difference(blind, records, n_resamples=200)
     # Ignoring pedestrians never waits: it is never slower than planning around them.
     assert other["delay (%) difference high"] <= 0
+
+
+def test_residual_seeds_prefer_the_rule_over_the_screen_and_skip_other_designs(tmp_path):
+    def entry(kind, seed, label):
+        return {"kind": kind, "seed": seed, "settings": {"label": label}}
+
+    models = {"residual_rf_screen_seed0": entry("residual-rf", 0, "screen"),
+              "residual_rf_screen_caused1_seed0": entry("residual-rf", 0, "screen_caused1"),
+              "residual_rf_screen_seed2": entry("residual-rf", 2, "screen"),
+              "residual_rf_rule_seed2": entry("residual-rf", 2, "rule"),
+              "residual_rf_rule_seed1": entry("residual-rf", 1, "rule"),
+              "residual_cv_rule_seed1": entry("residual-cv", 1, "rule"),
+              "ego_forecast_rf_rule_seed0": entry("ego-forecast-rf", 0, "rule")}
+    (tmp_path / manifest.MANIFEST).write_text(json.dumps({"format": 2, "models": models}))
+    assert pinned.residual_seeds(tmp_path) == {0: "residual_rf_screen_seed0",
+                                               1: "residual_rf_rule_seed1",
+                                               2: "residual_rf_rule_seed2"}
+
+
+def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():
+    robots = pinned.residual_robots(ConstantVelocity())
+    names = pinned.residual_seeds()
+    assert sorted(robots.logs) == sorted(names) and len(robots.policies) == len(names)
+    for seed, stop in robots.stopped.items():
+        item = manifest.read_manifest()[names[seed]]
+        assert stop["steps"] == robots.logs[seed]["timesteps"].iloc[-1] >= 2_000_000
+        assert stop["converged"] == item["stopped"]["converged"]
+        assert stop["steps"] >= stop["kept at steps"]
+        label = next(k for k in robots.policies if k.endswith(f"seed {seed}"))
+        assert ("NOT converged" in label) != stop["converged"]
+        assert robots.policies[label].planner.predictor.name == "ConstantVelocity"
+
+
+def test_cli_evaluates_the_pinned_residual_robot_as_the_library_does(real_data_home, tmp_path,
+                                                                    capsys):
+    from crowdnav import experiment
+    from crowdnav.cli import main
+
+    out = tmp_path / "records.csv"
+    code = main(["evaluate", "--data-home", str(real_data_home), "--policy", "residual-rf",
+                 "--n", "3", "--quiet", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert "Residual PPO over D* Lite + RandomForest" in capsys.readouterr().out
+    scene = experiment.load_scene(real_data_home)
+    episodes = experiment.held_out_episodes(scene, 3, seed=0, data_home=real_data_home)
+    seeds = pinned.residual_seeds()
+    robot = load_robot(manifest.verify_file(seeds[min(seeds)]), real_data_home)
+    expected = evaluate(robot, scene, episodes)
+    got = pd.read_csv(out)
+    assert got["steps"].tolist() == expected["steps"].tolist()
+    assert got["MRP"].tolist() == expected["MRP"].tolist()

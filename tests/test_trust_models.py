@@ -62,7 +62,7 @@ def evil_joblib(path, marker):
 # ----------------------------------------------------------------- no code runs
 
 @pytest.mark.parametrize("how", [["--predictor", "behavior-cnn"], ["--policy", "grid-sacadrl"],
-                                 ["--policy", "ego-grid"]])
+                                 ["--policy", "ego-grid"], ["--policy", "residual-rf"]])
 def test_evaluate_model_runs_no_code_in_a_torch_file(how, tmp_path, marker, own_cache, capsys,
                                                      real_data_home):
     evil = evil_torch(tmp_path / "evil.pt", marker)
