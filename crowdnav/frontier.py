@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import pandas as pd
 
+from crowdnav import stats
 from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import DStarLitePolicy
 
-__all__ = ["COLLISION_WEIGHTS", "HORIZONS", "planner_points", "point"]
+__all__ = ["COLLISION_WEIGHTS", "HORIZONS", "against_planner", "goal_found", "planner_points",
+           "point"]
 
 HORIZONS = (1, 2, 3, 4, 5)
 COLLISION_WEIGHTS = (-0.25, -0.5, -1.0, -2.0)
@@ -34,7 +36,7 @@ def point(records, **labels) -> dict:
 
 
 def planner_points(scene, episodes, predictors: dict, horizons=HORIZONS, n_jobs: int = 1,
-                   step_cap: int = 200) -> pd.DataFrame:
+                   step_cap: int = 200, seed: int = 0) -> pd.DataFrame:
     """D* Lite's frontier: one point per predictor and horizon.
 
     Parameters
@@ -47,7 +49,64 @@ def planner_points(scene, episodes, predictors: dict, horizons=HORIZONS, n_jobs:
     for name, predictor in predictors.items():
         for horizon in (horizons if predictor is not None else horizons[:1]):
             records = evaluate(DStarLitePolicy(predictor, horizon), scene, episodes,
-                               n_jobs=n_jobs, step_cap=step_cap)
+                               n_jobs=n_jobs, step_cap=step_cap, seed=seed)
             rows.append(point(records, robot="D* Lite", predictor=name,
                               horizon=horizon if predictor is not None else None))
     return pd.DataFrame(rows)
+
+
+def against_planner(robots: dict, planner, n_resamples: int = 2000,
+                    seed: int = 0) -> pd.DataFrame:
+    """Each robot against the planner, paired on the same episodes
+    (:func:`crowdnav.stats.compare`): its MRP and delay, the planner's, and the
+    95% interval of the difference (robot minus planner).
+
+    The goal, *fewer MRP at no more delay*, is judged by the paired intervals:
+    ``fewer MRP`` when the MRP interval lies below zero, ``more delay shown`` when
+    the delay interval lies above zero; ``goal met`` is the first without the
+    second.  ``no more delay shown`` (the delay interval at or below zero) is the
+    stricter reading, beside it.
+
+    Parameters
+    ----------
+    robots : dict of str to pandas.DataFrame
+        Per-episode records by robot (a seed each).
+    planner : pandas.DataFrame
+        The planner's records on the same episodes.
+    """
+    rows = {}
+    for name, records in robots.items():
+        c = stats.compare(planner, records, ("MRP", "delay (%)"), n_resamples=n_resamples,
+                          seed=seed)
+        mrp, delay = c.loc["MRP"], c.loc["delay (%)"]
+        rows[name] = {"MRP": mrp["b"], "planner MRP": mrp["a"],
+                      "MRP difference": mrp["difference"], "MRP low": mrp["low"],
+                      "MRP high": mrp["high"], "delay (%)": delay["b"],
+                      "planner delay (%)": delay["a"],
+                      "delay difference": delay["difference"], "delay low": delay["low"],
+                      "delay high": delay["high"], "episodes": int(mrp["episodes"]),
+                      "fewer MRP": bool(mrp["high"] < 0),
+                      "more delay shown": bool(delay["low"] > 0),
+                      "no more delay shown": bool(delay["high"] <= 0)}
+    table = pd.DataFrame(rows).T
+    table["goal met"] = table["fewer MRP"] & ~table["more delay shown"]
+    return table
+
+
+def _interval(row, name: str, unit: str = "") -> str:
+    return (f"{row[f'{name} difference']:+.3g}{unit} [{row[f'{name} low']:+.3g}, "
+            f"{row[f'{name} high']:+.3g}]")
+
+
+def goal_found(table: pd.DataFrame, planner: str = "D* Lite + RandomForest") -> str:
+    """The goal's verdict over :func:`against_planner`'s rows, seed by seed, in words."""
+    if table.empty:
+        return f"No robot was compared with {planner}."
+    met = int(table["goal met"].sum())
+    lines = [f"{name}: MRP {_interval(row, 'MRP')}, delay {_interval(row, 'delay', ' points')}"
+             for name, row in table.iterrows()]
+    strict = int(table["no more delay shown"].sum())
+    return (f"Against {planner}, paired on the same {int(table['episodes'].iloc[0])} episodes "
+            f"(robot minus planner, 95% intervals): " + "; ".join(lines) + f". Fewer MRP with "
+            f"more delay not shown (the goal): {met} of {len(table)}; with no more delay "
+            f"shown (the delay interval at or below zero): {strict} of {len(table)}.")

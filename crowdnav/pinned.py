@@ -26,7 +26,8 @@ from crowdnav.training import manifest
 
 __all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
            "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
-           "residual_robots", "residual_seeds", "retrained_grid_sacadrl", "start_behavior_cnns"]
+           "residual_designs", "residual_robots", "residual_seeds", "retrained_grid_sacadrl",
+           "start_behavior_cnns"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
@@ -351,6 +352,18 @@ def residual_seeds(models_dir=None) -> dict:
         if seed not in found or rank < found[seed][0]:
             found[seed] = (rank, name)
     return {seed: found[seed][1] for seed in sorted(found)}
+
+
+def residual_designs(models_dir=None) -> dict:
+    """``{run label: [seeds]}`` of every pinned residual robot over D* Lite +
+    RandomForest: the default reward's runs and the frontier's other collision
+    weights (``screen_caused1``: the weight -1), for the record of which exist."""
+    found = {}
+    for item in manifest.read_manifest(models_dir).values():
+        if item.get("kind") == RESIDUAL_KIND:
+            found.setdefault(item.get("settings", {}).get("label", ""), []).append(
+                int(item["seed"]))
+    return {label: sorted(seeds) for label, seeds in sorted(found.items())}
 
 
 def residual_robots(predictor, models_dir=None) -> GridModels:

@@ -195,6 +195,8 @@ def test_residual_seeds_prefer_the_rule_over_the_screen_and_skip_other_designs(t
     assert pinned.residual_seeds(tmp_path) == {0: "residual_rf_screen_seed0",
                                                1: "residual_rf_rule_seed1",
                                                2: "residual_rf_rule_seed2"}
+    assert pinned.residual_designs(tmp_path) == {"rule": [1, 2], "screen": [0, 2],
+                                                 "screen_caused1": [0]}
 
 
 def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-__all__ = ["cnn_learning_curves", "frontier", "seed_learning_curves"]
+__all__ = ["cnn_learning_curves", "frontier", "relative_curves", "seed_learning_curves"]
 
 
 def cnn_learning_curves(ax, histories: dict, kept: dict | None = None):
@@ -84,3 +84,49 @@ def frontier(ax, planner: pd.DataFrame, robots: pd.DataFrame | None = None):
     ax.set_ylabel("MRP collisions")
     ax.legend(fontsize=7)
     return ax
+
+
+RELATIVE_STATS = {"MRP": ("ratio", "MRP / the untrained robot's"),
+                  "SP": ("ratio", "SP / the untrained robot's"),
+                  "delay (%)": ("difference", "delay - the untrained robot's (points)")}
+"""How :func:`relative_curves` sets each statistic against the first validation:
+a count as a ratio, the delay as a difference."""
+
+
+def relative_curves(axes, logs: dict, stopped: dict, floor: int | None = None,
+                    stats=tuple(RELATIVE_STATS)):
+    """Validation statistics of several seeds' trainings against each seed's own
+    first validation (the untrained robot's), by environment step.
+
+    Set against the untrained robot, seeds validated on different episode sets
+    (the dense set of :mod:`crowdnav.training.validation`, or an older one) share
+    the axes: for the residual robot the untrained robot *is* D* Lite + its
+    predictor, so a ratio below 1 is fewer collisions than the planner.  Each
+    seed's stop (a cross), the checkpoint it kept (a circle) and the stopping
+    rule's floor of steps (dotted) are marked.
+
+    ``logs``: seed -> training log (``timesteps`` and the statistics, one row per
+    validation, the first at 0 steps); ``stopped``: seed -> ``{"steps", "kept at
+    steps"}`` (:func:`crowdnav.pinned.residual_robots`).
+    """
+    for ax, stat in zip(axes, stats):
+        how, label = RELATIVE_STATS[stat]
+        for i, (seed, log) in enumerate(logs.items()):
+            values = log[stat].astype(float)
+            first = values.iloc[0]
+            y = values / first if how == "ratio" else values - first
+            x = log["timesteps"] / 1e6
+            ax.plot(x, y, lw=0.9, color=f"C{i}", label=f"seed {seed}")
+            stop = stopped.get(seed, {})
+            for key, marker in (("steps", "x"), ("kept at steps", "o")):
+                at = log["timesteps"] == stop.get(key)
+                if at.any():
+                    ax.plot(x[at].iloc[-1:], y[at].iloc[-1:], marker, ms=7, color=f"C{i}",
+                            mfc="none" if marker == "o" else None)
+        ax.axhline(1.0 if how == "ratio" else 0.0, color="0.5", lw=0.8)
+        if floor:
+            ax.axvline(floor / 1e6, color="0.4", ls=":", lw=1, label="the rule's floor")
+        ax.set(xlabel="environment steps (millions)", ylabel=label)
+    axes[0].plot([], [], "x", color="k", label="where a seed stopped")
+    axes[0].plot([], [], "o", color="k", mfc="none", label="the checkpoint kept")
+    axes[0].legend(fontsize=7)
