@@ -68,8 +68,12 @@ behaviour-cloned warm start (:mod:`crowdnav.training.imitation`); and the
 frontier's collision weights (:data:`crowdnav.frontier.COLLISION_WEIGHTS`)."""
 
 
+VALIDATE_EVERY = 2500
+"""Training episodes between two validations (about 70,000 steps)."""
+
+
 def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS, rule: bool = False,
-           **overrides) -> ppo.PPOTraining:
+           validate_every: int = VALIDATE_EVERY, **overrides) -> ppo.PPOTraining:
     """The training of one design: screened (to the step cap, the rule held
     off), or with ``rule`` to the paired stopping rule, ``max_steps`` its cap."""
     d = DESIGNS[design]
@@ -81,7 +85,7 @@ def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS, rule: bool
     if d.caused is not None:
         settings = settings.with_reward(caused=d.caused)
     return ppo.PPOTraining(**{
-        "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": 2500,
+        "seed": seed, "robot": d.robot, "ppo": settings, "validate_every": validate_every,
         "stopping": stopping, "max_episodes": 10**9,
         "paper_budget": None,
         "max_steps": int(max_steps), "warm_start": d.warm_start,
@@ -95,14 +99,20 @@ def main(argv=None) -> None:
     parser.add_argument("design", choices=sorted(DESIGNS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, default=SCREEN_STEPS)
+    parser.add_argument("--validate-every", type=int, default=VALIDATE_EVERY,
+                        help="training episodes between two validations on the dense set "
+                        f"(default {VALIDATE_EVERY}; each costs about a processor-minute)")
     parser.add_argument("--rule", action="store_true",
                         help="train to the paired stopping rule, --max-steps its cap")
     parser.add_argument("--out", default=None, help="models folder (default: the model cache's, "
                         "crowdnav.training.manifest.trained_dir)")
     args = parser.parse_args(argv)
     command = (f"python -m crowdnav.training.screen {args.design} --seed {args.seed} "
-               f"--max-steps {args.max_steps}" + (" --rule" if args.rule else ""))
-    items = ppo.train_seed(config(args.design, args.seed, args.max_steps, args.rule),
+               f"--max-steps {args.max_steps}" + (" --rule" if args.rule else "")
+               + (f" --validate-every {args.validate_every}"
+                  if args.validate_every != VALIDATE_EVERY else ""))
+    items = ppo.train_seed(config(args.design, args.seed, args.max_steps, args.rule,
+                                  args.validate_every),
                            out_dir=args.out,
                            progress=False, command=command)
     for name, item in items.items():
