@@ -90,6 +90,9 @@ def test_new_settings_leave_the_pinned_keys_alone():
     assert ruled.key() != screen.config("residual-rf", seed=1, max_steps=2_150_000).key()
     with pytest.raises(ValueError, match="floor"):
         screen.config("residual-rf", max_steps=1000, rule=True)
+    sparse = screen.config("residual-rf", seed=1, max_steps=2_000_000, rule=True,
+                           validate_every=10_000)
+    assert sparse.validate_every == 10_000 and sparse.key() != ruled.key()
 
 
 def test_learning_rate_falls_linearly_to_its_floor():
@@ -231,3 +234,39 @@ def test_cli_evaluates_the_pinned_residual_robot_as_the_library_does(real_data_h
     got = pd.read_csv(out)
     assert got["steps"].tolist() == expected["steps"].tolist()
     assert got["MRP"].tolist() == expected["MRP"].tolist()
+
+
+def test_a_robot_against_the_planner_is_judged_by_the_paired_intervals(scene):
+    from crowdnav.frontier import against_planner, goal_found
+
+    episodes = EpisodeSet.generate(scene, 12, seed=5, window=(4000, 4300))
+    planner = evaluate(DStarLitePolicy(ConstantVelocity()), scene, episodes)
+    blind = evaluate(DStarLitePolicy(None), scene, episodes)
+    table = against_planner({"itself": planner, "blind": blind}, planner, n_resamples=300)
+    same = table.loc["itself"]
+    # Against itself: no difference, so not fewer MRP, and the goal is not met.
+    assert same["MRP difference"] == same["MRP low"] == same["MRP high"] == 0
+    assert not same["fewer MRP"] and not same["goal met"] and same["no more delay shown"]
+    other = table.loc["blind"]
+    assert other["MRP"] == blind["MRP"].sum() and other["planner MRP"] == planner["MRP"].sum()
+    assert other["MRP difference"] == blind["MRP"].sum() - planner["MRP"].sum()
+    assert other["MRP low"] <= other["MRP difference"] <= other["MRP high"]
+    # Ignoring pedestrians never waits: more delay is never shown against a planner that does.
+    assert not other["more delay shown"]
+    assert other["goal met"] == other["fewer MRP"] == (other["MRP high"] < 0)
+    text = goal_found(table)
+    assert f"{int(table['goal met'].sum())} of 2" in text and "itself: MRP +0 [+0, +0]" in text
+
+
+def test_relative_curves_start_at_the_untrained_robot_and_mark_stop_and_kept():
+    from crowdnav.plotting.training import relative_curves
+
+    log = pd.DataFrame({"timesteps": [0, 1_000_000, 2_000_000], "MRP": [200, 150, 160],
+                        "SP": [10, 5, 4], "delay (%)": [8.0, 9.0, 9.5]})
+    fig, axes = style.subplots(1, 3)
+    relative_curves(axes, {3: log}, {3: {"steps": 2_000_000, "kept at steps": 1_000_000}},
+                    floor=2_000_000)
+    curve, stop, kept = axes[0].lines[:3]
+    np.testing.assert_allclose(curve.get_ydata(), [1.0, 0.75, 0.8])
+    np.testing.assert_allclose(axes[2].lines[0].get_ydata(), [0.0, 1.0, 1.5])
+    assert list(stop.get_xdata()) == [2.0] and list(kept.get_xdata()) == [1.0]
