@@ -101,7 +101,8 @@ def main(argv=None) -> None:
     parser.add_argument("--max-steps", type=int, default=SCREEN_STEPS)
     parser.add_argument("--validate-every", type=int, default=VALIDATE_EVERY,
                         help="training episodes between two validations on the dense set "
-                        f"(default {VALIDATE_EVERY}; each costs about a processor-minute)")
+                        f"(default {VALIDATE_EVERY}; for the residual robot each costs about "
+                        "half a processor-minute)")
     parser.add_argument("--rule", action="store_true",
                         help="train to the paired stopping rule, --max-steps its cap")
     parser.add_argument("--out", default=None, help="models folder (default: the model cache's, "
