@@ -3,11 +3,13 @@ PPO settings that leave the pinned robots' keys as they were."""
 
 import dataclasses
 import functools
+import json
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from crowdnav import pinned
 from crowdnav.evaluate import evaluate
 from crowdnav.frontier import planner_points
 from crowdnav.plotting import style
@@ -81,6 +83,16 @@ def test_new_settings_leave_the_pinned_keys_alone():
     # A screening run is stopped by its step cap, never by the stopping rule.
     assert field.stopping.min_steps > field.max_steps
     assert field.name == "residual_rf_screen_seed0"
+    # Under the rule, the rule's own floor applies and the cap sits above it.
+    ruled = screen.config("residual-rf", seed=1, max_steps=2_150_000, rule=True)
+    assert ruled.stopping.min_steps == 2_000_000 < ruled.max_steps
+    assert ruled.name == "residual_rf_rule_seed1"
+    assert ruled.key() != screen.config("residual-rf", seed=1, max_steps=2_150_000).key()
+    with pytest.raises(ValueError, match="floor"):
+        screen.config("residual-rf", max_steps=1000, rule=True)
+    sparse = screen.config("residual-rf", seed=1, max_steps=2_000_000, rule=True,
+                           validate_every=10_000)
+    assert sparse.validate_every == 10_000 and sparse.key() != ruled.key()
 
 
 def test_learning_rate_falls_linearly_to_its_floor():
@@ -169,3 +181,92 @@ def test_paired_difference_of_a_robot_with_itself_is_zero(scene):
     other = paired_difference(blind, records, n_resamples=200)
     # Ignoring pedestrians never waits: it is never slower than planning around them.
     assert other["delay (%) difference high"] <= 0
+
+
+def test_residual_seeds_prefer_the_rule_over_the_screen_and_skip_other_designs(tmp_path):
+    def entry(kind, seed, label):
+        return {"kind": kind, "seed": seed, "settings": {"label": label}}
+
+    models = {"residual_rf_screen_seed0": entry("residual-rf", 0, "screen"),
+              "residual_rf_screen_caused1_seed0": entry("residual-rf", 0, "screen_caused1"),
+              "residual_rf_screen_seed2": entry("residual-rf", 2, "screen"),
+              "residual_rf_rule_seed2": entry("residual-rf", 2, "rule"),
+              "residual_rf_rule_seed1": entry("residual-rf", 1, "rule"),
+              "residual_cv_rule_seed1": entry("residual-cv", 1, "rule"),
+              "ego_forecast_rf_rule_seed0": entry("ego-forecast-rf", 0, "rule")}
+    (tmp_path / manifest.MANIFEST).write_text(json.dumps({"format": 2, "models": models}))
+    assert pinned.residual_seeds(tmp_path) == {0: "residual_rf_screen_seed0",
+                                               1: "residual_rf_rule_seed1",
+                                               2: "residual_rf_rule_seed2"}
+    assert pinned.residual_designs(tmp_path) == {"rule": [1, 2], "screen": [0, 2],
+                                                 "screen_caused1": [0]}
+
+
+def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():
+    robots = pinned.residual_robots(ConstantVelocity())
+    names = pinned.residual_seeds()
+    assert sorted(robots.logs) == sorted(names) and len(robots.policies) == len(names)
+    for seed, stop in robots.stopped.items():
+        item = manifest.read_manifest()[names[seed]]
+        assert stop["steps"] == robots.logs[seed]["timesteps"].iloc[-1] >= 2_000_000
+        assert stop["converged"] == item["stopped"]["converged"]
+        assert stop["steps"] >= stop["kept at steps"]
+        label = next(k for k in robots.policies if k.endswith(f"seed {seed}"))
+        assert ("NOT converged" in label) != stop["converged"]
+        assert robots.policies[label].planner.predictor.name == "ConstantVelocity"
+
+
+def test_cli_evaluates_the_pinned_residual_robot_as_the_library_does(real_data_home, tmp_path,
+                                                                    capsys):
+    from crowdnav import experiment
+    from crowdnav.cli import main
+
+    out = tmp_path / "records.csv"
+    code = main(["evaluate", "--data-home", str(real_data_home), "--policy", "residual-rf",
+                 "--n", "3", "--quiet", "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert "Residual PPO over D* Lite + RandomForest" in capsys.readouterr().out
+    scene = experiment.load_scene(real_data_home)
+    episodes = experiment.held_out_episodes(scene, 3, seed=0, data_home=real_data_home)
+    seeds = pinned.residual_seeds()
+    robot = load_robot(manifest.verify_file(seeds[min(seeds)]), real_data_home)
+    expected = evaluate(robot, scene, episodes)
+    got = pd.read_csv(out)
+    assert got["steps"].tolist() == expected["steps"].tolist()
+    assert got["MRP"].tolist() == expected["MRP"].tolist()
+
+
+def test_a_robot_against_the_planner_is_judged_by_the_paired_intervals(scene):
+    from crowdnav.frontier import against_planner, goal_found
+
+    episodes = EpisodeSet.generate(scene, 12, seed=5, window=(4000, 4300))
+    planner = evaluate(DStarLitePolicy(ConstantVelocity()), scene, episodes)
+    blind = evaluate(DStarLitePolicy(None), scene, episodes)
+    table = against_planner({"itself": planner, "blind": blind}, planner, n_resamples=300)
+    same = table.loc["itself"]
+    # Against itself: no difference, so not fewer MRP, and the goal is not met.
+    assert same["MRP difference"] == same["MRP low"] == same["MRP high"] == 0
+    assert not same["fewer MRP"] and not same["goal met"] and same["no more delay shown"]
+    other = table.loc["blind"]
+    assert other["MRP"] == blind["MRP"].sum() and other["planner MRP"] == planner["MRP"].sum()
+    assert other["MRP difference"] == blind["MRP"].sum() - planner["MRP"].sum()
+    assert other["MRP low"] <= other["MRP difference"] <= other["MRP high"]
+    # Ignoring pedestrians never waits: more delay is never shown against a planner that does.
+    assert not other["more delay shown"]
+    assert other["goal met"] == other["fewer MRP"] == (other["MRP high"] < 0)
+    text = goal_found(table)
+    assert f"{int(table['goal met'].sum())} of 2" in text and "itself: MRP +0 [+0, +0]" in text
+
+
+def test_relative_curves_start_at_the_untrained_robot_and_mark_stop_and_kept():
+    from crowdnav.plotting.training import relative_curves
+
+    log = pd.DataFrame({"timesteps": [0, 1_000_000, 2_000_000], "MRP": [200, 150, 160],
+                        "SP": [10, 5, 4], "delay (%)": [8.0, 9.0, 9.5]})
+    fig, axes = style.subplots(1, 3)
+    relative_curves(axes, {3: log}, {3: {"steps": 2_000_000, "kept at steps": 1_000_000}},
+                    floor=2_000_000)
+    curve, stop, kept = axes[0].lines[:3]
+    np.testing.assert_allclose(curve.get_ydata(), [1.0, 0.75, 0.8])
+    np.testing.assert_allclose(axes[2].lines[0].get_ydata(), [0.0, 1.0, 1.5])
+    assert list(stop.get_xdata()) == [2.0] and list(kept.get_xdata()) == [1.0]
