@@ -142,8 +142,54 @@ def _findings_count(root: Path) -> str:
             f"tables) and {span(exercises)} exercises, whose solutions a test runs.\n")
 
 
+def _stopped_by(stopped: dict) -> str:
+    """Why a pinned model's training ended, from its MANIFEST ``stopped`` entry."""
+    reason = stopped.get("reason", "")
+    if reason in ("patience", "converged"):
+        return "stopping rule"
+    if "rule" in stopped:  # a cap reached while the paired rule still saw improvement
+        return f"{reason}, not converged ({stopped['rule']})"
+    return reason if stopped.get("converged", False) else f"{reason}, not converged"
+
+
+def _stopped_at(stopped: dict) -> str:
+    if "epoch" in stopped:
+        return f"epoch {stopped['epoch']} (kept {stopped.get('best_epoch', stopped['epoch'])})"
+    steps = stopped.get("stopped at steps")
+    episodes = f"{stopped['episodes']:,} episodes"
+    return f"{steps:,} steps, {episodes}" if steps else episodes
+
+
+def _validation(entry: dict) -> str:
+    """The validation a model was kept on, as its MANIFEST records it."""
+    v = entry.get("validation", {})
+    if "loss" in v:
+        return f"loss {v['loss']:.4g} on {v.get('n_windows', 0):,} windows"
+    if "MRP" in v:
+        # The paired rule's runs validate on the dense set; the entries written before
+        # that was recorded name the fixed set's size, which they did not use.
+        dense = entry.get("settings", {}).get("dense")
+        n, where = (dense["n"], " dense") if dense else (entry.get("n_validation", 0), "")
+        return f"MRP {v['MRP']:.0f}, delay {v['delay (%)']:.2f}% on {n}{where} episodes"
+    return ""
+
+
+def _models_stopped(root: Path) -> str:
+    """Where each pinned model stopped, why, and its processor time: ``models/MANIFEST``."""
+    models = json.loads((root / "models" / "MANIFEST").read_text())["models"]
+    rows = ["| model | stopped at | by | processor min | processor | validation |",
+            "|---|---|---|---:|---|---|"]
+    for name, entry in sorted(models.items()):
+        stopped = entry.get("stopped", {})
+        rows.append(f"| `{name}` | {_stopped_at(stopped)} | {_stopped_by(stopped)} | "
+                    f"{entry.get('processor_seconds', float('nan')) / 60:.1f} | "
+                    f"{entry.get('processor', '')} | {_validation(entry)} |")
+    return "\n".join(rows) + "\n"
+
+
 GENERATED = {"verdicts": _verdicts, "grid-claim": _grid_claim, "draws": _draws,
-             "short-table": _short_table, "findings-count": _findings_count}
+             "short-table": _short_table, "findings-count": _findings_count,
+             "models-stopped": _models_stopped}
 """Sentences built from figures/ by name (``<!-- begin generated:NAME -->``)."""
 
 

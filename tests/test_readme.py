@@ -143,3 +143,19 @@ def test_the_readme_counts_the_findings_the_notebooks_have():
     said = module._findings_count(ROOT)
     low, high = min(counts), max(counts)
     assert (f"({low} to {high} bullets" if low < high else f"({low} bullets") in said
+
+
+def test_training_docs_list_every_pinned_model_where_it_stopped():
+    import json
+
+    text = (ROOT / "docs" / "training.md").read_text()
+    block = re.search(r"<!-- begin generated:models-stopped -->\n(.*?)<!-- end -->", text, re.S)
+    assert block, "docs/training.md has no generated table of where each model stopped"
+    pinned = json.loads((ROOT / "models" / "MANIFEST").read_text())["models"]
+    listed = re.findall(r"^\| `([\w.-]+)` \|", block.group(1), re.M)
+    assert listed == sorted(pinned)
+    for name, entry in pinned.items():
+        row = next(line for line in block.group(1).splitlines() if f"`{name}`" in line)
+        assert f"{entry['processor_seconds'] / 60:.1f}" in row
+        if not entry["stopped"].get("converged", False):
+            assert "not converged" in row, name

@@ -437,7 +437,7 @@ def _write_models(config, robot, state, tracker, log, scene, validation, digest,
                                             "MRP half-width", "delay half-width")},
             commit=commit, commits=commits,
             check=check_numbers(policy, scene, validation, step_cap), log=log_file.name,
-            kind=config.robot, n_validation=config.n_validation, resumed=state["resumed"],
+            kind=config.robot, n_validation=config.dense.n, resumed=state["resumed"],
             **({} if state["warm_start"] is None else {"warm_start": state["warm_start"]}))
     files = {p.name: p for p in scratch.iterdir() if p.suffix in (".pt", ".csv")}
     manifest.install(items, files, out_dir, force=force)
