@@ -10,7 +10,7 @@ import signal
 import sys
 from pathlib import Path
 
-from crowdnav import book, cache, experiment, fetch, models, parallel, reproduce
+from crowdnav import book, cache, experiment, fetch, models, parallel, pinned, reproduce
 from crowdnav.cache import atomic_write, check_writable_dir, check_writable_file
 from crowdnav.data import DataError, get_data_home
 from crowdnav.evaluate import evaluate, summarise, summary_line
@@ -272,7 +272,6 @@ def _residual_robot(args):
     """The residual robot over D* Lite + RandomForest: ``--model``'s weights or the
     lowest pinned seed's (sha256 checked), seeing the time split's forest."""
     # Imported here: torch (seconds to import), which no other command needs.
-    from crowdnav import pinned
     from crowdnav.training.forecasts import load_robot
 
     if args.model:

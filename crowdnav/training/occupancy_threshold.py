@@ -35,11 +35,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from crowdnav import cache, data, results, sim
+from crowdnav import cache, data, experiment, findings, provenance, results, sim
 from crowdnav.evaluate import evaluate, summarise
+from crowdnav.policies import DStarLitePolicy
+from crowdnav.predictors import ConstantVelocity, Perfect, RandomForest
 from crowdnav.predictors.base import PACKED_BYTES, pack
 from crowdnav.predictors.precomputed import Precomputed, precompute, steps_for
 from crowdnav.training import manifest
+from crowdnav.training.social_gru import pinned_social_gru
 from crowdnav.training.validation import DenseValidation, dense_validation
 
 __all__ = ["RECORD", "TARGET", "TAUS", "TauChoice", "ThresholdRule", "bought", "check_tau",
@@ -166,8 +169,6 @@ def thresholded_tables(model, scene, steps, taus) -> dict:
 
 
 def _row(name, tau, table, truth, steps, scene, episodes, horizon) -> dict:
-    from crowdnav.policies import DStarLitePolicy
-
     records = evaluate(DStarLitePolicy(table, horizon=horizon), scene, episodes, n_jobs=1,
                        seed=0)
     summary = summarise(records)
@@ -191,9 +192,6 @@ def validation_sweep(model, model_sha256: str, references: dict,
     and the references' descriptions as key; a cache written for another key, or
     unreadable, is computed again.
     """
-    from crowdnav import provenance
-    from crowdnav.predictors import Perfect
-
     if rule.reference not in references:
         raise ValueError(f"the references must include {rule.reference!r}")
     key = {"rule": rule.key(), "model": model_sha256,
@@ -290,8 +288,6 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
     scope : str
         Said in the closing sentence after "So" (e.g. ", for seed 0,").
     """
-    from crowdnav import findings
-
     row = quality.loc[name]
     reach = "reaches" if target_met(row) else "does not reach"
     lines = [f"At the threshold chosen on the validation episodes (tau = {tau:g}) SocialGRU "
@@ -335,18 +331,12 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
 def seeds_compared(comparisons: pd.DataFrame) -> list:
     """One line per seed of paired comparisons (:func:`crowdnav.stats.compare_pairs`
     rows with a ``seed`` column), in the words of :func:`crowdnav.findings.compared`."""
-    from crowdnav import findings
-
     return [f"Seed {seed}: " + "; ".join(findings.compared(row) for _, row in rows.iterrows())
             + "." for seed, rows in comparisons.groupby("seed")]
 
 
 def main(argv=None) -> int:
     import torch
-
-    from crowdnav import experiment
-    from crowdnav.predictors import ConstantVelocity, RandomForest
-    from crowdnav.training.social_gru import pinned_social_gru
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])

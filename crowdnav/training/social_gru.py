@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from crowdnav import cache, data, sim, splits
+from crowdnav import cache, data, metrics, results, sim, splits
 from crowdnav.predictors import Perfect
 from crowdnav.training import manifest
 from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
@@ -280,7 +280,6 @@ def across_seeds(errors: pd.DataFrame) -> pd.DataFrame:
     models with seeds (``"<model> seed<S>"``) as mean, lowest and highest over the
     seeds, the others as they are (one seed); columns as
     :func:`crowdnav.results.across_seeds`."""
-    from crowdnav import results
 
     frame = errors.assign(model=errors["predictor"].str.replace(r" seed\d+$", "", regex=True))
     frame.index = frame["protocol"] + " | " + frame["predictor"]
@@ -295,7 +294,6 @@ def across_seeds(errors: pd.DataFrame) -> pd.DataFrame:
 def sharing_errors(test, predictions: dict, shared) -> pd.DataFrame:
     """ADE and FDE of each predictor over the windows whose pedestrian shares its
     current cell (``shared``) and over the others."""
-    from crowdnav import metrics
 
     rows = []
     for name, pred in predictions.items():
