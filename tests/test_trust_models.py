@@ -418,6 +418,22 @@ def test_an_edited_manifest_entry_is_refused_against_its_log(field, pinned_copy)
         pinned.pinned_robots("grid-sacadrl")
 
 
+@pytest.mark.parametrize("key", ["stopped at episodes", "episodes"])
+def test_a_run_that_kept_its_best_checkpoint_is_checked_where_it_stopped_and_what_it_kept(
+        key, pinned_copy):
+    # residual_rf_rule_seed2 stopped at its log's last validation and kept an earlier one.
+    path = pinned_copy / manifest.MANIFEST
+    text = json.loads(path.read_text())
+    stopped = text["models"]["residual_rf_rule_seed2"]["stopped"]
+    assert stopped["episodes"] != stopped["stopped at episodes"]
+    manifest.verify_all()
+    stopped[key] = 12345  # not the log's last validation, nor any of its rows
+    path.write_text(json.dumps(text))
+    with pytest.raises(manifest.ModelFileError,
+                       match=f"residual_rf_rule_seed2's stopped.{key} is 12345"):
+        manifest.verify_all()
+
+
 def test_table_labels_come_from_the_logs(real_data_home):
     robots = pinned.pinned_robots("grid-sacadrl")
     entries = manifest.read_manifest()

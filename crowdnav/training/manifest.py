@@ -195,14 +195,21 @@ def log_stop(item: dict, log: pd.DataFrame) -> dict:
     """Where a model stopped, as its training log shows it: ``{"epoch", "best_epoch"}``
     for a network trained in epochs (the best epoch is the lowest validation loss),
     ``{"episodes"}`` for an RL robot (the log's last validation for the model
-    trained to its stopping rule; the snapshot's own row for the paper's budget)."""
+    trained to its stopping rule; the snapshot's own row for the paper's budget), and
+    for a run that kept its best checkpoint ``{"stopped at episodes"}`` the log's last
+    validation and ``{"episodes"}`` the kept one's, a row of the log."""
     if "epoch" in item["stopped"]:
         losses = log["validation loss"].to_numpy()
         return {"epoch": int(log["epoch"].max()),
                 "best_epoch": int(log["epoch"].iloc[int(pd.Series(losses).idxmin())])}
     episodes = int(item["stopped"]["episodes"])
+    kept = episodes if (log["episodes"] == episodes).any() else None
     if item["stopped"].get("reason") == "the paper's budget":
-        return {"episodes": episodes if (log["episodes"] == episodes).any() else None}
+        return {"episodes": kept}
+    if "stopped at episodes" in item["stopped"]:
+        # The paired rule keeps its best checkpoint: the run stopped at the log's last
+        # validation, and the weights kept are one of the log's rows.
+        return {"stopped at episodes": int(log["episodes"].iloc[-1]), "episodes": kept}
     return {"episodes": int(log["episodes"].iloc[-1])}
 
 
