@@ -155,9 +155,12 @@ def _stopped_by(stopped: dict) -> str:
 def _stopped_at(stopped: dict) -> str:
     if "epoch" in stopped:
         return f"epoch {stopped['epoch']} (kept {stopped.get('best_epoch', stopped['epoch'])})"
-    steps = stopped.get("stopped at steps")
-    episodes = f"{stopped['episodes']:,} episodes"
-    return f"{steps:,} steps, {episodes}" if steps else episodes
+    if "stopped at steps" in stopped:  # the paired rule: it stops, then keeps its best
+        at = (f"{stopped['stopped at steps']:,} steps ({stopped['stopped at episodes']:,} "
+              "episodes)")
+        kept = stopped.get("best at steps", stopped["stopped at steps"])
+        return at if kept == stopped["stopped at steps"] else f"{at}, kept {kept:,} steps"
+    return f"{stopped['episodes']:,} episodes"
 
 
 def _validation(entry: dict) -> str:
