@@ -394,7 +394,10 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                                       expect=ResidualPolicy)
         slugs[label] = f"Residual-RF-seed{seed}"
         logs[seed] = log
-        stopped[seed] = {"model": name, **manifest.log_stop(item, log), "steps": steps,
+        shown = manifest.log_stop(item, log)  # checked against the MANIFEST above
+        stopped[seed] = {"model": name,
+                         "episodes": shown.get("stopped at episodes", shown["episodes"]),
+                         "steps": steps,
                          "reason": where["reason"], "converged": where["converged"],
                          "kept at steps": int(where.get("best at steps", steps)),
                          # Screened before the paired rule: no rule, the last checkpoint kept.
