@@ -45,16 +45,22 @@ from crowdnav.plotting.scene import (
     show_frame,
 )
 from crowdnav.plotting.style import (
+    BEHAVIOR_CNN_FIRST,
+    BEHAVIOR_CNN_SWEPT,
     COLORS,
     PREDICTOR_COLORS,
     STYLE,
+    label,
     predictor_color,
     subplots,
     use_style,
+    whole_numbers,
 )
 from crowdnav.plotting.training import cnn_learning_curves, seed_learning_curves
 
 __all__ = [
+    "BEHAVIOR_CNN_FIRST",
+    "BEHAVIOR_CNN_SWEPT",
     "COLLISION_CASES",
     "COLORS",
     "PREDICTOR_COLORS",
@@ -74,6 +80,7 @@ __all__ = [
     "figures_dir",
     "format_number",
     "horizon_lines",
+    "label",
     "ladder_lines",
     "network_diagram",
     "predictor_color",
@@ -87,4 +94,5 @@ __all__ = [
     "show_frame",
     "subplots",
     "use_style",
+    "whole_numbers",
 ]

@@ -4,17 +4,29 @@ from __future__ import annotations
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
-__all__ = ["COLORS", "LABELS", "PREDICTOR_COLORS", "STYLE", "label", "predictor_color",
-           "subplots", "use_style"]
+__all__ = ["BEHAVIOR_CNN_FIRST", "BEHAVIOR_CNN_SWEPT", "COLORS", "LABELS", "PREDICTOR_COLORS",
+           "STYLE", "label", "predictor_color", "subplots", "use_style", "whole_numbers"]
 
+
+BEHAVIOR_CNN_FIRST = "Behavior-CNN (first training, 1 seed)"
+"""The Behavior-CNN pinned first on each protocol (``behavior_cnn_<protocol>`` in
+``models/``): one seed, trained to its first stopping rule (patience 3, ``min_delta`` 0.01)."""
+
+BEHAVIOR_CNN_SWEPT = "Behavior-CNN (after the sweep)"
+"""The time split's Behavior-CNNs trained after the learning-rate sweep
+(``behavior_cnn_time_split_seed<S>`` in ``models/``), one per seed."""
 
 LABELS = {"Baseline": "Baseline (3x3 block)",
-          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)"}
+          "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)",
+          "BehaviorCNN": BEHAVIOR_CNN_FIRST}
 """Row labels as a reader sees them in tables, figures and sentences: crowdnav's Baseline
 predictor blocks the 3x3 block around each pedestrian (the glossary's "3x3 block"), which is
-neither notebook 03's constant-position forecast nor the authors' two-cell rule."""
+neither notebook 03's constant-position forecast nor the authors' two-cell rule; the
+``BehaviorCNN`` predictor is the first pinned training, told apart from the swept seeds
+(:data:`BEHAVIOR_CNN_SWEPT`)."""
 
 
 def label(name) -> str:
@@ -55,6 +67,7 @@ PREDICTOR_COLORS = {
     "ConstantVelocity": "#E69F00",
     "RandomForest": "#009E73",
     "BehaviorCNN": "#CC79A7",
+    "Behavior-CNN": "#CC79A7",
 }
 """One colour per predictor in every figure, whatever else a figure draws
 (Okabe-Ito; grey for the constant-position Baseline)."""
@@ -76,6 +89,40 @@ def use_style() -> None:
     """
     mpl.rcParams.update(STYLE)
     pd.set_option("display.max_colwidth", None)
+    _show_whole_numbers()
+
+
+def whole_numbers(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with each float column whose values are all whole numbers (missing ones
+    aside) as integers, so that a count prints as ``247567``, not ``247567.0``.
+
+    Counts turn into floats on their way through pandas (a transposed table of mixed
+    columns, a row of NaN beside them); the values are unchanged, only their type.
+    """
+    out = frame.copy()
+    for i in range(out.shape[1]):
+        values = out.iloc[:, i]
+        known = values.dropna()
+        if (pd.api.types.is_float_dtype(values) and len(known)
+                and np.isfinite(known).all() and (np.mod(known, 1) == 0).all()):
+            out.isetitem(i, values.astype("Int64"))
+    return out
+
+
+def _show_whole_numbers() -> None:
+    """Show every DataFrame of an IPython session through :func:`whole_numbers` (its HTML
+    and its plain text); outside IPython, nothing to do."""
+    try:
+        from IPython import get_ipython
+    except ImportError:  # plotting without IPython (scripts, tests)
+        return
+    shell = get_ipython()
+    if shell is None:
+        return
+    formatters = shell.display_formatter.formatters
+    formatters["text/html"].for_type(pd.DataFrame, lambda f: whole_numbers(f)._repr_html_())
+    formatters["text/plain"].for_type(
+        pd.DataFrame, lambda f, printer, cycle: printer.text(repr(whole_numbers(f))))
 
 
 def subplots(*args, **kwargs):
