@@ -27,6 +27,8 @@ __all__ = [
     "compare_pairs",
     "compare_samples",
     "differs",
+    "neighbours",
+    "time_split_parts",
     "collisions_of",
     "interval",
     "resample_weights",
@@ -70,7 +72,33 @@ def dataset_counts(annotated_all, annotated_kept) -> pd.DataFrame:
     ]
     df = pd.DataFrame(rows, columns=["quantity", "paper", "crowdnav"])
     df["difference"] = df["crowdnav"] - df["paper"]
+    # A column holds counts and means: each count prints as a count (12684, not 12684.00).
+    for column in ("crowdnav", "difference"):
+        df[column] = pd.Series([int(v) if float(v).is_integer() else round(float(v), 2)
+                                for v in df[column]], index=df.index, dtype=object)
     return df
+
+
+def time_split_parts(split, trajectories) -> dict:
+    """How many of ``trajectories`` each part of the time ``split``
+    (:class:`crowdnav.splits.TimeSplit`) holds, and why the others belong to none.
+
+    A trajectory belongs to a part when it lies wholly inside the part's window; the
+    others either cross a boundary between two parts (``cross a boundary``) or, inside
+    one part's window at its start, run past the end of the split's span (``past the
+    span``; ``span end`` is the span's first step after it).
+    """
+    first, last = np.asarray(trajectories.first_step), np.asarray(trajectories.last_step)
+    out = {part: int(split.mask(trajectories, part).sum())
+           for part in ("train", "val", "test")}
+    boundaries = (split.val_start, split.test_start)
+    crosses = np.zeros(len(first), dtype=bool)
+    for boundary in boundaries:
+        crosses |= (first < boundary) & (last >= boundary)
+    out["cross a boundary"] = int(crosses.sum())
+    out["past the span"] = int((~crosses & (last >= split.n_steps)).sum())
+    out["span end"] = int(split.n_steps)
+    return out
 
 
 def gap_table(annotated, bins=(2, 6, 11, 26, 101)) -> pd.DataFrame:
@@ -519,6 +547,22 @@ def compare_samples(a, b, n_resamples: int = 2000, level: float = 0.95,
     low, high = np.percentile(spread, [tail, 100 - tail])
     return {"a": float(a.mean()), "b": float(b.mean()), "difference": float((b - a).mean()),
             "low": float(low), "high": float(high), "differs": bool(low > 0 or high < 0)}
+
+
+def neighbours(samples: dict, n_resamples: int = 2000, level: float = 0.95,
+               seed: int = 0) -> dict:
+    """:func:`compare_samples` of each method against the next in the order of their
+    means, the lower one as ``a``: what a ranking may claim (notebook 03 ranks the
+    predictors by NMSE on the same test windows, and states an order only where this
+    interval excludes zero).
+
+    ``samples``: method -> one value per sample, the same samples for every method.
+    Returns ``{(lower, higher): compare_samples(...)}`` for each neighbouring pair.
+    """
+    order = sorted(samples, key=lambda name: float(np.mean(samples[name])))
+    return {(lower, higher): compare_samples(samples[lower], samples[higher], n_resamples,
+                                             level, seed)
+            for lower, higher in zip(order, order[1:])}
 
 
 def between_draws(first: dict, second: dict, statistics=("caused", "MRP", "delay (%)"),
