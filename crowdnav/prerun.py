@@ -90,7 +90,9 @@ def _key(group: str, name: str, policy, scene, episodes, seed: int, step_cap: in
 
 
 def _path(group: str, name: str, smoke: bool):
-    slug = re.sub(r"[^A-Za-z0-9]+", "_", f"{group} {name}").strip("_")[:120]
+    slug = re.sub(r"[^A-Za-z0-9]+", "_", f"{group} {name}").strip("_")
+    if len(slug) > 120:  # cut, and told apart from the names that share its first 120
+        slug = f"{slug[:108]}_{hashlib.sha256(slug.encode()).hexdigest()[:11]}"
     return data.models_dir() / "records" / f"{slug}{'_smoke' if smoke else ''}.pkl"
 
 

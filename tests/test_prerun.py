@@ -36,3 +36,12 @@ def test_a_kept_forecast_table_is_the_predictors(real_data_home):
     kept = prerun.forecasts("test Baseline", Baseline(), scene, steps, smoke=True)
     again = prerun.forecasts("test Baseline", Baseline(), scene, steps, smoke=True)
     assert (kept.packed == again.packed).all() and kept.first_step == steps.start
+
+
+def test_long_names_that_share_their_start_keep_apart():
+    # The residual robot's labels differ only after 120 characters (", seed 0" and ", seed 1").
+    name = ("Residual PPO over D* Lite + RandomForest (not in the paper), NOT converged: stopped "
+            "at 2.00 M steps, kept its 2.00 M checkpoint, seed {}")
+    paths = {prerun._path("04 held-out", name.format(s), True) for s in range(3)}
+    assert len(paths) == 3 and all(len(p.stem) <= 126 for p in paths)
+    assert prerun._path("04 held-out", "D* Lite", True).stem == "04_held_out_D_Lite_smoke"
