@@ -389,7 +389,10 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
         where = item["stopped"]
         steps = int(where.get("stopped at steps", log["timesteps"].iloc[-1]))
         state = "converged" if where["converged"] else "NOT converged"
-        label = f"{RESIDUAL_NAME}, {state} at {steps / 1e6:.2f} M steps, seed {seed}"
+        kept = int(where.get("best at steps", steps))
+        # Where training stopped and which checkpoint is kept (the best, not the last).
+        label = (f"{RESIDUAL_NAME}, {state}: stopped at {steps / 1e6:.2f} M steps, kept its "
+                 f"{kept / 1e6:.2f} M checkpoint, seed {seed}")
         policies[label] = load_policy(manifest.verify_file(name, models_dir), predictor,
                                       expect=ResidualPolicy)
         slugs[label] = f"Residual-RF-seed{seed}"
@@ -399,7 +402,7 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                          "episodes": shown.get("stopped at episodes", shown["episodes"]),
                          "steps": steps,
                          "reason": where["reason"], "converged": where["converged"],
-                         "kept at steps": int(where.get("best at steps", steps)),
+                         "kept at steps": kept,
                          # Screened before the paired rule: no rule, the last checkpoint kept.
                          "rule": where.get("rule", "none (screened to its step cap)"),
                          "processor minutes": round(item["processor_seconds"] / 60, 1)}

@@ -213,6 +213,9 @@ def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():
         assert stop["steps"] >= stop["kept at steps"]
         label = next(k for k in robots.policies if k.endswith(f"seed {seed}"))
         assert ("NOT converged" in label) != stop["converged"]
+        # The label says where training stopped and which checkpoint was kept.
+        assert f"stopped at {stop['steps'] / 1e6:.2f} M steps" in label
+        assert f"kept its {stop['kept at steps'] / 1e6:.2f} M checkpoint" in label
         assert robots.policies[label].planner.predictor.name == "ConstantVelocity"
 
 
