@@ -110,14 +110,49 @@ def forest_subset(table: pd.DataFrame, paired: dict | None = None) -> str:
             f"validation NMSE ({numbers}; {interval}).")
 
 
-def prediction_errors(errors: pd.DataFrame, smoke: bool = False) -> str:
+ORDER_KEY = ("* \"<\": the NMSE on its left is lower, paired over the same test windows "
+             "(the 95% interval of the difference excludes zero); \"≈\": the two cannot be "
+             "told apart by that test.")
+"""What the signs of a ranking of :func:`prediction_errors` mean."""
+
+UNPAIRED_ORDER = ("* The order above compares the point values only: without a paired test "
+                  "on the same windows it says no NMSE is lower beyond chance.")
+
+
+def _of(name: str) -> str:
+    """``name``'s, or ``that of name`` for a label that ends in parentheses (``that of
+    Baseline (constant position)``, not ``Baseline (constant position)'s``)."""
+    return f"that of {name}" if name.endswith(")") else f"{name}'s"
+
+
+def _ordered(values: pd.Series, paired: dict | None = None) -> tuple[str, bool]:
+    """``values`` (predictor -> error) from the smallest to the largest, each neighbour
+    joined by "<" where ``paired[(lower, higher)]`` (:func:`crowdnav.stats.compare_samples`)
+    excludes zero, "≈" where it does not and "," where no test was run; and whether every
+    neighbour was tested."""
+    ranked = values.sort_values()
+    names = list(ranked.index)
+    said, tested = f"{label(names[0])} {_n(ranked.iloc[0])}", True
+    for lower, higher in zip(names, names[1:]):
+        test = (paired or {}).get((lower, higher)) or (paired or {}).get((higher, lower))
+        tested &= test is not None
+        sign = ", " if test is None else " < " if test["differs"] else " ≈ "
+        said += f"{sign}{label(higher)} {_n(ranked[higher])}"
+    return said, tested
+
+
+def prediction_errors(errors: pd.DataFrame, smoke: bool = False,
+                      paired: dict | None = None) -> str:
     """Notebook 03, section V-A of the paper: the predictors ranked on each
     protocol, the forest beside the paper's "0.27" and the authors' skill score.
 
     ``errors``: columns ``protocol``, ``predictor``, ``NMSE (paper formula)``,
     ``skill score``, as :func:`crowdnav.metrics.evaluate_predictors` makes them.
     ``smoke``: a smoke run's few windows and small forests are not compared with the
-    paper's or the authors' numbers; the sentence says so instead.
+    paper's or the authors' numbers; the sentence says so instead.  ``paired``:
+    protocol -> ``{(a, b): compare_samples}`` of neighbours in the ranking
+    (:func:`crowdnav.stats.neighbours`); an order is stated ("<") only where that test
+    excludes zero, and without it the ranking says it compares point values only.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
@@ -137,11 +172,15 @@ def prediction_errors(errors: pd.DataFrame, smoke: bool = False) -> str:
             "0.27 or the authors' skill score." if smoke else
             f"* **The forest** scores {by_formula} by the paper's formula, against the "
             f"paper's 0.27; its skill score ({said}) is {side} the authors' {authors}.")
+    every_pair = True
     for p in protocols:
-        ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
-        order = ", ".join(f"{name} ({_n(v)})" for name, v in ranked.items())
+        order, tested = _ordered(nmse[p].drop(index="Perfect", errors="ignore"),
+                                 (paired or {}).get(p))
+        every_pair &= tested
         lines.append(f"* **{p[0].upper()}{p[1:]}**, from the smallest NMSE to the largest: "
                      f"{order}.")
+    lines.append(UNPAIRED_ORDER if not paired else ORDER_KEY if every_pair else
+                 ORDER_KEY[:-1] + "; \",\": no paired test, the point values only.")
     if len(protocols) == 2 and {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
         first, second = protocols
         change = {name: nmse.loc[name, second] / nmse.loc[name, first] - 1
@@ -608,6 +647,48 @@ def data(counts: pd.DataFrame, sweep: pd.DataFrame, splits: pd.DataFrame,
     return bullets(lines)
 
 
+def gaps_found(gaps_all: pd.DataFrame, gaps_kept: pd.DataFrame, n_interpolated: int,
+               min_length: int = 10) -> str:
+    """Notebook 01: why the interpolated steps are fewer than the gap table's missing
+    steps.
+
+    ``gaps_all``, ``gaps_kept``: :func:`crowdnav.stats.gap_table` of every annotated
+    trajectory and of those with at least ``min_length`` points; ``n_interpolated``: the
+    rows :func:`crowdnav.data.load_grand_central` filled (``interpolated.sum()``), which
+    fills the gaps of the kept trajectories only.
+    """
+    every, kept = (int(g.set_index("gap (steps)").loc["all", "missing steps"])
+                   for g in (gaps_all, gaps_kept))
+    dropped = every - kept
+    gaps = (int(gaps_all.set_index("gap (steps)").loc["all", "gaps"])
+            - int(gaps_kept.set_index("gap (steps)").loc["all", "gaps"]))
+    why = (f"the other {plural(dropped, 'missing step')} ({plural(gaps, 'gap')}) lie in "
+           f"trajectories of fewer than {min_length} points, which are dropped, so nothing "
+           "fills them" if dropped else "every gap lies in a kept trajectory")
+    if n_interpolated == kept:
+        return (f"The table counts the gaps of every annotated trajectory: {every} missing "
+                f"steps. The {n_interpolated} interpolated steps are those of the "
+                f"trajectories with at least {min_length} points; {why}.")
+    return (f"The table counts {every} missing steps, {kept} of them in trajectories with at "
+            f"least {min_length} points, and {n_interpolated} steps are interpolated.")
+
+
+def split_left_out(counts: dict, n_trajectories: int) -> str:
+    """Notebook 01: why the time split's parts do not add up to every trajectory.
+
+    ``counts``: :func:`crowdnav.stats.time_split_parts` (trajectories per part, and those
+    that cross a boundary between parts or run past the span's end);
+    ``n_trajectories``: every trajectory the split was applied to.
+    """
+    in_parts = sum(counts[p] for p in ("train", "val", "test"))
+    return (f"The three parts of the time split hold {in_parts} of the {n_trajectories} "
+            f"trajectories. A trajectory belongs to a part only when it lies wholly inside "
+            f"its window: the {counts['cross a boundary']} that cross a boundary between two "
+            f"parts and the {counts['past the span']} that run past the end of the densely "
+            f"annotated span (steps 0-{counts['span end'] - 1}) belong to none. They are still "
+            "replayed as pedestrians in the simulator, but no model learns from them.")
+
+
 def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
                    summary: pd.DataFrame) -> str:
     """Notebook 02, "What we found", from its window counts and its feature
@@ -632,25 +713,105 @@ def features_found(n_trajectories: int, windows_per_ped: float, n_windows: int,
     return bullets(lines)
 
 
-def predictions_found(errors: pd.DataFrame, paired: dict | None = None) -> str:
+def _seeded_places(table: pd.DataFrame, best: str, best_nmse: float, protocol: str,
+                   pairs: dict) -> list[str]:
+    """Where each model with seeds (rows of :func:`crowdnav.training.social_gru.across_seeds`
+    with ``seeds`` >= 2) stands against ``best`` (the reference, NMSE ``best_nmse``): by
+    the paired test of each seed where ``pairs[model]`` holds them (``best`` as ``a``), by
+    the spread of the seeds otherwise."""
+    stat, lines = "NMSE (paper formula)", []
+    for model, row in table.iterrows():
+        if int(row["seeds"]) < 2 or model == best:
+            continue
+        low, high, seeds = row[f"{stat} min"], row[f"{stat} max"], int(row["seeds"])
+        numbers = (f"{label(model)}, {seeds} seeds (mean [lowest, highest]): NMSE "
+                   f"{_n(row[stat], 4)} [{_n(low, 4)}, {_n(high, 4)}] against "
+                   f"{_of(label(best))} {_n(best_nmse, 4)}")
+        tests = pairs.get(model)
+        if tests:
+            lower = sum(t["differs"] and t["difference"] < 0 for t in tests)
+            higher = sum(t["differs"] and t["difference"] > 0 for t in tests)
+            apart = len(tests) - lower - higher
+            parts = [f"{what} on {k}" for what, k in (("lower", lower), ("higher", higher),
+                                                       ("cannot be told apart", apart)) if k]
+            where = ("lower on every seed" if lower == len(tests) else
+                     "higher on every seed" if higher == len(tests) else
+                     ", ".join(parts) + f" of its {plural(len(tests), 'seed')}")
+            lines.append(f"{numbers}: {where}, each seed paired with it over the "
+                         f"{_n(tests[0].get('windows', np.nan), 6)} test windows of the "
+                         f"{protocol}.")
+        else:
+            where = ("every seed below it" if high < best_nmse else "every seed above it"
+                     if low > best_nmse else "the seeds on both sides of it, so the two "
+                     "cannot be told apart")
+            lines.append(f"{numbers}: {where} (the seeds' spread; no paired test).")
+    return lines
+
+
+SEED_ERRORS = ("NMSE (paper formula)", "ADE (px)", "FDE (px)")
+"""The errors notebook 03 gives across seeds (those of
+:data:`crowdnav.training.social_gru.ERRORS`)."""
+
+
+def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
+    """Notebook 03: one sentence per protocol and model with seeds of an across-seeds
+    table (:func:`crowdnav.training.social_gru.across_seeds`): its NMSE, ADE and FDE as
+    mean [lowest, highest] over the seeds against ``reference``'s, and whether every
+    seed, no seed or only some are below it (the seeds' spread, not a paired test)."""
+    out = []
+    for protocol in table.index.get_level_values("protocol").unique():
+        part = table.loc[protocol]
+        if reference not in part.index:
+            continue
+        ref = part.loc[reference]
+        for model, row in part.iterrows():
+            if int(row["seeds"]) < 2:
+                continue
+            said = []
+            for stat in SEED_ERRORS:
+                d = 5 if stat.startswith("NMSE") else 1
+                low, high = row[f"{stat} min"], row[f"{stat} max"]
+                side = ("every seed below it" if high < ref[stat] else "every seed above it"
+                        if low > ref[stat] else "the seeds on both sides of it")
+                said.append(f"{stat.split(' (')[0]} {row[stat]:.{d}f} [{low:.{d}f}, "
+                            f"{high:.{d}f}] against {ref[stat]:.{d}f}, {side}")
+            out.append(f"**{label(model)}, {protocol}** ({int(row['seeds'])} seeds, mean "
+                       f"[lowest, highest]) against {label(reference)}: "
+                       + "; ".join(said) + ".")
+    return out
+
+
+def predictions_found(errors: pd.DataFrame, paired: dict | None = None,
+                      seeded: pd.DataFrame | None = None,
+                      seed_pairs: dict | None = None, reference: str = "RandomForest") -> str:
     """Notebook 03, "What we found": the best predictor of each protocol by
-    the paper's formula, the forest beside constant velocity, and the
-    paper's "0.27" as a skill score.
+    the paper's formula, where the predictors with seeds stand against it, the forest
+    beside constant velocity, and the paper's "0.27" as a skill score.
 
     ``errors``: as in :func:`prediction_errors`.  ``paired``: protocol ->
     :func:`crowdnav.stats.compare_samples` of constant velocity's per-window NMSE
     (``a``) against the forest's (``b``) on the same test windows, with ``windows``;
     the forest is said to beat constant velocity only where that interval lies below
-    zero.  Without it the two are not compared.
+    zero.  Without it the two are not compared.  ``seeded``: the table of the models
+    with seeds, indexed ``(protocol, predictor)``
+    (:func:`crowdnav.training.social_gru.across_seeds`); ``seed_pairs``: protocol ->
+    model -> one :func:`~crowdnav.stats.compare_samples` per seed of ``reference``'s
+    per-window NMSE (``a``) against the seed's (``b``), with ``windows``.  Without them a
+    model with seeds is placed against ``reference`` by the spread of its seeds.
     """
     nmse = errors.pivot(index="predictor", columns="protocol", values="NMSE (paper formula)")
     skill = errors.pivot(index="predictor", columns="protocol", values="skill score")
     lines = []
     for p in dict.fromkeys(errors["protocol"]):
         ranked = nmse[p].drop(index="Perfect", errors="ignore").sort_values()
-        lines.append(f"On the {p}, the smallest NMSE is {ranked.index[0]}'s "
-                     f"({_n(ranked.iloc[0])}), the largest {ranked.index[-1]}'s "
-                     f"({_n(ranked.iloc[-1])}).")
+        lines.append(f"On the {p}, among the predictors of the error table (the paper's and "
+                     f"those that learn nothing), the smallest NMSE is "
+                     f"{_of(label(ranked.index[0]))}, {_n(ranked.iloc[0])}, and the largest "
+                     f"{_of(label(ranked.index[-1]))}, {_n(ranked.iloc[-1])}.")
+        if (seeded is not None and reference in ranked.index
+                and p in seeded.index.get_level_values("protocol")):
+            lines += _seeded_places(seeded.loc[p], reference, float(ranked[reference]), p,
+                                    (seed_pairs or {}).get(p, {}))
     if {"RandomForest", "ConstantVelocity"} <= set(nmse.index):
         p = nmse.columns[0]
         for protocol, c in (paired or {}).items():
@@ -695,6 +856,55 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
         "the same path costs.",
     ]
     return bullets(lines)
+
+
+def replanning_found(trace: pd.DataFrame) -> str:
+    """Notebook 04: what the expansions per step of D* Lite and A* mean, the median of
+    D* Lite's zero included.
+
+    ``trace``: :func:`crowdnav.policies.dstar_lite.replanning_trace` rows, one per step, with
+    ``dstar_expansions`` and ``astar_expansions``.
+    """
+    dstar, astar = (trace[c].astype(float) for c in ("dstar_expansions", "astar_expansions"))
+    idle = float((dstar == 0).mean())
+    return (f"On {_pct(idle)} of the {len(trace)} steps D\\* Lite expands no cell at all: "
+            "nothing its path depends on changed, so the path of the step before still holds"
+            + (", which is why its median is 0" if dstar.median() == 0 else "")
+            + f". A\\* from scratch searches again every step (median {_n(astar.median())} "
+            f"cells), and D\\* Lite's mean ({_n(dstar.mean())}) is carried by the few steps "
+            "that repair, the first step's full search above all.")
+
+
+def empty_scene_found(table: pd.DataFrame, grid: list, ga3c: str,
+                      floor: str = "geometric floor of the continuous mapping") -> str:
+    """Notebook 04, nobody on the floor: whether the grid policies reach every goal in
+    their optimal steps, and GA3C-CADRL's delay beside its geometric floor.
+
+    ``table``: :func:`crowdnav.evaluate.summarise` rows by policy (``delay (%)``,
+    ``success rate``, ``timeouts``) and the ``floor`` row's delay; ``grid``: the rows of
+    the grid policies; ``ga3c``: the continuous robot's row.
+    """
+    rows = table.loc[grid]
+    short = [name for name, r in rows.iterrows()
+             if r["success rate"] < 1 or r["timeouts"] > 0 or r["delay (%)"] > 1]
+    said = (f"All {len(grid)} grid policies reach every goal, with no timeout and at most 1% "
+            "delay" if not short else
+            f"{len(grid) - len(short)} of {len(grid)} grid policies reach every goal with no "
+            f"timeout and at most 1% delay; not: {', '.join(label(n) for n in short)}")
+    row, low = table.loc[ga3c], float(table.loc[floor, "delay (%)"])
+    return (f"{said}. GA3C-CADRL has {_n(row['delay (%)'])}% delay against its geometric "
+            f"floor of {_n(low)}% (what moving one cell-unit per step costs on the diagonals), "
+            f"{_n(row['delay (%)'] - low, 2)} points above it, and reaches "
+            f"{_pct(row['success rate'])} of its goals.")
+
+
+def paper_rule_note(paper_row: dict) -> str:
+    """Notebook 04: why the paper's Baseline numbers stand beside no row of the authors'
+    episodes (``paper_row``: :data:`crowdnav.paper.TABLE_I`'s ``"Baseline"``)."""
+    return (f"The paper's Baseline row (delay {_n(paper_row['delay (%)'])}%, MRP "
+            f"{_n(paper_row['MRP'])}, SR {_n(paper_row['SR'])}) is the authors' two-cell rule, "
+            "not the 3x3 block, so its columns are left empty beside the 3x3 block; notebook "
+            "05 sets them beside the authors' own Baseline, replayed by their code.")
 
 
 def _blind_line(row: pd.Series) -> str:
@@ -750,6 +960,15 @@ def _signed(value, digits: int = 3) -> str:
     return "n/a" if not np.isfinite(value) else (("+" if value > 0 else "") + _n(value, digits))
 
 
+COUNTED = {"caused", "MRP", "SR", "SP", "held", "swaps", "timeouts"}
+"""Statistics that count events: "fewer MRP", never "less MRP"."""
+
+PAIRED_DELAY = ("A paired delay is over the episodes both robots finished, so it can differ a "
+                "little from the table's, where each robot's delay is over its own finished "
+                "episodes.")
+"""The one sentence that says why a paired delay differs from a table's (notebook 04)."""
+
+
 def compared(row) -> str:
     """One paired comparison (a row of :func:`crowdnav.stats.compare_pairs`) in words:
     a difference only when its interval excludes zero, "cannot be told apart" otherwise."""
@@ -763,7 +982,8 @@ def compared(row) -> str:
         return f"{b} against {a}, {what}: {numbers}; on {plural(row['episodes'])}, {SMOKE}"
     if not bool(row["differs"]):
         return f"{b} and {a} cannot be told apart by {what} ({numbers})"
-    more = "more" if row["difference"] > 0 else "less"
+    more = ("more" if row["difference"] > 0 else
+            "fewer" if row["statistic"] in COUNTED else "less")
     if row["statistic"] == "success rate":
         more = "a higher" if row["difference"] > 0 else "a lower"
         return f"{b} has {more} {what} than {a} ({numbers})"
@@ -1030,7 +1250,7 @@ def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
         biggest = rows.loc[rows["difference"].abs().astype(float).idxmax()]
         lines.append(
             f"{_WHAT.get(stat, stat)[0].upper()}{_WHAT.get(stat, stat)[1:]}: the largest move "
-            f"between the two draws is {_short(biggest['method'])}'s, "
+            f"between the two draws is {_of(_short(biggest['method']))}, "
             f"{_n(biggest[f'{first} value'])}{unit} to {_n(biggest[f'{second} value'])}{unit} "
             f"({_signed(biggest['difference'])}{unit} [{_signed(biggest['low'])}, "
             f"{_signed(biggest['high'])}]); "
