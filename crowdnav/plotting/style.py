@@ -102,11 +102,25 @@ def whole_numbers(frame: pd.DataFrame) -> pd.DataFrame:
     out = frame.copy()
     for i in range(out.shape[1]):
         values = out.iloc[:, i]
-        known = values.dropna()
-        if (pd.api.types.is_float_dtype(values) and len(known)
-                and np.isfinite(known).all() and (np.mod(known, 1) == 0).all()):
-            out.isetitem(i, values.astype("Int64"))
+        if _whole(values):
+            out.isetitem(i, values.astype(float).astype("Int64"))
     return out
+
+
+def _whole(values: pd.Series) -> bool:
+    """Whether a column holds numbers only (no flags, no text), each a whole number or
+    missing, at least one of them a float: a count that pandas made a float."""
+    known = values.dropna()
+    if not len(known) or pd.api.types.is_bool_dtype(values):
+        return False
+    if values.dtype == object:  # a column of mixed rows: numbers only, no flags
+        if not all(isinstance(v, (int, float, np.integer, np.floating))
+                   and not isinstance(v, (bool, np.bool_)) for v in known):
+            return False
+        known = known.astype(float)
+    elif not pd.api.types.is_float_dtype(values):
+        return False
+    return bool(np.isfinite(known).all() and (np.mod(known, 1) == 0).all())
 
 
 def _show_whole_numbers() -> None:
