@@ -23,13 +23,15 @@ def errors(forest_time=0.012, cnn_random=0.013):
 def test_prediction_errors_rank_the_predictors_of_each_protocol():
     text = findings.prediction_errors(errors())
     random_line = next(line for line in text.splitlines() if "Random split" in line)
-    assert random_line.index("RandomForest") < random_line.index("BehaviorCNN") < \
+    cnn = findings.label("BehaviorCNN")  # the first training, told apart from the swept seeds
+    assert cnn == "Behavior-CNN (first training, 1 seed)"
+    assert random_line.index("RandomForest") < random_line.index(cnn) < \
         random_line.index("ConstantVelocity")
     assert "Perfect" not in random_line
     assert "0.0116 on the random split" in text and "above the authors' 0.265" in text
     flipped = findings.prediction_errors(errors(cnn_random=0.005))
     random_line = next(line for line in flipped.splitlines() if "Random split" in line)
-    assert random_line.index("BehaviorCNN") < random_line.index("RandomForest")
+    assert random_line.index(cnn) < random_line.index("RandomForest")
 
 
 def test_prediction_errors_compare_the_protocols_with_their_sign():
@@ -168,7 +170,7 @@ def test_a_paired_comparison_states_a_difference_only_beyond_zero():
     assert "720 against 757, difference -37 [-101, +27]" in text
     beyond = findings.compared(pd.Series({**apart, "low": -80.0, "high": -5.0,
                                           "differs": True}))
-    assert beyond.startswith("RandomForest has less caused collisions") and "apart" not in beyond
+    assert beyond.startswith("RandomForest has fewer caused collisions") and "apart" not in beyond
     more = findings.compared(pd.Series(_comparison("D* Lite + RandomForest", "GA3C-CADRL",
                                                    "MRP", 586, 1912, 1100, 1500)))
     assert more.startswith("GA3C-CADRL has more MRP than RandomForest")
@@ -261,6 +263,7 @@ def test_prediction_and_feature_findings_are_bullets_from_the_tables():
     errors_table = pd.read_csv(FIGURES / "03_prediction_errors.csv")
     lines = _bullets(findings.predictions_found(errors_table))
     assert "smallest NMSE is RandomForest's" in lines[0]
+    assert "that of Baseline (constant position)" in lines[0] and ")'s" not in lines[0]
     summary = pd.read_csv(FIGURES / "02_feature_summary.csv", index_col=0)
     lines = _bullets(findings.features_found(12273, 20, 309112, summary))
     assert "309112 windows" in lines[0]
@@ -394,3 +397,152 @@ def test_the_rl_summary_counts_the_seeds_by_the_paired_test():
     assert "1681" not in text  # the paper's budget's snapshot is not the verdict
     rows[0] = _comparison(forest, seeds[0], "MRP", 586, 600, -30, 60)
     assert "MRP more on 2, cannot be told apart on 1" in findings.rl_summary(pd.DataFrame(rows))
+
+
+def test_a_ranking_states_an_order_only_where_the_paired_test_excludes_zero():
+    table = errors()
+    unpaired = findings.prediction_errors(table)
+    assert " < " not in unpaired and "point values only" in unpaired
+    close = {"differs": False, "difference": 0.0004, "low": -0.0001, "high": 0.0009}
+    apart = {"differs": True, "difference": 0.001, "low": 0.0005, "high": 0.0015}
+    cnn = findings.label("BehaviorCNN")
+    pairs = {"time split": {("RandomForest", "ConstantVelocity"): apart,
+                            ("ConstantVelocity", "BehaviorCNN"): close,
+                            ("BehaviorCNN", "Baseline (constant position)"): apart}}
+    time_line = next(line for line in findings.prediction_errors(table, paired=pairs)
+                     .splitlines() if "Time split" in line)
+    # The 0.0003 gap between constant velocity and the CNN: no order, "≈".
+    assert (f"RandomForest 0.012 < ConstantVelocity 0.0168 ≈ {cnn} 0.0171 < Baseline "
+            "(constant position) 0.061") in time_line
+    assert "cannot be told apart" in findings.prediction_errors(table, paired=pairs)
+
+
+def _seed_table(low, high):
+    index = pd.MultiIndex.from_tuples([("time split", "RandomForest"),
+                                       ("time split", "SocialGRU")],
+                                      names=["protocol", "predictor"])
+    stat = "NMSE (paper formula)"
+    return pd.DataFrame({"seeds": [1, 3], stat: [0.012, (low + high) / 2],
+                         f"{stat} min": [0.012, low], f"{stat} max": [0.012, high]},
+                        index=index)
+
+
+def test_the_best_predictor_is_said_of_every_predictor_the_notebook_shows():
+    table = errors()
+    below = findings.predictions_found(table, seeded=_seed_table(0.0115, 0.0118))
+    assert "among the predictors of the error table" in below
+    assert ("SocialGRU, 3 seeds (mean [lowest, highest]): NMSE 0.01165 [0.0115, 0.0118] "
+            "against RandomForest's 0.012: every seed below it (the seeds' spread") in below
+    straddles = findings.predictions_found(table, seeded=_seed_table(0.0115, 0.0125))
+    assert "cannot be told apart" in straddles and "every seed below" not in straddles
+    lower = {"differs": True, "difference": -0.0003, "low": -0.0004, "high": -0.0002,
+             "windows": 90212}
+    same = {**lower, "differs": False, "high": 0.0001}
+    paired = findings.predictions_found(table, seeded=_seed_table(0.0115, 0.0118),
+                                        seed_pairs={"time split": {"SocialGRU": [lower] * 3}})
+    assert "lower on every seed, each seed paired with it over the 90212 test windows" in paired
+    mixed = findings.predictions_found(
+        table, seeded=_seed_table(0.0115, 0.0118),
+        seed_pairs={"time split": {"SocialGRU": [lower, lower, same]}})
+    assert "lower on 2, cannot be told apart on 1 of its 3 seeds" in mixed
+
+
+def test_predictor_names_take_no_article_and_labels_in_parentheses_no_possessive():
+    table = _seed_table(0.0115, 0.0118)
+    for name in ("ADE (px)", "FDE (px)"):
+        table[name] = table[f"{name} min"] = table[f"{name} max"] = [18.5, 18.3]
+    (line,) = findings.seeds_found(table)
+    assert "against RandomForest:" in line and "the RandomForest" not in line
+    assert findings._of("Baseline (constant position)") == "that of Baseline (constant position)"
+    assert findings._of("RandomForest") == "RandomForest's"
+
+
+def test_counted_statistics_are_fewer_and_the_delay_is_less():
+    fewer = findings.compared(pd.Series(_comparison("D* Lite + RandomForest",
+                                                    "D* Lite + SocialGRU", "MRP", 586, 457,
+                                                    -180, -80)))
+    assert fewer.startswith("SocialGRU has fewer MRP than RandomForest") and "less" not in fewer
+    less = findings.compared(pd.Series(_comparison("D* Lite + RandomForest",
+                                                   "D* Lite + SocialGRU", "delay (%)", 8.5, 6.0,
+                                                   -3, -1)))
+    assert less.startswith("SocialGRU has less delay than RandomForest")
+    assert "finished" in findings.PAIRED_DELAY and "own" in findings.PAIRED_DELAY
+
+
+def _gaps(missing, gaps):
+    return pd.DataFrame({"gap (steps)": ["2-5", "all"], "gaps": [gaps, gaps],
+                         "missing steps": [missing, missing]})
+
+
+def test_the_interpolated_steps_are_told_from_the_missing_ones():
+    said = findings.gaps_found(_gaps(176841, 6824), _gaps(176828, 6821), 176828)
+    assert "176841 missing steps" in said and "176828 interpolated steps" in said
+    assert "the other 13 missing steps (3 gaps) lie in trajectories of fewer than 10 points" \
+        in said
+    assert "every gap lies in a kept trajectory" in findings.gaps_found(
+        _gaps(10, 2), _gaps(10, 2), 10)
+
+
+def test_the_time_splits_parts_are_told_why_they_do_not_add_up():
+    from types import SimpleNamespace
+
+    from crowdnav import stats
+    from crowdnav.splits import TimeSplit
+
+    split = TimeSplit(n_steps=100, val_start=60, test_start=80)
+    # Wholly in train, in val, in test; across 60; across 80; past the span's end.
+    trajectories = SimpleNamespace(first_step=np.array([0, 61, 81, 50, 70, 90]),
+                                   last_step=np.array([10, 70, 95, 65, 85, 120]))
+    counts = stats.time_split_parts(split, trajectories)
+    assert counts == {"train": 1, "val": 1, "test": 1, "cross a boundary": 2,
+                      "past the span": 1, "span end": 100}
+    said = findings.split_left_out(counts, 6)
+    assert "hold 3 of the 6 trajectories" in said
+    assert "the 2 that cross a boundary" in said and "the 1 that run past" in said
+    assert "(steps 0-99)" in said
+
+
+def test_the_replanning_median_of_zero_is_explained():
+    trace = pd.DataFrame({"dstar_expansions": [300, 0, 0, 0, 5],
+                          "astar_expansions": [300, 40, 37, 35, 30]})
+    said = findings.replanning_found(trace)
+    assert "On 60% of the 5 steps D\\* Lite expands no cell at all" in said
+    assert "which is why its median is 0" in said and "median 37 cells" in said
+
+
+def test_the_empty_scene_is_said_in_words_not_as_true_or_false():
+    table = pd.DataFrame({"delay (%)": [0.0, 0.0, 9.4, 8.74], "success rate": [1.0, 1.0, 1.0, None],
+                          "timeouts": [0.0, 2.0, 0.0, None]},
+                         index=["D* Lite", "Grid-SA-CADRL, seed 0",
+                                "SA-CADRL (GA3C-CADRL checkpoint)",
+                                "geometric floor of the continuous mapping"])
+    said = findings.empty_scene_found(table, ["D* Lite", "Grid-SA-CADRL, seed 0"],
+                                      "SA-CADRL (GA3C-CADRL checkpoint)")
+    assert "True" not in said and "False" not in said
+    assert "1 of 2 grid policies reach every goal" in said and "not: Grid-SA-CADRL, seed 0" in said
+    assert "9.4% delay against its geometric floor of 8.74%" in said
+
+
+def test_the_papers_baseline_is_said_to_be_the_two_cell_rule():
+    from crowdnav import paper
+
+    said = findings.paper_rule_note(paper.TABLE_I["Baseline"])
+    assert "7.57%" in said and "two-cell rule" in said and "not the 3x3 block" in said
+
+
+def test_counts_print_as_integers_and_means_keep_their_decimals():
+    from crowdnav.plotting import whole_numbers
+
+    # A transposed table of mixed columns turns its counts into floats.
+    table = pd.DataFrame({"random split": {"training windows": 247567, "fit seconds": 474.3},
+                          "time split": {"training windows": 180981, "fit seconds": 379.3}}).T
+    assert "247567.0" in table.to_string()
+    shown = whole_numbers(table)
+    assert "247567.0" not in shown.to_string() and "247567" in shown.to_string()
+    assert "474.3" in shown.to_string()
+    assert (shown["training windows"] == table["training windows"]).all()
+    with_gap = whole_numbers(pd.DataFrame({"MRP": [586.0, np.nan], "delay": [8.48, 0.0]}))
+    assert str(with_gap["MRP"].dtype) == "Int64" and with_gap["delay"].dtype == float
+    mixed = whole_numbers(pd.DataFrame({"MRP": pd.Series([5.0, 4.0], dtype=object),
+                                        "goal met": pd.Series([False, True], dtype=object)}))
+    assert str(mixed["MRP"].dtype) == "Int64" and mixed["goal met"].tolist() == [False, True]

@@ -35,6 +35,26 @@ VERDICTS = re.compile(r"holds for (?:no|every|\d+ of \d+) seeds?|is reached by"
 """The words of a verdict on the paper's claims, which a smoke run must not state."""
 
 
+WORDING = re.compile(r"\bless (?:MRP|SP|SR|caused|collisions|swaps)\b"
+                     r"|\b(?:against|than|with|beside) the (?:RandomForest|ConstantVelocity"
+                     r"|BehaviorCNN|SocialGRU)\b(?! (?:row|rows|robot|predictor|forecasts?)\b)"
+                     r"|\)'s\b")
+"""What a predictor's name must not be made to say: "less MRP" (a count: fewer), "against
+the RandomForest" (a name takes no article), "Baseline (constant position)'s" (a label in
+parentheses made possessive)."""
+
+CHECK_LINES = re.compile(r":\s*(?:True|False)\.?\s*$|\{'[^']+': ", re.MULTILINE)
+"""Printed lines that check code rather than tell the reader something: ``...: True`` and a
+raw dict (``{'MRP': 53, 'SP': 6}``)."""
+
+FLOAT_COUNT = re.compile(r"^-?\d+\.0$")
+"""A table cell that is a whole number printed as a float (``247567.0``)."""
+
+MODEL_FILES = re.compile(r"\b(?:residual_rf|grid_sacadrl|ego_grid|social_gru|behavior_cnn)"
+                         r"\w*_seed\d+\b")
+"""A model's file name in models/ (``residual_rf_rule_seed1``), shown where "seed 1" is meant."""
+
+
 class _Tables(HTMLParser):
     """The tables of an HTML output: each row's cell count, and the row headers' text."""
 
@@ -61,6 +81,67 @@ class _Tables(HTMLParser):
         elif tag == "th" and self._th is not None:
             self.headers.append("".join(self._th).strip())
             self._th = None
+
+
+class _Cells(HTMLParser):
+    """The tables of an HTML output: each table's rows as (header, data cells) text."""
+
+    def __init__(self):
+        super().__init__()
+        self.tables, self._row, self._cell = [], None, None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "table":
+            self.tables.append([])
+        elif tag == "tr":
+            self._row = ([], [])
+        elif tag in ("th", "td") and self._row is not None:
+            self._cell = (tag, [])
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell[1].append(data)
+
+    def handle_endtag(self, tag):
+        if tag in ("th", "td") and self._cell is not None:
+            kind, text = self._cell
+            self._row[0 if kind == "th" else 1].append("".join(text).strip())
+            self._cell = None
+        elif tag == "tr" and self._row is not None and self.tables:
+            self.tables[-1].append((" | ".join(self._row[0]), tuple(self._row[1])))
+            self._row = None
+
+
+def _tables(cells):
+    """Every HTML table of the notebook's outputs, in order: (cell index, rows)."""
+    for i, cell in enumerate(cells):
+        for html in _outputs(cell, "text/html"):
+            parser = _Cells()
+            parser.feed(html)
+            yield from ((i, rows) for rows in parser.tables)
+
+
+def _float_counts(rows) -> list:
+    """The columns of a table whose every value is a whole number printed as a float."""
+    data = [cells for _, cells in rows if cells]
+    width = max((len(c) for c in data), default=0)
+    columns = [[c[j] for c in data if len(c) == width and c[j] not in ("", "NaN", "<NA>")]
+               for j in range(width)]
+    return [j for j, values in enumerate(columns)
+            if values and all(FLOAT_COUNT.match(v) for v in values)]
+
+
+def _repeated_rows(first, second) -> list:
+    """Rows of ``second`` that repeat a row of ``first`` (its label and its values)."""
+    seen = {row for row in first if row[1]}
+    return [label for label, cells in second if cells and (label, cells) in seen
+            and "(above)" not in label]
+
+
+def _reading(cell):
+    """What a reader reads of a cell: its outputs, and its text if it is a Markdown cell."""
+    source = "".join(cell["source"]) if cell["cell_type"] == "markdown" else ""
+    return source + "\n" + _text(cell)
 
 
 def _cells(name):
@@ -134,6 +215,81 @@ def test_a_smoke_run_states_no_verdict_on_the_papers_claims(name):
                        "the run is a smoke run"
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_counts_print_as_integers(name):
+    found = [f"cell {i}: column {j + 1} of {rows[0][0] or 'a table'}"
+             for i, rows in _tables(_cells(name)) for j in _float_counts(rows)]
+    assert not found, f"{name}: whole numbers printed as floats ('247567.0'): {found}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_names_take_no_article_counts_are_fewer_and_no_label_is_possessive(name):
+    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
+             for m in WORDING.finditer(_reading(cell))]
+    assert not found, f"{name}: {found}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_no_printed_line_is_a_check_or_a_raw_dict(name):
+    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
+             for m in CHECK_LINES.finditer(_text(cell))]
+    assert not found, f"{name}: lines that check code belong in tests: {found}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_no_model_file_name_stands_for_a_seed(name):
+    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
+             for html in _outputs(cell, "text/html") + [_text(cell)]
+             for m in MODEL_FILES.finditer(html)]
+    assert not found, f"{name}: {found}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_no_table_repeats_the_rows_of_the_table_before_it(name):
+    tables = list(_tables(_cells(name)))
+    found = [f"cell {i}: {label!r}" for (_, first), (i, second) in zip(tables, tables[1:])
+             for label in _repeated_rows(first, second)]
+    assert not found, f"{name}: rows shown twice in a row (say '(above)' for a reference row): " \
+                      f"{found}"
+
+
+def test_the_best_predictor_of_03_is_said_of_every_predictor_it_shows():
+    cells = _cells("03_nmse.ipynb")
+    text = "\n".join(_text(c) for c in cells)
+    best = [line for line in text.splitlines() if "smallest NMSE is" in line]
+    assert best, "03: no sentence names the smallest NMSE"
+    assert all("among the predictors of the error table" in line for line in best), best
+    if "SocialGRU" in text:  # shown: its place against the forest is said with its numbers
+        assert re.search(r"SocialGRU, \d seeds \(mean \[lowest, highest\]\): NMSE", text)
+
+
+def test_03_tells_the_two_behavior_cnns_apart():
+    cells = _cells("03_nmse.ipynb")
+    headers = []
+    for _, rows in _tables(cells):
+        headers += [label for label, _values in rows]
+    text = "\n".join(_text(c) for c in cells) + "\n".join(headers)
+    assert "Behavior-CNN (first training, 1 seed)" in text
+    assert "Behavior-CNN (after the sweep)" in text
+    assert not re.search(r"\bBehaviorCNN\b", text), "03 shows the bare name 'BehaviorCNN'"
+
+
+def test_04_says_why_a_paired_delay_differs_from_the_tables():
+    cells = _cells("04_planning.ipynb")
+    first = next((i for i, c in enumerate(cells) if "difference" in _text(c)
+                  and "delay" in _text(c)), None)
+    assert first is not None, "04: no paired delay"
+    assert "episodes both robots finished" in _text(cells[first]), \
+        f"04, cell {first}: the first paired delay does not say why it differs from the table's"
+
+
+def test_04_sets_the_papers_baseline_beside_no_3x3_block():
+    for i, rows in _tables(_cells("04_planning.ipynb")):
+        for label, cells in rows:
+            assert not ("3x3 block" in label and "7.57" in cells), \
+                f"04, cell {i}: the paper's two-cell Baseline (7.57%) beside {label!r}"
+
+
 def test_the_checks_catch_what_they_are_for():
     tables = _Tables()
     tables.feed("<table><tr><th></th>" + "<th>c</th>" * 10 + "</tr>"
@@ -145,3 +301,23 @@ def test_the_checks_catch_what_they_are_for():
     assert DISAGREEING.search("1 of 7 rows differ between the draws")
     assert not DISAGREEING.search("11 collisions, 1 collision, 0.1 episodes, 1 of 7 rows differs")
     assert VERDICTS.search("The paper's claim holds for no seed here")
+    for said in ("SocialGRU has less MRP than RandomForest", "against the RandomForest: NMSE",
+                 "the largest Baseline (constant position)'s (0.0618)"):
+        assert WORDING.search(said), said
+    assert not WORDING.search("fewer MRP; less delay; the RandomForest row; that of Baseline "
+                              "(constant position)")
+    assert CHECK_LINES.search("every goal reached, delay at most 1%: True.")
+    assert CHECK_LINES.search("collisions by type: {'MRP': 53, 'SP': 6}")
+    assert not CHECK_LINES.search("its collisions: 53 MRP, 6 SP.")
+    assert MODEL_FILES.search("0  residual_rf_rule_seed1  76131") and \
+        not MODEL_FILES.search("seed 1")
+    cells = _Cells()
+    cells.feed("<table><tr><th></th><th>n</th><th>s</th></tr>"
+               "<tr><th>random split</th><td>247567.0</td><td>474.3</td></tr>"
+               "<tr><th>time split</th><td>180981.0</td><td>379.3</td></tr></table>"
+               "<table><tr><th>Perfect</th><td>1.44</td></tr>"
+               "<tr><th>new</th><td>2.4</td></tr></table>")
+    first, second = cells.tables
+    assert _float_counts(first) == [0]
+    assert _repeated_rows([("Perfect", ("1.44",))], second) == ["Perfect"]
+    assert _repeated_rows([("Perfect", ("1.44",))], [("Perfect (above)", ("1.44",))]) == []

@@ -166,5 +166,5 @@ def test_the_sweep_is_cached_and_a_corrupt_cache_is_computed_again(tmp_path, mon
 def test_each_seed_compared_in_one_line():
     pairs = pd.concat([_pairs(True, 0.0).assign(seed=0), _pairs(False, 3.0).assign(seed=1)])
     first, second = threshold.seeds_compared(pairs)
-    assert first.startswith("Seed 0: SocialGRU has less MRP than RandomForest")
+    assert first.startswith("Seed 0: SocialGRU has fewer MRP than RandomForest")
     assert "cannot be told apart by MRP" in second and "has more delay" in second

@@ -161,3 +161,16 @@ def test_unpaired_delay_counts_each_robots_failures_as_left_out():
     assert out.loc["delay (%)", "left out"] == 12
     assert out.loc["MRP", "left out"] == 0
     assert out.loc["delay (%)", "episodes"] == 220
+
+
+def test_neighbours_pairs_each_method_with_the_next_in_the_order_of_means():
+    rng = np.random.default_rng(0)
+    base = rng.normal(1.0, 0.1, 400)
+    samples = {"c": base + 0.5, "a": base, "b": base + 0.0001 * rng.normal(size=400),
+               "d": base + 0.5 + 0.02}
+    pairs = stats.neighbours(samples, n_resamples=200)
+    assert list(pairs) == [("a", "b"), ("b", "c"), ("c", "d")] or \
+        list(pairs) == [("b", "a"), ("a", "c"), ("c", "d")]
+    lower, higher = list(pairs)[0]
+    assert not pairs[(lower, higher)]["differs"]  # a gap far inside the noise
+    assert pairs[("c", "d")]["differs"] and pairs[("c", "d")]["difference"] > 0
