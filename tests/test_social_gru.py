@@ -242,7 +242,8 @@ def test_path_chances_mark_what_the_paths_mark():
 
 
 def test_errors_across_seeds_and_their_sentence():
-    from crowdnav.training.social_gru import across_seeds, seeds_found
+    from crowdnav.findings import seeds_found
+    from crowdnav.training.social_gru import across_seeds
 
     errors = pd.DataFrame({
         "protocol": ["time split"] * 5,

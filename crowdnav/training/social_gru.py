@@ -30,7 +30,7 @@ from crowdnav.training.behavior_cnn import PROTOCOLS, protocol_windows
 from crowdnav.training.torch_runs import check_caps, checkpoint_path, epoch_log, install_trained
 
 __all__ = ["ERRORS", "TAUS", "SocialGRUTraining", "TauRule", "across_seeds", "choose_tau",
-           "pinned_seeds", "pinned_social_gru", "recording", "seed_predictions", "seeds_found",
+           "pinned_seeds", "pinned_social_gru", "recording", "seed_predictions",
            "sharing_errors", "tau_sweep", "train_social_gru"]
 
 
@@ -302,30 +302,3 @@ def sharing_errors(test, predictions: dict, shared) -> pd.DataFrame:
                          "ADE (px)": metrics.ade(test.future[mask], pred[mask]),
                          "FDE (px)": metrics.fde(test.future[mask], pred[mask])})
     return pd.DataFrame(rows)
-
-
-def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
-    """One sentence per protocol and seeded model of an :func:`across_seeds` table:
-    its NMSE, ADE and FDE as mean [lowest, highest] over the seeds against
-    ``reference``'s, and whether every seed, no seed or only some are below it."""
-    out = []
-    for protocol in table.index.get_level_values("protocol").unique():
-        part = table.loc[protocol]
-        if reference not in part.index:
-            continue
-        ref = part.loc[reference]
-        for model in part.index:
-            row = part.loc[model]
-            if int(row["seeds"]) < 2:
-                continue
-            said = []
-            for stat in ERRORS:
-                d = 5 if stat.startswith("NMSE") else 1
-                low, high = row[f"{stat} min"], row[f"{stat} max"]
-                side = ("every seed below it" if high < ref[stat] else "every seed above it"
-                        if low > ref[stat] else "the seeds on both sides of it")
-                said.append(f"{stat.split(' (')[0]} {row[stat]:.{d}f} [{low:.{d}f}, "
-                            f"{high:.{d}f}] against {ref[stat]:.{d}f}, {side}")
-            out.append(f"**{model}, {protocol}** ({int(row['seeds'])} seeds, mean [lowest, "
-                       f"highest]) against the {reference}: " + "; ".join(said) + ".")
-    return out
