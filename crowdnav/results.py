@@ -82,9 +82,16 @@ def table(records: dict, paper_rows: dict | None = None, n_resamples: int = 2000
     return pd.DataFrame(rows).T.rename_axis("method")
 
 
-def _with_interval(value, low, high, digits: int) -> str:
+INTEGER_STATS = ("SR", "SP", "MRP", "held", "swaps", "timeouts")
+"""The counts of :data:`STATS`: their interval bounds are shown as whole numbers (a
+percentile of resampled counts falls between two of them)."""
+
+
+def _with_interval(value, low, high, digits: int, integer: bool = False) -> str:
     if not np.isfinite(value):
         return ""
+    if integer:
+        low, high = (round(float(x)) if np.isfinite(x) else x for x in (low, high))
     low, high = format_number(low, digits), format_number(high, digits)
     return f"{format_number(value, digits)} [{low}, {high}]"
 
@@ -95,7 +102,7 @@ def formatted(results: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
     out = {}
     for stat in STATS:
         out[stat] = [_with_interval(*results.loc[m, [stat, f"{stat} low", f"{stat} high"]],
-                                    digits) for m in results.index]
+                                    digits, stat in INTEGER_STATS) for m in results.index]
         if stat in PAPER_STATS:
             out[f"{stat} (paper)"] = ["" if not np.isfinite(v) else f"{v:g}"
                                       for v in results[f"{stat} (paper)"]]
