@@ -19,7 +19,7 @@ from crowdnav.evaluate import evaluate, summarise
 from crowdnav.policies import DStarLitePolicy
 
 __all__ = ["COLLISION_WEIGHTS", "HORIZONS", "against_planner", "goal_found", "planner_points",
-           "point"]
+           "point", "verdict"]
 
 HORIZONS = (1, 2, 3, 4, 5)
 COLLISION_WEIGHTS = (-0.25, -0.5, -1.0, -2.0)
@@ -63,9 +63,11 @@ def against_planner(robots: dict, planner, n_resamples: int = 2000,
 
     The goal, *fewer MRP at no more delay*, is judged by the paired intervals:
     ``fewer MRP`` when the MRP interval lies below zero, ``more delay shown`` when
-    the delay interval lies above zero; ``goal met`` is the first without the
-    second.  ``no more delay shown`` (the delay interval at or below zero) is the
-    stricter reading, beside it.
+    the delay interval lies above zero, ``no more delay shown`` when it lies at or
+    below zero.  ``goal met`` needs both halves shown: fewer MRP and no more delay.
+    A delay interval across zero says only that the two delays cannot be told
+    apart, not that the robot's is no more (absence of evidence is not evidence);
+    ``delay not told apart`` marks it.
 
     Parameters
     ----------
@@ -89,7 +91,9 @@ def against_planner(robots: dict, planner, n_resamples: int = 2000,
                       "more delay shown": bool(delay["low"] > 0),
                       "no more delay shown": bool(delay["high"] <= 0)}
     table = pd.DataFrame(rows).T
-    table["goal met"] = table["fewer MRP"] & ~table["more delay shown"]
+    flags = table[["fewer MRP", "more delay shown", "no more delay shown"]].astype(bool)
+    table["delay not told apart"] = ~flags["more delay shown"] & ~flags["no more delay shown"]
+    table["goal met"] = flags["fewer MRP"] & flags["no more delay shown"]
     return table
 
 
@@ -98,15 +102,32 @@ def _interval(row, name: str, unit: str = "") -> str:
             f"{row[f'{name} high']:+.3g}]")
 
 
+def verdict(row) -> str:
+    """One robot's two halves of the goal in words, from a row of :func:`against_planner`."""
+    mrp = "fewer MRP" if row["fewer MRP"] else (
+        "more MRP" if row["MRP low"] > 0 else "MRP that cannot be told apart")
+    delay = ("more delay" if row["more delay shown"] else "no more delay"
+             if row["no more delay shown"] else "delay that cannot be told apart")
+    return f"{mrp}, {delay}"
+
+
 def goal_found(table: pd.DataFrame, planner: str = "D* Lite + RandomForest") -> str:
-    """The goal's verdict over :func:`against_planner`'s rows, seed by seed, in words."""
+    """The goal's verdict over :func:`against_planner`'s rows, robot by robot, in words:
+    how many have fewer MRP, and of those how many with more delay, with delay that
+    cannot be told apart, and with no more delay (the goal, both halves shown)."""
     if table.empty:
         return f"No robot was compared with {planner}."
+    n = len(table)
+    lines = [f"{name}: MRP {_interval(row, 'MRP')}, delay {_interval(row, 'delay', ' points')} "
+             f"({verdict(row)})" for name, row in table.iterrows()]
+    fewer = table[table["fewer MRP"].astype(bool)]
     met = int(table["goal met"].sum())
-    lines = [f"{name}: MRP {_interval(row, 'MRP')}, delay {_interval(row, 'delay', ' points')}"
-             for name, row in table.iterrows()]
-    strict = int(table["no more delay shown"].sum())
+    counts = (f"fewer MRP: {int(len(fewer))} of {n}; of these, with more delay "
+              f"{int(fewer['more delay shown'].sum())}, with delay that cannot be told apart "
+              f"{int(fewer['delay not told apart'].sum())}, with no more delay "
+              f"{int(fewer['no more delay shown'].sum())}")
+    goal = (f"the goal (fewer MRP at no more delay, both shown) is met by {met} of {n}"
+            + ("" if met == n else ", so it is not met on every one"))
     return (f"Against {planner}, paired on the same {int(table['episodes'].iloc[0])} episodes "
-            f"(robot minus planner, 95% intervals): " + "; ".join(lines) + f". Fewer MRP with "
-            f"more delay not shown (the goal): {met} of {len(table)}; with no more delay "
-            f"shown (the delay interval at or below zero): {strict} of {len(table)}.")
+            f"(robot minus planner, 95% intervals of the difference): " + "; ".join(lines)
+            + f". {counts[0].upper()}{counts[1:]}: {goal}.")

@@ -253,9 +253,14 @@ def test_a_robot_against_the_planner_is_judged_by_the_paired_intervals(scene):
     assert other["MRP low"] <= other["MRP difference"] <= other["MRP high"]
     # Ignoring pedestrians never waits: more delay is never shown against a planner that does.
     assert not other["more delay shown"]
-    assert other["goal met"] == other["fewer MRP"] == (other["MRP high"] < 0)
+    assert other["fewer MRP"] == (other["MRP high"] < 0)
+    # The goal needs both halves shown: fewer MRP and a delay interval at or below zero
+    # (one across zero only says the delays cannot be told apart).
+    assert other["goal met"] == (other["fewer MRP"] and other["delay high"] <= 0)
+    assert other["delay not told apart"] == (other["delay low"] <= 0 < other["delay high"])
     text = goal_found(table)
-    assert f"{int(table['goal met'].sum())} of 2" in text and "itself: MRP +0 [+0, +0]" in text
+    assert f"is met by {int(table['goal met'].sum())} of 2" in text
+    assert "itself: MRP +0 [+0, +0]" in text and "(the goal)" not in text
 
 
 def test_relative_curves_start_at_the_untrained_robot_and_mark_stop_and_kept():
