@@ -79,7 +79,7 @@ CHANGES = (
      "occupied at the next step only (not those occupied now); Baseline = the 3x3 block of "
      "every pedestrian"),
     ("crowdnav's simulator", {"collisions": "pedestrian"}, "crowdnav's simulator and "
-     "DStarLitePolicy (horizon 1): collisions counted after each move, per pedestrian, split "
+     "its D* Lite robot (horizon 1): collisions counted after each move, per pedestrian, split "
      "into SR / SP / MRP / held; an occupied start not counted; 200-step cap; forecasts "
      "rasterised"),
     ("horizon 5", {"horizon": 5}, "a cell at distance k is blocked when forecast occupied k "
@@ -476,7 +476,10 @@ def steps(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame
     pandas.DataFrame
         One row per rung (from the second on), robot and statistic (``delay (%)`` and
         the rung's count): ``rung, robot, statistic, before, after, difference, low,
-        high, differs, paired, compared``.
+        high, differs, paired, compared, left out``.  A paired delay is over the
+        episodes both rungs finished, so its ``before`` and ``after`` can differ from
+        :func:`summarise`'s (each rung's own finished episodes); ``left out`` counts the
+        episodes that leaves out.
     """
     rows = []
     rungs = sorted({rung for rung, _ in records})
@@ -494,22 +497,33 @@ def steps(records: dict, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame
                     out = compare(a, b, (stat,), paired=paired, n_resamples=n_resamples,
                                   seed=seed).loc[stat]
                     row.update(before=out["a"], after=out["b"], difference=out["difference"],
-                               low=out["low"], high=out["high"], differs=bool(out["differs"]))
+                               low=out["low"], high=out["high"], differs=bool(out["differs"]),
+                               **{"left out": int(out["left out"])})
                 else:
                     row.update(before=np.nan, after=np.nan, difference=np.nan, low=np.nan,
-                               high=np.nan, differs=False)
+                               high=np.nan, differs=False, **{"left out": 0})
                 rows.append(row)
     columns = ["rung", "robot", "statistic", "before", "after", "difference", "low", "high",
-               "differs", "paired", "compared"]
+               "differs", "paired", "compared", "left out"]
     return pd.DataFrame(rows, columns=columns)
 
 
+BASELINE_RULES = {"authors": "two-cell rule", "forecast": "3x3 block"}
+"""What the Baseline robot blocks under each obstacle rule of :class:`Protocol`: the
+authors' dummy robot inflates the people within two cells of it; crowdnav's Baseline
+blocks the 3x3 block around every pedestrian (rung 6 on)."""
+
+
 def method_name(rung: int, robot: str) -> str:
-    """What a ladder row ran: the robot, except where the real predictor takes
-    the oracle's place and names the row."""
+    """What a ladder row ran: the robot, the Baseline with the rule it blocks by
+    (:data:`BASELINE_RULES`), and where the real predictor takes the oracle's place,
+    the predictor."""
+    protocol = RUNGS[rung].protocol
     predictor = PAPER_ROBOTS[robot].predictor
-    if RUNGS[rung].protocol.predictors == "real" and predictor:
+    if protocol.predictors == "real" and predictor:
         return f"{predictor} (for {robot})"
+    if PAPER_ROBOTS[robot].kind == "dummy":
+        return f"{robot} ({BASELINE_RULES[protocol.obstacles]})"
     return robot
 
 
@@ -526,12 +540,35 @@ def table() -> pd.DataFrame:
     return out
 
 
-def _change(row) -> str:
-    unit, digits = ("%", 2) if row["statistic"] == "delay (%)" else ("", 0)
-    name = "delay" if row["statistic"] == "delay (%)" else row["statistic"]
-    # The difference is after - before; its interval says it is beyond chance.
-    return (f"**{name} {row['before']:.{digits}f}{unit} → {row['after']:.{digits}f}{unit}** "
-            f"[{row['low']:+.{digits}f}, {row['high']:+.{digits}f}]")
+def _change(row, shown=None) -> str:
+    """One change in words: the ladder table's values (``shown``: before, after) and the
+    interval of the difference; a delay difference in points, and where the paired
+    delay leaves episodes out, its own values over the episodes both rungs finished."""
+    delay = row["statistic"] == "delay (%)"
+    unit, digits, diff_unit = ("%", 2, " points") if delay else ("", 0, "")
+    name = "delay" if delay else row["statistic"]
+    before, after = shown if shown is not None else (row["before"], row["after"])
+    text = (f"**{name} {before:.{digits}f}{unit} → {after:.{digits}f}{unit}** "
+            f"({row['difference']:+.{digits}f}{diff_unit} [{row['low']:+.{digits}f}, "
+            f"{row['high']:+.{digits}f}]")
+    moved = (round(float(before), digits), round(float(after), digits)) != (
+        round(float(row["before"]), digits), round(float(row["after"]), digits))
+    if delay and moved:
+        left = int(row.get("left out", 0) or 0)
+        text += (f"; over the episodes both rungs finished ({left} left out): "
+                 f"{row['before']:.{digits}f}% → {row['after']:.{digits}f}%")
+    return text + ")"
+
+
+def _shown(ladder: pd.DataFrame, before: int, rung: int, robot: str, statistic: str):
+    """The ladder table's values of ``statistic`` at rung ``before`` and at ``rung``."""
+    values = []
+    for r in (before, rung):
+        row = ladder[(ladder.rung == r) & (ladder.robot == robot)]
+        if row.empty or statistic not in row:
+            return None
+        values.append(float(row[statistic].iloc[0]))
+    return tuple(values)
 
 
 def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) -> str:
@@ -554,7 +591,8 @@ def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) ->
             count = _count_of(first)
             beside = (f" (paper {reference[robot]['delay (%)']:.2f}% / "
                       f"{reference[robot]['collisions']:.0f})" if robot in reference else "")
-            parts.append(f"{robot} {row['delay (%)']:.2f}% / {row[count]:.0f}{beside}")
+            parts.append(f"{method_name(first, robot)} {row['delay (%)']:.2f}% / "
+                         f"{row[count]:.0f}{beside}")
     lines = [f"* **Rung {first}, {names[first]}** (delay / {_count_of(first)}): "
              + "; ".join(parts) + "."]
     fewest = int(ladder["episodes"].min()) if "episodes" in ladder and len(ladder) else None
@@ -564,14 +602,15 @@ def describe(ladder: pd.DataFrame, changes: pd.DataFrame, paper: bool = True) ->
                      "smoke run); every change with its interval is in the table.")
         return "\n".join(lines)
     quiet = []
-    for rung in rungs[1:]:
+    for previous, rung in zip(rungs, rungs[1:]):
         here = changes[changes["rung"] == rung]
         parts = []
         for robot in ROBOTS:
             moved = here[(here["robot"] == robot) & here["differs"].astype(bool)]
             if len(moved):
-                parts.append(f"{method_name(rung, robot)}: "
-                             + ", ".join(_change(r) for _, r in moved.iterrows()))
+                parts.append(f"{method_name(rung, robot)}: " + ", ".join(
+                    _change(r, _shown(ladder, previous, rung, robot, r["statistic"]))
+                    for _, r in moved.iterrows()))
         how = [RUNG_MARKS[rung]] if rung in RUNG_MARKS else []
         if len(here) and not here["paired"].all():
             how.append("different episodes on the two sides: compared unpaired")

@@ -19,7 +19,7 @@ import pandas as pd
 from crowdnav import authors, parallel
 from crowdnav.authors import PAPER_ROBOTS, paper_values
 from crowdnav.data import get_data_home
-from crowdnav.stats import interval
+from crowdnav.stats import interval, resample_weights
 
 __all__ = ["DRAW_FREE", "OUTCOMES", "ROBOTS", "SELECTION_SETS", "UNFILTERED_STEP_CAP",
            "describe_selection", "robot_unfiltered", "selection_table", "unfiltered_records"]
@@ -175,6 +175,39 @@ def _per_thousand(stats: dict) -> dict:
             for end in ("", " low", " high")}
 
 
+SELECTION_STATS = {
+    "delay (%)": lambda w, r: ((w @ r["steps"]) / (w @ r["optimal_steps"]) - 1) * 100,
+    "collisions per 1000": lambda w, r: (w @ r["collisions"]) / w.sum(axis=-1) * 1000,
+}
+"""The selection's two statistics over finished episodes, from resample weights ``w``
+and per-episode arrays ``r``: the paper's delay (a ratio of sums) and collisions per
+1000 finished episodes."""
+
+
+def _unpaired(published, candidates, n_resamples: int, seed: int) -> dict:
+    """All candidates minus published, each statistic of :data:`SELECTION_STATS` with a
+    95% bootstrap interval drawn **unpaired**: each side resampled on its own.
+
+    The published episodes are among the candidates, so the two sides share episodes and
+    are not independent; sharing makes the true spread of the difference smaller, so this
+    interval is, if anything, too wide: a difference it shows is there, one it does not
+    show may still be."""
+    sides = [{k: r[k].to_numpy(float) for k in ("steps", "optimal_steps", "collisions")}
+             for r in (published, candidates)]
+    seeds = np.random.SeedSequence(seed).generate_state(2)
+    out = {}
+    for stat, f in SELECTION_STATS.items():
+        points = [f(np.ones(len(r["steps"])), r) for r in sides]
+        spread = (f(resample_weights(len(sides[1]["steps"]), n_resamples, int(seeds[1])),
+                    sides[1])
+                  - f(resample_weights(len(sides[0]["steps"]), n_resamples, int(seeds[0])),
+                      sides[0]))
+        low, high = np.percentile(spread, [2.5, 97.5])
+        out.update({f"{stat} difference": points[1] - points[0],
+                    f"{stat} difference low": float(low), f"{stat} difference high": float(high)})
+    return out
+
+
 def selection_table(loop: dict, unfiltered: dict, n_resamples: int = 2000,
                     seed: int = 0) -> pd.DataFrame:
     """The 975 published episodes against all the generator's candidates.
@@ -194,15 +227,19 @@ def selection_table(loop: dict, unfiltered: dict, n_resamples: int = 2000,
         Two rows per robot (``episodes``: :data:`SELECTION_SETS`):
         ``candidates, finished, cycle, capped``, the delay and collisions per
         1000 finished episodes, each with its 95% bootstrap interval over the
-        finished episodes, and the paper's values beside the published row.
+        finished episodes, and the paper's values beside the published row; on the
+        row of all candidates, each statistic's difference from the published
+        (all candidates minus published) with its unpaired interval (:func:`_unpaired`).
     """
     paper = paper_values()
     rows = []
     for robot in unfiltered:
+        kept = []
         for name, records in zip(SELECTION_SETS, (loop[(0, robot)], unfiltered[robot])):
             outcome = records["outcome"] if "outcome" in records else pd.Series(
                 np.where(records["reached"], "finished", "capped"), index=records.index)
             finished = records[(outcome == "finished").to_numpy()]
+            kept.append(finished)
             if len(finished):
                 stats = interval(finished.astype({"steps": np.int64, "collisions": np.int64}),
                                  n_resamples, seed=seed)
@@ -218,6 +255,8 @@ def selection_table(loop: dict, unfiltered: dict, n_resamples: int = 2000,
             row["delay (%) (paper)"] = paper[robot]["delay (%)"] if published else np.nan
             row["collisions per 1000 (paper)"] = (paper[robot]["collisions"] / 975 * 1000
                                                   if published else np.nan)
+            if not published and all(len(k) for k in kept):
+                row.update(_unpaired(*kept, n_resamples, seed))
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -242,24 +281,28 @@ def describe_selection(table: pd.DataFrame) -> str:
             values.append(f"{what} {_shown(allc, stat, unit, digits)} on all candidates, "
                           f"{_shown(sel, stat, unit, digits)} on the published")
             # The published episodes are a selection of the candidates, not the same
-            # episodes run twice: no paired test; only intervals that do not overlap count.
-            lower = sel[f"{stat} high"] < allc[f"{stat} low"]
-            higher = sel[f"{stat} low"] > allc[f"{stat} high"]
-            verdicts.append((what, "lower" if lower else "higher" if higher else None))
-        apart = [f"{what} {'is' if what == 'delay' else 'are'} {side} on the published episodes"
-                 for what, side in verdicts if side]
-        verdict = ("; ".join(apart) + " (the intervals do not overlap)" if apart else "")
-        rest = [what for what, side in verdicts if not side]
+            # episodes run twice: an unpaired interval on the difference (_unpaired).
+            d, low, high = (float(allc.get(f"{stat} difference{end}", np.nan))
+                            for end in ("", " low", " high"))
+            side = ("lower" if low > 0 else "higher" if high < 0 else None)
+            sign = " points" if unit else ""
+            interval_text = f"{-d:+.{digits}f}{sign} [{-high:+.{digits}f}, {-low:+.{digits}f}]"
+            verdicts.append((what, side, interval_text) if np.isfinite(d) else None)
+        verdicts = [v for v in verdicts if v]
+        apart = [f"{what} {'is' if what == 'delay' else 'are'} {side} on the published episodes "
+                 f"({text})" for what, side, text in verdicts if side]
+        verdict = "; ".join(apart)
+        rest = [(what, text) for what, side, text in verdicts if not side]
         if rest:
             verdict += ("; " if verdict else "") + (
-                f"{' and '.join(rest)} cannot be told apart between the two sets (the "
-                "intervals overlap)")
+                f"{' and '.join(w for w, _ in rest)} cannot be told apart between the two sets "
+                f"({'; '.join(t for _, t in rest)})")
         cycle = int(allc["cycle"])
         lines.append(f"* **{robot}**: {allc['finished']:.0f} of {allc['candidates']:.0f} "
                      f"candidates finish ({cycle} end{'s' if cycle == 1 else ''} in a cycle of "
                      f"the path extraction, {allc['capped']:.0f} at the step cap). "
-                     + "; ".join(values).capitalize() + ". " + verdict[0].upper() + verdict[1:]
-                     + ".")
+                     + "; ".join(values).capitalize() + ". "
+                     + (verdict[0].upper() + verdict[1:] + "." if verdict else ""))
     text = "\n".join(lines)
     base = table[(table.robot == "Baseline") & (table.episodes == everything)]
     filter_text = ("The filter was the authors' Baseline robot's planner finishing: they kept a "
@@ -268,5 +311,9 @@ def describe_selection(table: pd.DataFrame) -> str:
         b = base.iloc[0]
         filter_text += (f" (here {b['finished']:.0f} of {b['candidates']:.0f} candidates finish "
                         f"for it, {b['cycle']:.0f} cycle)")
-    return (text + "\n\n" + filter_text + ". The selection therefore favours episodes where the "
-            "authors' planner works, and every robot is measured on them.")
+    how = ("Each difference is published minus all candidates, with its 95% bootstrap "
+           "interval drawn unpaired (each set resampled on its own): the two sets are "
+           "different episodes, and the published are among the candidates, so the interval "
+           "is if anything too wide; a difference it shows is there.")
+    return (how + "\n\n" + text + "\n\n" + filter_text + ". The selection therefore favours "
+            "episodes where the authors' planner works, and every robot is measured on them.")

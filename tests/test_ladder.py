@@ -73,7 +73,11 @@ def test_steps_are_paired_and_describe_states_only_what_differs():
     # A smoke run's dozen episodes a rung: no change is stated, only that they are too few.
     few = ladder.describe(table.assign(episodes=12), changes)
     assert "too few episodes to tell" in few and "**their count" not in few
-    assert "Rung 1, optimal on their grid**: Baseline: **their count" in text
+    # The Baseline named for the rule it blocks by at each rung (the authors' two-cell rule
+    # before rung 6, crowdnav's 3x3 block from it on), and delay differences in points.
+    assert "Rung 1, optimal on their grid**: Baseline (two-cell rule): **their count" in text
+    assert {ladder.method_name(r, "Baseline") for r in (5, 6)} == {
+        "Baseline (two-cell rule)", "Baseline (3x3 block)"}
     assert "Perfect: **" not in text.split("Rung 1")[1].split("\n")[0]
     assert "only the delay is compared" in text
 
@@ -175,7 +179,9 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert list(table.columns) == [
         "robot", "episodes", "candidates", "finished", "cycle", "capped", "delay (%)",
         "delay (%) low", "delay (%) high", "collisions per 1000", "collisions per 1000 low",
-        "collisions per 1000 high", "delay (%) (paper)", "collisions per 1000 (paper)"]
+        "collisions per 1000 high", "delay (%) (paper)", "collisions per 1000 (paper)",
+        *(f"{stat} difference{end}" for stat in ("delay (%)", "collisions per 1000")
+          for end in ("", " low", " high"))]
     assert list(table["episodes"]) == list(ladder.SELECTION_SETS) * 2
     for robot, recs in rung0.items():
         row = table[(table.robot == robot) & (table.episodes == "published")].iloc[0]
@@ -196,13 +202,20 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert np.isnan(everything["delay (%) (paper)"])
     text = ladder.describe_selection(table)
     assert "**Perfect**: 2 of 4 candidates finish (1 ends in a cycle" in text
-    # Not the same episodes: no difference is stated unless the two intervals part.
-    perfect = text.split("\n")[0]
-    sel = table[(table.robot == "Perfect") & (table.episodes == "published")].iloc[0]
-    apart = sel["delay (%) high"] < everything["delay (%) low"]
+    # Not the same episodes: a difference is stated only when its unpaired interval (all
+    # candidates minus published) excludes zero; overlapping intervals are no test.
+    perfect = next(line for line in text.split("\n") if line.startswith("* **Perfect**"))
+    low, high = everything["delay (%) difference low"], everything["delay (%) difference high"]
+    assert low <= everything["delay (%) difference"] <= high
+    assert everything["delay (%) difference"] == pytest.approx(
+        everything["delay (%)"] - table[(table.robot == "Perfect")
+                                        & (table.episodes == "published")].iloc[0]["delay (%)"])
+    apart = low > 0
     assert ("Delay is lower on the published episodes" in perfect) == apart
-    assert ("Delay and collisions per 1000 finished cannot be told apart" in perfect
-            or "delay cannot be told apart" in perfect.lower()) == (not apart)
+    assert ("cannot be told apart" in perfect) == (not apart or not (
+        everything["collisions per 1000 difference low"] > 0
+        or everything["collisions per 1000 difference high"] < 0))
+    assert "overlap" not in text and "drawn unpaired" in text
     assert "70.00% [" in perfect and "lowers" not in text
     assert "Baseline robot's planner finishing" in text and "1 of 3 candidates" in text
 
