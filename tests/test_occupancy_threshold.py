@@ -113,12 +113,16 @@ def test_what_better_prediction_bought_is_said_as_far_as_the_paired_test_goes():
     lines = threshold.bought(_pairs(True, 0.0), quality, curve, 0.45)
     assert "does not reach the target" in lines[0]
     assert "No tau of its held-out sweep reaches it" in lines[1] and "0.250 or more" in lines[1]
-    assert "fewer MRP collisions than both, by more than the paired interval" in lines[-1]
+    assert "fewer MRP collisions than both, by the paired test" in lines[-1]
+    # A delay interval across zero: the delays cannot be told apart, never "no more delay";
+    # and no "better forecast" (its hit rate is not shown to be higher).
+    assert "delay that cannot be told apart" in lines[-1]
+    assert "no more delay" not in lines[-1] and "better forecast" not in lines[-1]
     # Not told apart: no claim of fewer collisions.
     lines = threshold.bought(_pairs(False, 0.0), quality, curve, 0.45)
-    assert "cannot be told apart by MRP" in lines[2] and "did not buy" in lines[-1]
-    # Fewer collisions, but more delay by more than the interval: not "at no more delay".
-    assert "did not buy" in threshold.bought(_pairs(True, 3.0), quality, curve, 0.45)[-1]
+    assert "cannot be told apart by MRP" in lines[2] and "did not have" in lines[-1]
+    # Fewer collisions, but more delay by more than the interval.
+    assert "did not have" in threshold.bought(_pairs(True, 3.0), quality, curve, 0.45)[-1]
     reached = curve.assign(**{"false alarms": [0.32, 0.14, 0.1]})
     assert "reached at tau = 0.4" in threshold.bought(_pairs(True, 0.0), quality, reached,
                                                         0.45)[1]

@@ -307,7 +307,7 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
     else:
         lines.append(f"No tau of its held-out sweep reaches a hit rate of {TARGET['hit rate']:g}.")
     mine = comparisons[comparisons["b"] == name]
-    fewer, no_slower = [], []
+    fewer, no_slower, caused = [], [], []
     for other in others:
         rows = mine[mine["a"] == f"D* Lite + {other}"].set_index("statistic")
         if rows.empty:
@@ -318,13 +318,19 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
         fewer.append(bool(rows.loc["MRP", "differs"]) and rows.loc["MRP", "difference"] < 0)
         no_slower.append(not (bool(rows.loc["delay (%)", "differs"])
                               and rows.loc["delay (%)", "difference"] > 0))
+        if "caused" in rows.index:
+            caused.append(bool(rows.loc["caused", "differs"]))
+    # Not "at no more delay": an interval across zero does not show that; and not "a better
+    # forecast": its hit rate is not shown to be higher than the others'.
+    tied = (" By caused collisions (SP + MRP) it cannot be told apart from "
+            + ("either" if len(caused) > 1 else "it") + "." if caused and not any(caused) else "")
     if fewer and all(fewer) and all(no_slower):
-        lines.append(f"So{scope} the better forecast bought fewer MRP collisions than both, by "
-                     "more than the paired interval, at no more delay.")
+        lines.append(f"So{scope} D* Lite + SocialGRU had fewer MRP collisions than both, by the "
+                     "paired test, with delay that cannot be told apart from theirs." + tied)
     elif fewer:
-        lines.append(f"So{scope} the better forecast did not buy fewer MRP collisions than both "
-                     "the forest and constant velocity by more than the paired interval at no "
-                     "more delay; the differences the paired test supports are the ones above.")
+        lines.append(f"So{scope} D* Lite + SocialGRU did not have fewer MRP collisions than both "
+                     "the forest and constant velocity, by the paired test, without more delay; "
+                     "the differences the paired test supports are the ones above." + tied)
     return lines
 
 
