@@ -15,12 +15,14 @@ import re
 import numpy as np
 import pandas as pd
 
-from crowdnav import paper
+from crowdnav import frontier, paper
 from crowdnav.authors.robots import PAPER_ROBOTS
 from crowdnav.plotting import format_number, style
 
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
-           "prediction_errors", "quality_vs_navigation", "rl_goal", "seed_learning_curves"]
+           "prediction_errors", "quality_vs_navigation", "readable", "residual_goal",
+           "residual_seeds",
+           "rl_goal", "seed_learning_curves"]
 
 
 def _n(value, digits: int = 3) -> str:
@@ -298,7 +300,8 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
         return _trend(before, after, unit)
     if not (np.isfinite(before) and np.isfinite(after)):
         return _trend(before, after, unit)
-    interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]"
+    points = " points" if unit == "%" else ""  # a difference of percentages
+    interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]{points}"
     if _few(row.get("episodes")):  # no verdict: the caller says why, once
         return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):
@@ -691,7 +694,7 @@ def planning_found(held_out: pd.DataFrame, replanning: pd.DataFrame) -> str:
         f"{_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
         *[_blind_line(held_out.loc[name].astype(float)) for name in blind],
         _perfect_leaves(rows),
-        f"D* Lite expands {_n(ratio, 2)} times fewer cells per step than A* from scratch, for "
+        f"A* from scratch expands {_n(ratio, 2)} times as many cells per step as D* Lite, for "
         "the same path costs.",
     ]
     return bullets(lines)
@@ -804,10 +807,9 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
     delay = held["delay (%)"].astype(float).sort_values()
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
-        f"{label(caused.index[0])} ({_n(caused.iloc[0])}) and the most with "
-        f"{label(caused.index[-1])} "
-        f"({_n(caused.iloc[-1])}); the delay ranges from {_n(delay.iloc[0])}% "
-        f"({label(delay.index[0])}) to {_n(delay.iloc[-1])}% ({label(delay.index[-1])}).",
+        f"{_family(caused, 0)} and the most with {_family(caused, -1)}; the delay ranges "
+        f"from {_n(delay.iloc[0])}% ({label(delay.index[0])}) to {_n(delay.iloc[-1])}% "
+        f"({label(delay.index[-1])}).",
     ]
     held_pairs = _of_set(comparisons, "held-out")
     if held_pairs is not None:
@@ -832,6 +834,18 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
                      "from the rung before excludes zero)"
                      + (f": rungs {named}." if moved else "."))
     return bullets(lines + _grid_claims(table_one, comparisons))
+
+
+def _family(values: pd.Series, at: int) -> str:
+    """The row at position ``at`` of sorted ``values``, named as a family: a robot
+    trained on several seeds is one method, so an extreme is the family's, with its
+    seeds' span, never one seed picked by its point value (seeds are not compared)."""
+    name = label(values.index[at])
+    family = re.sub(r", seed \d+$", "", name)
+    if family == name:
+        return f"{name} ({_n(values.iloc[at])})"
+    seeds = values[[re.sub(r", seed \d+$", "", label(m)) == family for m in values.index]]
+    return f"{family}, its {len(seeds)} seeds {_span(seeds.astype(float))}"
 
 
 def _of_set(comparisons, set_name):
@@ -1007,14 +1021,25 @@ def formatted_comparisons(comparisons: pd.DataFrame) -> pd.DataFrame:
         "a": comparisons["a"].map(_short), "b": comparisons["b"].map(_short),
         "statistic": comparisons["statistic"],
         "a's value": comparisons["value a"].map(_n), "b's value": comparisons["value b"].map(_n),
-        "b - a [95% interval]": [f"{_signed(d)} [{_signed(lo)}, {_signed(hi)}]" for d, lo, hi
-                                 in comparisons[["difference", "low", "high"]].to_numpy()],
+        "b - a [95% interval]": [_difference(r, r["statistic"])
+                                 for _, r in comparisons.iterrows()],
         "verdict": [f"too few episodes ({n})" if _few(n) else "differs" if d else
                     "cannot be told apart" for d, n in zip(
                         comparisons["differs"],
                         comparisons.get("episodes", pd.Series(np.nan, comparisons.index)))],
     })
     return out.reset_index(drop=True)
+
+
+COUNT_STATISTICS = ("caused", "MRP", "SR", "SP", "held", "swaps", "their count")
+"""Statistics that are counts: their differences and interval bounds are whole numbers."""
+
+
+def _difference(row, statistic: str) -> str:
+    """``difference [low, high]`` of a comparison row, counts as whole numbers."""
+    if statistic in COUNT_STATISTICS:
+        return _int_interval(float(row["difference"]), float(row["low"]), float(row["high"]))
+    return f"{_signed(row['difference'])} [{_signed(row['low'])}, {_signed(row['high'])}]"
 
 
 def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
@@ -1025,15 +1050,14 @@ def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
     few = _few(n_episodes)
     lines = []
     for stat, rows in draws.groupby("statistic", sort=False):
-        unit = "%" if stat == "delay (%)" else ""
+        unit, points = ("%", " points") if stat == "delay (%)" else ("", "")
         moved = rows[rows["differs"].astype(bool)]
         biggest = rows.loc[rows["difference"].abs().astype(float).idxmax()]
         lines.append(
             f"{_WHAT.get(stat, stat)[0].upper()}{_WHAT.get(stat, stat)[1:]}: the largest move "
             f"between the two draws is {_short(biggest['method'])}'s, "
             f"{_n(biggest[f'{first} value'])}{unit} to {_n(biggest[f'{second} value'])}{unit} "
-            f"({_signed(biggest['difference'])}{unit} [{_signed(biggest['low'])}, "
-            f"{_signed(biggest['high'])}]); "
+            f"({_difference(biggest, stat)}{points}); "
             + (f"on {plural(n_episodes)} a draw, {SMOKE}" if few else
                f"{len(moved)} of {len(rows)} rows {'differs' if len(moved) == 1 else 'differ'} "
                f"between the draws beyond chance "
@@ -1049,11 +1073,12 @@ def formatted_draws(draws: pd.DataFrame) -> pd.DataFrame:
     cells = {}
     for _, r in draws.iterrows():
         cells.setdefault(_short(r["method"]), {})[r["statistic"]] = (
-            f"{_n(r[first])} → {_n(r[second])}, {_signed(r['difference'])} "
-            f"[{_signed(r['low'])}, {_signed(r['high'])}]")
+            f"{_n(r[first])} → {_n(r[second])}, {_difference(r, r['statistic'])}")
     out = pd.DataFrame(cells).T
-    out.columns = [_WHAT.get(c, c) for c in out.columns]
-    return out.rename_axis(f"{first.removesuffix(' value')} → {second.removesuffix(' value')}")
+    out.columns = ["delay (%) (difference in points)" if c == "delay (%)" else
+                   _WHAT.get(c, c).replace(" collisions", "") for c in out.columns]
+    return out.rename_axis(f"{first.removesuffix(' value')} → {second.removesuffix(' value')}, "
+                           "difference [its 95% interval]")
 
 
 SHORT_COLUMNS = {"paper delay (%)": "paper delay (%)", "paper MRP": "paper MRP",
@@ -1138,3 +1163,91 @@ def rl_summary(comparisons: pd.DataFrame, forest: str = "D* Lite + RandomForest"
     value = _n(float(rows["value a"].iloc[0]))
     return (f"Against {forest} ({statistic} {value}), by the paired test: "
             + "; ".join(parts) + ".")
+
+
+def _seed_label(name: str) -> str:
+    """``seed S``, the end of a residual robot's long label (notebook 04 gives it whole)."""
+    return name.rsplit(", ", 1)[-1]
+
+
+def _whole(value) -> str:
+    """A signed whole number (``+3``, ``-2``, ``0``)."""
+    return "0" if round(value) == 0 else f"{value:+.0f}"
+
+
+def _int_interval(d, low, high) -> str:
+    return f"{_whole(d)} [{_whole(low)}, {_whole(high)}]"
+
+
+def residual_seeds(table: pd.DataFrame) -> pd.DataFrame:
+    """Notebook 05's table of the residual robot against its planner on each draw
+    (:func:`crowdnav.frontier.against_planner` rows indexed by ``(draw, policy)``), for
+    reading: counts as integers, each difference with its paired 95% interval, the
+    delay over the episodes both finished, short row labels and the verdict in words."""
+    rows = {}
+    for (draw, name), r in table.iterrows():
+        rows[(draw, _seed_label(name))] = {
+            "MRP": f"{float(r['MRP']):.0f}", "planner MRP": f"{float(r['planner MRP']):.0f}",
+            "MRP difference [95% interval]": _int_interval(
+                float(r["MRP difference"]), float(r["MRP low"]), float(r["MRP high"])),
+            "delay (%), both finished": f"{float(r['delay (%)']):.2f}",
+            "planner delay (%)": f"{float(r['planner delay (%)']):.2f}",
+            "delay difference, points [95% interval]": (
+                f"{float(r['delay difference']):+.2f} [{float(r['delay low']):+.2f}, "
+                f"{float(r['delay high']):+.2f}]"),
+            "verdict": frontier.verdict(r)}
+    out = pd.DataFrame(rows).T
+    out.index.names = ["draw", "robot"]
+    return out
+
+
+def residual_goal(table: pd.DataFrame) -> str:
+    """Whether the residual robot met its goal -- fewer MRP at no more delay, on every
+    seed and on both draws -- from :func:`crowdnav.frontier.against_planner` rows indexed
+    by ``(draw, policy)``: how many seeds meet it, how many have fewer MRP, and with what
+    delay.  "No more delay" counts only where the paired interval shows it."""
+    draws = list(dict.fromkeys(table.index.get_level_values(0)))
+    seeds = list(dict.fromkeys(table.index.get_level_values(1)))
+    n_episodes = table["episodes"].astype(float).min()
+    if _few(n_episodes):
+        return (f"On {plural(n_episodes)} a draw, {_tell('whether the goal is met')}; the paired "
+                "intervals are in the table.")
+
+    def on_every_draw(column) -> list:
+        return [_seed_label(s) for s in seeds
+                if all(bool(table.loc[(d, s), column]) for d in draws if (d, s) in table.index)]
+
+    met, fewer = on_every_draw("goal met"), on_every_draw("fewer MRP")
+    slower = [_seed_label(s) for s in seeds if any(
+        bool(table.loc[(d, s), "more delay shown"]) for d in draws if (d, s) in table.index)]
+    untold = [s for s in fewer if s not in slower and s not in met]
+    n = len(seeds)
+
+    def named(names) -> str:
+        return f" ({', '.join(names)})" if names else ""
+
+    verdict = "is met" if len(met) == n else "is not met"
+    return (f"The goal (fewer MRP than D* Lite + RandomForest at no more delay, on every seed "
+            f"and on both draws) {verdict}: {len(met)} of {n} seeds show both halves on both "
+            f"draws{named(met)}. {len(fewer)} of {n} have fewer MRP on both draws{named(fewer)};"
+            f" of these, {len(untold)} with delay that cannot be told apart from the planner's "
+            f"{named(untold)}, not shown to be no more, and "
+            f"{len([s for s in fewer if s in slower])} with more delay on at least one draw"
+            f"{named([s for s in fewer if s in slower])}.")
+
+
+def readable(frame: pd.DataFrame, counts=(), digits: int = 2, yes_no=()) -> pd.DataFrame:
+    """A table for reading: the ``counts`` columns as whole numbers, the other number
+    columns rounded to ``digits`` decimals, the ``yes_no`` columns (booleans) as "yes" /
+    "no", and a missing value as an empty cell (never ``NaN``, ``.0`` or ``True``)."""
+    out = frame.copy()
+    for column in out.columns:
+        values = out[column]
+        if column in yes_no:
+            out[column] = values.map(lambda v: "" if pd.isna(v) else "yes" if bool(v) else "no")
+        elif column in counts:
+            out[column] = pd.to_numeric(values).map(
+                lambda v: "" if pd.isna(v) else f"{round(float(v)):d}")
+        elif pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
+            out[column] = values.map(lambda v: "" if pd.isna(v) else f"{float(v):.{digits}f}")
+    return out

@@ -151,7 +151,7 @@ def test_planning_findings_name_the_extremes_whatever_the_order():
     assert "most with Perfect" in findings.planning_found(swapped, replanning)
     blind = held.loc[[n for n in held.index if n.startswith("none")][0]]
     assert f"causes {blind['SP'] + blind['MRP']:.0f} collisions" in lines[2]  # apart, not "most"
-    assert "times fewer cells" in lines[4]
+    assert "times as many cells per step as D* Lite" in lines[4] and "times fewer" not in lines[4]
 
 
 def _comparison(a, b, statistic, va, vb, low, high):
@@ -186,6 +186,9 @@ def test_results_findings_use_the_paired_tests():
                             "statistic": "their count", "differs": [False, True, False]})
     lines = _bullets(findings.results_found(table, changes, comparisons))
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
+    # No seed picked by its point value: the most is a family's, over all its seeds.
+    most = lines[0].split("the most with ")[1].split(";")[0]
+    assert ", seed " not in most and "seeds" in most
     assert any("RandomForest and ConstantVelocity cannot be told apart" in line
                for line in lines)
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
@@ -226,7 +229,7 @@ def test_the_horizon_changes_are_stated_only_when_paired_intervals_exclude_zero(
         {"low": [0.9, -150.0, -4.0], "high": [2.9, -30.0, 15.0], "differs": [True, True, False]},
         index=["delay (%)", "MRP", "held"])}
     text = findings.horizon(table, changes)
-    assert "delay grows from 6.58% to 8.48% (difference [+0.9, +2.9])" in text
+    assert "delay grows from 6.58% to 8.48% (difference [+0.9, +2.9] points)" in text
     assert "MRP falls from 678 to 586" in text
     assert "waiting among people) cannot be told apart (6 and 12" in text
     changes["RandomForest"]["differs"] = False
@@ -394,3 +397,65 @@ def test_the_rl_summary_counts_the_seeds_by_the_paired_test():
     assert "1681" not in text  # the paper's budget's snapshot is not the verdict
     rows[0] = _comparison(forest, seeds[0], "MRP", 586, 600, -30, 60)
     assert "MRP more on 2, cannot be told apart on 1" in findings.rl_summary(pd.DataFrame(rows))
+
+
+def _residual_rows(delay_low, delay_high, mrp_high=-40.0, episodes=1000):
+    rows = {}
+    for draw in ("generator seed 0", "generator seed 1"):
+        for seed, (lo, hi) in enumerate(zip(delay_low, delay_high)):
+            rows[(draw, f"Residual PPO over D* Lite + RandomForest, seed {seed}")] = {
+                "MRP": 480.0, "planner MRP": 586.0, "MRP difference": -106.0,
+                "MRP low": -170.0, "MRP high": mrp_high, "delay (%)": 8.6,
+                "planner delay (%)": 8.47, "delay difference": (lo + hi) / 2,
+                "delay low": lo, "delay high": hi, "episodes": episodes,
+                "fewer MRP": mrp_high < 0, "more delay shown": lo > 0,
+                "no more delay shown": hi <= 0}
+    table = pd.DataFrame(rows).T
+    table.index.names = ["draw", "policy"]
+    flags = table[["fewer MRP", "more delay shown", "no more delay shown"]].astype(bool)
+    table["delay not told apart"] = ~flags["more delay shown"] & ~flags["no more delay shown"]
+    table["goal met"] = flags["fewer MRP"] & flags["no more delay shown"]
+    return table
+
+
+def test_the_residual_goal_counts_seeds_and_needs_no_more_delay_shown():
+    # Seed 0's delay interval lies across zero, seed 1's above, seed 2's at or below.
+    table = _residual_rows([-1.2, 3.5, -2.0], [1.5, 6.8, -0.1])
+    text = findings.residual_goal(table)
+    assert "is not met: 1 of 3 seeds show both halves on both draws (seed 2)" in text
+    assert "3 of 3 have fewer MRP" in text
+    assert "1 with delay that cannot be told apart" in text and "(seed 0)" in text
+    assert "1 with more delay on at least one draw (seed 1)" in text
+    # Every seed's delay shown no more: met.
+    assert "is met: 3 of 3" in findings.residual_goal(_residual_rows([-2.0] * 3, [-0.5] * 3))
+    # An interval across zero never counts as "no more delay".
+    assert "is not met: 0 of 3" in findings.residual_goal(_residual_rows([-1.0] * 3, [1.0] * 3))
+    assert "too few episodes" in findings.residual_goal(_residual_rows([-1.0] * 3, [1.0] * 3,
+                                                                      episodes=12))
+    shown = findings.residual_seeds(table)
+    assert list(shown.index.get_level_values("robot")[:3]) == ["seed 0", "seed 1", "seed 2"]
+    assert shown.iloc[0]["MRP"] == "480" and shown.iloc[0]["MRP difference [95% interval]"] == \
+        "-106 [-170, -40]"
+    assert shown.iloc[0]["verdict"] == "fewer MRP, delay that cannot be told apart"
+    assert not shown.isin([True, False]).any().any()
+
+
+def test_readable_tables_show_whole_counts_and_words():
+    frame = pd.DataFrame({"MRP": [698.0, float("nan")], "delay (%)": [7.005282, 3.2],
+                          "met": [True, False]})
+    out = findings.readable(frame, counts=["MRP"], yes_no=["met"])
+    assert out["MRP"].tolist() == ["698", ""] and out["delay (%)"].tolist() == ["7.01", "3.20"]
+    assert out["met"].tolist() == ["yes", "no"]
+
+
+def test_draws_and_comparisons_show_counts_whole_and_delay_in_points():
+    draws = pd.DataFrame([
+        {"method": "D* Lite + BehaviorCNN", "statistic": "caused", "a value": 1144.0,
+         "b value": 991.0, "difference": -153.0, "low": -288.0, "high": -22.9,
+         "differs": True},
+        {"method": "D* Lite + BehaviorCNN", "statistic": "delay (%)", "a value": 9.95,
+         "b value": 9.07, "difference": -0.88, "low": -2.2, "high": 0.27, "differs": False}])
+    shown = findings.formatted_draws(draws)
+    assert shown.iloc[0, 0] == "1144 → 991, -153 [-288, -23]"
+    assert "points" in shown.columns[1]
+    assert "(-0.88 [-2.2, +0.27] points)" in findings.draws_found(draws, 1000)
