@@ -57,10 +57,11 @@ def results_bars(axes, results, title: str = ""):
         scale = "linear to 1, then log"
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_yticks(y, names)
+    _row_bands(ax, y)
     ax.invert_yaxis()
-    ax.set(xlabel=f"delay (%), {scale}", title=title)
+    # The paper's marker is named in the right panel's legend: a legend here sits on the data.
+    ax.set(xlabel=f"delay (%), {scale}; white diamond: the paper's", title=title)
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(loc="lower right")
     ax = axes[1]
     kinds = [("SR", "#55A868"), ("SP", "#C44E52"), ("MRP", "#8172B2")]
     width = 0.27
@@ -69,17 +70,30 @@ def results_bars(axes, results, title: str = ""):
         values, err = _error_bars(results, kind)
         ax.errorbar(values, y + offset, xerr=err, fmt="s", color=color, ms=4, capsize=1.5,
                     label=kind)
-        ax.plot(results[f"{kind} (paper)"].to_numpy(float), y + offset, ms=4,
+        # Larger than the value's marker and hollow: a value of 0 under a paper's 0 shows.
+        ax.plot(results[f"{kind} (paper)"].to_numpy(float), y + offset, ms=7,
                 label="paper" if i == 0 else None, **paper_marker)
     ax.set_xscale("symlog", linthresh=1)
     ax.set_xlim(left=-0.6)
     ax.set_yticks(y, [""] * len(names))
+    _row_bands(ax, y)
     ax.invert_yaxis()
     ax.set(xlabel="SR, SP, MRP (linear to 1, then log)")
     ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return axes
 
+
+def _row_bands(ax, y):
+    """Every other row shaded, so that the markers offset around a row (SR, SP, MRP) are
+    read as that row's, however tall the panel."""
+    for row in y[::2]:
+        ax.axhspan(row - 0.5, row + 0.5, color="0.93", zorder=0, lw=0)
+    ax.set_ylim(-0.5, len(y) - 0.5)
+
+
+PREDICTOR_MARKERS = ("s", "D", "o", "v", "P")
+"""One marker shape per real predictor: their points lie close together."""
 
 CURVE_COLOURS = ("#5e3c99", "#8c510a")
 """Dark, so that the thresholds written beside a swept curve can be read."""
@@ -105,18 +119,28 @@ def quality_vs_navigation(axes, sweep, predictors, stats=("MRP", "delay (%)"), c
                         sweep[f"{stat} high"].astype(float), color="0.8", label="95% interval")
         ax.plot(sweep["hit rate"], sweep[stat], "-o", color="0.3", ms=4,
                 label="noisy oracle (p = hit rate)")
+        for j, (name, curve) in enumerate((curves or {}).items()):
+            curve = curve.sort_values("hit rate")
+            line, = ax.plot(curve["hit rate"], curve[stat], "--^", ms=4, zorder=2,
+                            color=CURVE_COLOURS[j % len(CURVE_COLOURS)],
+                            label=f"{name} (τ: right panel)")
+            # The thresholds written once, in the delay panel, where the curve spreads them
+            # out (on the log MRP axis they crowd together).
+            for _, row in (curve.iterrows() if stat == "delay (%)" else ()):
+                ax.annotate(f"τ={row['tau']:g}", (row["hit rate"], row[stat]), fontsize=6.5,
+                            xytext=(5, -9), textcoords="offset points", color=line.get_color())
+        # The real predictors lie close together: each named at the end of a leader line,
+        # fanned out to the left, so that neither the markers nor their names overlap.
         for i, (name, row) in enumerate(predictors.iterrows()):
             color = f"C{i}"
             ax.errorbar(row["hit rate"], row[stat],
                         yerr=[[row[stat] - row[f"{stat} low"]], [row[f"{stat} high"] - row[stat]]],
-                        fmt="s", color=color, ms=6, capsize=2, label=name)
-        for j, (name, curve) in enumerate((curves or {}).items()):
-            curve = curve.sort_values("hit rate")
-            line, = ax.plot(curve["hit rate"], curve[stat], "--^", ms=4,
-                            color=CURVE_COLOURS[j % len(CURVE_COLOURS)], label=name)
-            for _, row in curve.iterrows():
-                ax.annotate(f"{row['tau']:g}", (row["hit rate"], row[stat]), fontsize=7,
-                            xytext=(2, 3), textcoords="offset points", color=line.get_color())
+                        fmt=PREDICTOR_MARKERS[i % len(PREDICTOR_MARKERS)], color=color, ms=6,
+                        mec="white", mew=0.8, capsize=2, label=name, zorder=4)
+            ax.annotate(label(name).removeprefix("D* Lite + "), (row["hit rate"], row[stat]),
+                        xytext=(-95, 34 - 15 * i) if stat == "delay (%)" else
+                        (-110, -40 - 14 * i), textcoords="offset points", fontsize=7,
+                        color=color, arrowprops={"arrowstyle": "-", "color": color, "lw": 0.6})
         ax.set(xlabel="occupancy hit rate (share of next-step occupied cells marked)", ylabel=stat)
         if stat != "delay (%)":
             ax.set_yscale("symlog", linthresh=10)
@@ -146,13 +170,35 @@ LADDER_COUNTS = ("their count", "caused")
 solid and dashed, never joined across the rung where the rule changes."""
 
 
-def _moved(changes, robot: str, stat: str) -> set:
-    """The rungs where ``robot``'s ``stat`` differs from the rung before (paired test)."""
+def _moved(changes, robot: str, stat: str, compared_only: bool = False) -> set:
+    """The rungs where ``robot``'s ``stat`` differs from the rung before (paired test);
+    ``compared_only``: the rungs where it was compared at all (not the first rung, nor
+    the first of a count, where there is nothing of the same kind before)."""
     if changes is None:
         return set()
-    rows = changes[(changes["robot"] == robot) & (changes["statistic"] == stat)
-                   & changes["differs"].astype(bool)]
+    rows = changes[(changes["robot"] == robot) & (changes["statistic"] == stat)]
+    if "compared" in rows:
+        rows = rows[rows["compared"].astype(bool)]
+    if not compared_only:
+        rows = rows[rows["differs"].astype(bool)]
     return set(rows["rung"].astype(int))
+
+
+def _ladder_label(robot: str, rows) -> str:
+    """A ladder robot's legend entry: the robot, and what it is where the ladder renames
+    it (a real predictor for an oracle at the last rung; the Baseline's blocking rule)."""
+    column = rows["method"] if "method" in rows else rows["robot"]
+    spans = []
+    for method in dict.fromkeys(column):
+        if method == robot:
+            continue
+        rungs = rows.loc[column == method, "rung"].astype(int)
+        name = (method.split(" (for ")[0] if " (for " in method
+                else method.removeprefix(robot).strip(" ()"))
+        at = (f"rung {rungs.min()}" if rungs.min() == rungs.max()
+              else f"rungs {rungs.min()}-{rungs.max()}")
+        spans.append(f"{name} at {at}" if name else at)
+    return f"{robot} ({'; '.join(spans)})" if spans else robot
 
 
 def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = None,
@@ -182,9 +228,7 @@ def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = N
         for i, (robot, rows) in enumerate(ladder.groupby("robot", sort=False)):
             rows = rows.sort_values("rung")
             color = f"C{i}"
-            others = [m for m in dict.fromkeys(rows.get("method", rows["robot"])) if m != robot]
-            label = robot + (f" (rung {int(rows['rung'].max())}: {others[-1].split(' (')[0]})"
-                             if others else "")
+            label = _ladder_label(robot, rows)
             for k, stat in enumerate(columns):
                 part = rows[rows[stat].notna()]
                 if part.empty:
@@ -196,19 +240,25 @@ def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = N
                             fmt="none", ecolor=color, capsize=2, lw=0.9)
                 ax.plot(x, y, ls="-" if k == 0 else "--", color=color, lw=1.2,
                         label=label if k == 0 else None)
-                moved = np.isin(part["rung"].astype(int), sorted(_moved(changes, robot, stat)))
+                rung = part["rung"].astype(int)
+                moved = np.isin(rung, sorted(_moved(changes, robot, stat)))
+                compared = np.isin(rung, sorted(_moved(changes, robot, stat, True)))
                 ax.plot(x[moved], y[moved], "o", color=color, ms=5)
-                ax.plot(x[~moved], y[~moved], "o", mfc="white", mec=color, ms=5)
+                ax.plot(x[compared & ~moved], y[compared & ~moved], "o", mfc="white", mec=color,
+                        ms=5)
+                ax.plot(x[~compared], y[~compared], "s", mfc="white", mec=color, ms=4)
             if paper and title in ("delay (%)", "collisions") and robot in paper:
                 key = "delay (%)" if title == "delay (%)" else "collisions"
                 if key in paper[robot]:
                     ax.axhline(paper[robot][key], ls=":", lw=1, color=color)
-        for rung, text in (marks or {}).items():
+        for k, (rung, text) in enumerate((marks or {}).items()):
             if rung in names.index:
                 ax.axvline(rung - 0.5, color="0.4", ls="--", lw=0.9)
+                # Alternately left and right of their line: two marks two rungs apart
+                # would run into each other if centred.
                 ax.text(rung - 0.5, 1.01, text.replace(" changes here", "\nchanges"),
                         transform=ax.get_xaxis_transform(), fontsize=7, va="bottom",
-                        ha="center", color="0.3")
+                        ha="right" if k % 2 == 0 else "left", color="0.3")
         ax.set_xticks(names.index, [str(r) for r in names.index])
         ax.set_xlabel("rung (the table above names each)")
         lowest = float(np.nanmin(ladder[[f"{c} low" for c in columns]].to_numpy(float)))
@@ -223,7 +273,7 @@ def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = N
             ax.set_ylim(bottom=0)
             ax.set_ylabel(f"{title} (linear below {step}, log above)")
         ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2,
+    axes[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=1,
                    frameon=False, title="dotted line: the paper's value", title_fontsize=8)
     styles = [Line2D([], [], color="0.3", ls="-", label="their count (the authors' loop)"),
               Line2D([], [], color="0.3", ls="--", label="caused, SP + MRP (crowdnav's "
@@ -231,9 +281,11 @@ def ladder_lines(axes, ladder, paper: dict | None = None, marks: dict | None = N
               Line2D([], [], color="0.3", ls="none", marker="o", label="differs from the "
                      "rung before (paired bootstrap)"),
               Line2D([], [], color="0.3", ls="none", marker="o", mfc="white",
-                     label="cannot be told apart from it")]
+                     label="cannot be told apart from it"),
+              Line2D([], [], color="0.3", ls="none", marker="s", mfc="white", ms=4,
+                     label="not compared (nothing of its kind before)")]
     axes[1].legend(handles=styles, fontsize=8, loc="upper left", bbox_to_anchor=(0.0, -0.16),
-                   ncol=2, frameon=False)
+                   ncol=1, frameon=False)
     return axes
 
 

@@ -66,29 +66,62 @@ def seed_learning_curves(axes, logs: dict, paper_budget: int | None = None,
     axes[0].legend(fontsize=7)
 
 
+SEED_MARKERS = ("X", "P", "v", "D", "*")
+"""One marker per seed of an RL design, so that its seeds are told apart."""
+
+
 def frontier(ax, planner: pd.DataFrame, robots: pd.DataFrame | None = None):
     """MRP against delay: D* Lite's points joined per predictor (horizons 1..5,
-    labelled), and the RL robots' points (one marker per design, every seed and
-    collision weight) beside them (:mod:`crowdnav.frontier`)."""
-    for name, rows in planner.groupby("predictor", sort=False):
-        rows = rows.sort_values("delay (%)")
-        ax.plot(rows["delay (%)"], rows["MRP"], marker="o", label=f"D* Lite + {name}")
+    labelled ``h1`` .. ``h5`` on alternate sides so that two curves' labels do not
+    meet), and the RL robots' points, one marker per seed (:mod:`crowdnav.frontier`).
+
+    A planner point without a horizon (ignoring pedestrians) far above the others is
+    written at the top edge with its value instead of stretching the axis: drawn to
+    scale it squeezes the curves into a strip."""
+    curves = planner[planner["horizon"].notna()]
+    rest = planner[planner["horizon"].isna()]
+    for i, (name, rows) in enumerate(curves.groupby("predictor", sort=False)):
+        rows = rows.sort_values("horizon")
+        line, = ax.plot(rows["delay (%)"], rows["MRP"], marker="o", ms=4,
+                        label=f"D* Lite + {name} (h: horizon)")
+        above = i % 2 == 0
         for _, row in rows.iterrows():
-            if row["horizon"] == row["horizon"]:  # not NaN: a horizon to label
-                ax.annotate(f"{int(row['horizon'])}", (row["delay (%)"], row["MRP"]),
-                            textcoords="offset points", xytext=(3, 3), fontsize=7)
-    if robots is not None:
+            ax.annotate(f"h{int(row['horizon'])}", (row["delay (%)"], row["MRP"]),
+                        textcoords="offset points", xytext=(-4, 5) if above else (4, -11),
+                        ha="right" if above else "left", fontsize=7, color=line.get_color())
+    points = [curves[["delay (%)", "MRP"]]]
+    if robots is not None and len(robots):
+        points.append(robots[["delay (%)", "MRP"]])
         for design, rows in robots.groupby("design", sort=False):
-            ax.scatter(rows["delay (%)"], rows["MRP"], marker="x", label=design)
+            for k, (_, row) in enumerate(rows.iterrows()):
+                seed = row.get("seed")
+                seed = f"seed {int(seed)}" if pd.notna(seed) else f"run {k}"
+                ax.scatter([row["delay (%)"]], [row["MRP"]], s=45, color=f"C{2 + k}",
+                           marker=SEED_MARKERS[k % len(SEED_MARKERS)], label=f"{design}, {seed}")
+    shown = pd.concat(points)
+    low, high = float(shown["MRP"].min()), float(shown["MRP"].max())
+    pad = 0.12 * max(high - low, 1.0)
+    top = high + 2 * pad
+    ax.set_ylim(low - pad, top)
+    for _, row in rest.iterrows():
+        if float(row["MRP"]) > top:
+            ax.plot([row["delay (%)"]], [top], "^", ms=7, color="0.3", clip_on=False)
+            ax.annotate(f"D* Lite, {row['predictor']}: MRP {row['MRP']:.0f} (off the axis)",
+                        (row["delay (%)"], top), textcoords="offset points", xytext=(6, -10),
+                        fontsize=7, color="0.3")
+        else:
+            ax.scatter([row["delay (%)"]], [row["MRP"]], marker="^", color="0.3",
+                       label=f"D* Lite, {row['predictor']}")
+    ax.set_xlim(left=min(0.0, float(planner["delay (%)"].min())) - 0.5)
     ax.set_xlabel("delay (%)")
     ax.set_ylabel("MRP collisions")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return ax
 
 
-RELATIVE_STATS = {"MRP": ("ratio", "MRP / the untrained robot's"),
-                  "SP": ("ratio", "SP / the untrained robot's"),
-                  "delay (%)": ("difference", "delay - the untrained robot's (points)")}
+RELATIVE_STATS = {"MRP": ("ratio", "MRP / untrained robot's"),
+                  "SP": ("ratio", "SP / untrained robot's"),
+                  "delay (%)": ("difference", "delay − untrained's (points)")}
 """How :func:`relative_curves` sets each statistic against the first validation:
 a count as a ratio, the delay as a difference."""
 
