@@ -76,8 +76,8 @@ def ablation_configs() -> dict:
     from crowdnav.policies.cadrl import ABLATION  # torch: seconds to import
 
     configs = dict(ABLATION)
-    configs.update({f"defaults, {m} decisions per step": {"decisions_per_step": m}
-                    for m in (1, 10)})
+    configs.update({f"defaults, {m} decision{'' if m == 1 else 's'} per step":
+                    {"decisions_per_step": m} for m in (1, 10)})
     return configs
 
 
