@@ -145,3 +145,125 @@ def test_the_checks_catch_what_they_are_for():
     assert DISAGREEING.search("1 of 7 rows differ between the draws")
     assert not DISAGREEING.search("11 collisions, 1 collision, 0.1 episodes, 1 of 7 rows differs")
     assert VERDICTS.search("The paper's claim holds for no seed here")
+
+
+# ------------------------------------------------------------------------------------------
+# Notebook 05, and notebook 04 from its frontier on: what the tables show and the verdicts
+# say (a student's reading of the full run found each of these).
+
+RESULTS = "05_results.ipynb"
+FRONTIER_FROM = "residual-frontier-md"
+"""The id of the first cell of notebook 04's frontier; the cells before it are checked
+with the rest of notebook 04."""
+
+RAW_CELLS = re.compile(r"^(?:True|False|NaN|nan|<NA>|None)$")
+"""A table cell a reader should never see: a Python truth value or a missing-value marker."""
+
+WHOLE_AS_FLOAT = re.compile(r"^[+-]?\d+\.0$")
+"""A count printed as a float (``698.0``)."""
+
+COUNT_WITH_FRACTION = re.compile(r"^[+-]?\d+ \[[+-]?\d+(?:\.\d+)?, [+-]?\d+\.\d+\]$"
+                                 r"|^[+-]?\d+ \[[+-]?\d+\.\d+, [+-]?\d+(?:\.\d+)?\]$")
+"""A whole-number value whose interval bound has a fraction (``4 [1, 8.02]``): a count's
+percentile shown between two counts (checked on Table I's count columns)."""
+
+OVERLAP = re.compile(r"intervals (?:do not )?overlap")
+"""Overlapping intervals used as a test of a difference (they are not one)."""
+
+UNSHOWN = re.compile(r"better forecast|bought fewer|more delay not shown|\(the goal\)")
+"""Verdicts beyond their paired intervals: a forecast called better on no measure that
+shows it, a goal scored as met because more delay was not shown."""
+
+PYTHON_LIST = re.compile(r": \[[-\d.]+(?:, [-\d.]+)*\]")
+"""A Python list printed in a sentence (``rule: [1, 2]``)."""
+
+GOAL_COUNTED = re.compile(r"The goal \(.*\) is (?:not )?met: \d+ of \d+ seeds"
+                          r"|too few episodes to tell whether the goal is met")
+"""The residual robot's goal sentence: how many seeds meet it, and whether it is met."""
+
+LONGEST_LABEL = 80
+"""The longest row label notebook 05 shows (the residual robot's full label is 95
+characters; its tables say "seed S")."""
+
+
+def _td(html):
+    """The data cells' text of an HTML table."""
+    return [m.strip() for m in re.findall(r"<td[^>]*>(.*?)</td>", html, re.S)]
+
+
+def _checked(name):
+    """The cells of notebook 05 whole, and of notebook 04 from its frontier on."""
+    cells = _cells(name)
+    if name == RESULTS:
+        return list(enumerate(cells))
+    start = next((i for i, c in enumerate(cells) if c.get("id") == FRONTIER_FROM), None)
+    assert start is not None, f"{name}: no cell {FRONTIER_FROM}"
+    return list(enumerate(cells))[start:]
+
+
+@pytest.mark.parametrize("name", [RESULTS, "04_planning.ipynb"])
+def test_tables_show_words_and_whole_counts(name):
+    found = []
+    for i, cell in _checked(name):
+        for html in _outputs(cell, "text/html"):
+            for text in _td(html):
+                if RAW_CELLS.match(text) or WHOLE_AS_FLOAT.match(text):
+                    found.append(f"cell {i}: {text!r}")
+    assert not found, f"{name}: raw values in shown tables: {sorted(set(found))[:12]}"
+
+
+@pytest.mark.parametrize("name", [RESULTS, "04_planning.ipynb"])
+def test_sentences_judge_differences_by_paired_intervals(name):
+    found = [f"cell {i}: {m.group(0)!r}" for i, cell in _checked(name)
+             for pattern in (OVERLAP, UNSHOWN, PYTHON_LIST) for m in pattern.finditer(
+                 _text(cell))]
+    assert not found, f"{name}: {found}"
+
+
+def test_the_residual_goal_is_counted_seed_by_seed():
+    texts = [_text(c) for c in _cells(RESULTS)]
+    assert any(GOAL_COUNTED.search(t) for t in texts), \
+        "notebook 05 does not say how many seeds meet the residual robot's goal"
+
+
+def test_notebook_05_names_its_baselines_and_keeps_labels_short():
+    problems = []
+    for i, cell in enumerate(_cells(RESULTS)):
+        for html in _outputs(cell, "text/html"):
+            tables = _Tables()
+            tables.feed(html)
+            problems += [f"cell {i}: long label {h!r}" for h in tables.headers
+                         if len(h) > LONGEST_LABEL]
+            problems += [f"cell {i}: bare {t!r}" for t in _td(html) if t == "Baseline"]
+    assert not problems, problems
+
+
+def test_the_new_checks_catch_what_they_are_for():
+    assert RAW_CELLS.match("True") and RAW_CELLS.match("NaN") and not RAW_CELLS.match("yes")
+    assert WHOLE_AS_FLOAT.match("698.0") and not WHOLE_AS_FLOAT.match("8.48")
+    assert not WHOLE_AS_FLOAT.match("1.000")  # a rate to three decimals
+    assert COUNT_WITH_FRACTION.match("4 [1, 8.02]") and COUNT_WITH_FRACTION.match("1 [0.5, 3]")
+    assert not COUNT_WITH_FRACTION.match("20.2 [17.6, 23]")
+    assert not COUNT_WITH_FRACTION.match("586 [530, 645]")
+    assert OVERLAP.search("cannot be told apart (the intervals overlap)")
+    assert UNSHOWN.search("the better forecast bought fewer MRP collisions")
+    assert PYTHON_LIST.search("rule: [1, 2]; screen: [0]")
+    assert not PYTHON_LIST.search("MRP 586 [530, 645]")
+    assert GOAL_COUNTED.search("The goal (fewer MRP at no more delay) is not met: 0 of 3 seeds")
+    assert _td("<tr><td>True</td><td> 3 </td></tr>") == ["True", "3"]
+
+
+def test_table_one_counts_have_whole_interval_bounds():
+    """crowdnav.results.formatted, which writes Table I's cells (and figures/05_table_one.csv):
+    a count's bounds whole, a delay's as they are."""
+    import numpy as np
+    import pandas as pd
+
+    from crowdnav import results
+    row = {s: 4.0 for s in results.STATS}
+    row.update({f"{s} low": 1.0 for s in results.STATS})
+    row.update({f"{s} high": 8.025 for s in results.STATS})
+    row.update({f"{s} (paper)": np.nan for s in results.PAPER_STATS})
+    cells = results.formatted(pd.DataFrame([row], index=["D* Lite + Perfect"])).iloc[0]
+    assert cells["MRP"] == "4 [1, 8]" and not COUNT_WITH_FRACTION.match(cells["SP"])
+    assert COUNT_WITH_FRACTION.match(cells["delay (%)"])  # a delay keeps its digits
