@@ -50,6 +50,10 @@ revisiting a cell (their code would loop for ever), or at the step cap."""
 
 SELECTION_SETS = ("published", "all candidates")  # the count is in the candidates column
 
+PUBLISHED = 975
+"""The authors' published episodes: fewer finished (a smoke run's few) and no difference
+between the sets is stated."""
+
 
 def robot_unfiltered(robot: str, data_home, n=None, seed: int = 0,
                      step_cap: int | None = UNFILTERED_STEP_CAP, part=(0, 1)) -> pd.DataFrame:
@@ -289,14 +293,21 @@ def describe_selection(table: pd.DataFrame) -> str:
             interval_text = f"{-d:+.{digits}f}{sign} [{-high:+.{digits}f}, {-low:+.{digits}f}]"
             verdicts.append((what, side, interval_text) if np.isfinite(d) else None)
         verdicts = [v for v in verdicts if v]
+        if sel["finished"] < PUBLISHED:  # a smoke run's few episodes decide nothing
+            verdicts = [(what, None, text) for what, _, text in verdicts]
+            few = True
+        else:
+            few = False
         apart = [f"{what} {'is' if what == 'delay' else 'are'} {side} on the published episodes "
                  f"({text})" for what, side, text in verdicts if side]
         verdict = "; ".join(apart)
         rest = [(what, text) for what, side, text in verdicts if not side]
         if rest:
             verdict += ("; " if verdict else "") + (
-                f"{' and '.join(w for w, _ in rest)} cannot be told apart between the two sets "
-                f"({'; '.join(t for _, t in rest)})")
+                f"{' and '.join(w for w, _ in rest)}: published minus all candidates "
+                f"{'; '.join(t for _, t in rest)}, too few episodes to tell (a smoke run)" if few
+                else f"{' and '.join(w for w, _ in rest)} cannot be told apart between the two "
+                f"sets ({'; '.join(t for _, t in rest)})")
         cycle = int(allc["cycle"])
         lines.append(f"* **{robot}**: {allc['finished']:.0f} of {allc['candidates']:.0f} "
                      f"candidates finish ({cycle} end{'s' if cycle == 1 else ''} in a cycle of "

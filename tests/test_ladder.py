@@ -165,7 +165,7 @@ def _unfiltered_records(outcomes, steps, optimal, collisions):
     return out
 
 
-def test_selection_table_sets_the_published_rows_beside_all_candidates():
+def test_selection_table_sets_the_published_rows_beside_all_candidates(monkeypatch):
     rung0 = {"Perfect": _records([11, 22, 30, 12], [10, 20, 30, 10], [0, 2, 1, 0]),
              "Baseline": _records([12, 25, 33], [10, 20, 30], [1, 1, 0])}
     loop = {(0, robot): recs for robot, recs in rung0.items()}
@@ -200,6 +200,10 @@ def test_selection_table_sets_the_published_rows_beside_all_candidates():
     assert everything["delay (%)"] == pytest.approx(70)
     assert everything["collisions per 1000"] == pytest.approx(1500)
     assert np.isnan(everything["delay (%) (paper)"])
+    # Four published episodes, not the authors' 975: no difference is stated.
+    assert "too few episodes to tell" in ladder.describe_selection(table)
+    assert "lower on the published" not in ladder.describe_selection(table)
+    monkeypatch.setattr("crowdnav.selection.PUBLISHED", 1)  # judged as at the paper's scale
     text = ladder.describe_selection(table)
     assert "**Perfect**: 2 of 4 candidates finish (1 ends in a cycle" in text
     # Not the same episodes: a difference is stated only when its unpaired interval (all

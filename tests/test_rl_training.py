@@ -121,7 +121,13 @@ def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
     assert points["delay (%)"].iloc[0] == points["delay (%)"].min() == 0
     fig, ax = style.subplots()
     frontier(ax, points)
-    assert len(ax.lines) == 2
+    # One curve per predictor with horizons; the point without one (ignoring pedestrians)
+    # is drawn to scale or, far above the rest, written at the top edge with its value.
+    curves = [line for line in ax.lines if line.get_label().startswith("D* Lite + ")]
+    assert len(curves) == 1 and len(curves[0].get_xdata()) == 3
+    top = ax.get_ylim()[1]
+    blind = points[points["horizon"].isna()].iloc[0]
+    assert blind["MRP"] <= top or any("off the axis" in t.get_text() for t in ax.texts)
 
 
 def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tmp_path,
