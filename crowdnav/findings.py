@@ -301,7 +301,9 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     if not (np.isfinite(before) and np.isfinite(after)):
         return _trend(before, after, unit)
     points = " points" if unit == "%" else ""  # a difference of percentages
-    interval = f"[{_signed(row['low'])}, {_signed(row['high'])}]{points}"
+    # A count's bounds are whole numbers (a percentile falls between two counts).
+    bound = _signed if unit else (lambda v: _whole(v) if np.isfinite(v) else "n/a")
+    interval = f"[{bound(row['low'])}, {bound(row['high'])}]{points}"
     if _few(row.get("episodes")):  # no verdict: the caller says why, once
         return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):

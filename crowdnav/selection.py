@@ -309,7 +309,9 @@ def describe_selection(table: pd.DataFrame) -> str:
                 else f"{' and '.join(w for w, _ in rest)} cannot be told apart between the two "
                 f"sets ({'; '.join(t for _, t in rest)})")
         cycle = int(allc["cycle"])
-        lines.append(f"* **{robot}**: {allc['finished']:.0f} of {allc['candidates']:.0f} "
+        # The authors' Baseline (their dummy robot) blocks by the two-cell rule.
+        shown = f"{robot} (two-cell rule)" if robot in DRAW_FREE else robot
+        lines.append(f"* **{shown}**: {allc['finished']:.0f} of {allc['candidates']:.0f} "
                      f"candidates finish ({cycle} end{'s' if cycle == 1 else ''} in a cycle of "
                      f"the path extraction, {allc['capped']:.0f} at the step cap). "
                      + "; ".join(values).capitalize() + ". "

@@ -234,6 +234,10 @@ def test_the_horizon_changes_are_stated_only_when_paired_intervals_exclude_zero(
     assert "waiting among people) cannot be told apart (6 and 12" in text
     changes["RandomForest"]["differs"] = False
     assert "grows" not in findings.horizon(table, changes)
+    # A count's interval bounds are whole numbers.
+    changes["RandomForest"].loc["MRP", ["low", "high"]] = [-6.02, 5.0]
+    assert "MRP cannot be told apart (678 and 586, difference [-6, +5])" in findings.horizon(
+        table, changes)
 
 
 def test_the_authors_counts_are_reconciled_in_one_sentence():

@@ -123,6 +123,9 @@ def test_what_better_prediction_bought_is_said_as_far_as_the_paired_test_goes():
     assert "cannot be told apart by MRP" in lines[2] and "did not have" in lines[-1]
     # Fewer collisions, but more delay by more than the interval.
     assert "did not have" in threshold.bought(_pairs(True, 3.0), quality, curve, 0.45)[-1]
+    # A smoke run's dozen episodes: no closing verdict.
+    few = threshold.bought(_pairs(True, 0.0).assign(episodes=12), quality, curve, 0.45)[-1]
+    assert "too few episodes to tell" in few and "fewer MRP" not in few
     reached = curve.assign(**{"false alarms": [0.32, 0.14, 0.1]})
     assert "reached at tau = 0.4" in threshold.bought(_pairs(True, 0.0), quality, reached,
                                                         0.45)[1]

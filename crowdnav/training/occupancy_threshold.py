@@ -324,7 +324,9 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
     # forecast": its hit rate is not shown to be higher than the others'.
     tied = (" By caused collisions (SP + MRP) it cannot be told apart from "
             + ("either" if len(caused) > 1 else "it") + "." if caused and not any(caused) else "")
-    if fewer and all(fewer) and all(no_slower):
+    if len(mine) and findings._few(mine["episodes"].min() if "episodes" in mine else None):
+        lines.append(f"On {findings.plural(mine['episodes'].min())}: {findings.SMOKE}.")
+    elif fewer and all(fewer) and all(no_slower):
         lines.append(f"So{scope} D* Lite + SocialGRU had fewer MRP collisions than both, by the "
                      "paired test, with delay that cannot be told apart from theirs." + tied)
     elif fewer:
