@@ -121,7 +121,13 @@ def test_planner_frontier_has_a_point_per_predictor_and_horizon(scene):
     assert points["delay (%)"].iloc[0] == points["delay (%)"].min() == 0
     fig, ax = style.subplots()
     frontier(ax, points)
-    assert len(ax.lines) == 2
+    # One curve per predictor with horizons; the point without one (ignoring pedestrians)
+    # is drawn to scale or, far above the rest, written at the top edge with its value.
+    curves = [line for line in ax.lines if line.get_label().startswith("D* Lite + ")]
+    assert len(curves) == 1 and len(curves[0].get_xdata()) == 3
+    top = ax.get_ylim()[1]
+    blind = points[points["horizon"].isna()].iloc[0]
+    assert blind["MRP"] <= top or any("off the axis" in t.get_text() for t in ax.texts)
 
 
 def test_a_forecast_robot_trains_to_its_step_cap_from_a_clone(real_data_home, tmp_path,
@@ -256,9 +262,14 @@ def test_a_robot_against_the_planner_is_judged_by_the_paired_intervals(scene):
     assert other["MRP low"] <= other["MRP difference"] <= other["MRP high"]
     # Ignoring pedestrians never waits: more delay is never shown against a planner that does.
     assert not other["more delay shown"]
-    assert other["goal met"] == other["fewer MRP"] == (other["MRP high"] < 0)
+    assert other["fewer MRP"] == (other["MRP high"] < 0)
+    # The goal needs both halves shown: fewer MRP and a delay interval at or below zero
+    # (one across zero only says the delays cannot be told apart).
+    assert other["goal met"] == (other["fewer MRP"] and other["delay high"] <= 0)
+    assert other["delay not told apart"] == (other["delay low"] <= 0 < other["delay high"])
     text = goal_found(table)
-    assert f"{int(table['goal met'].sum())} of 2" in text and "itself: MRP +0 [+0, +0]" in text
+    assert f"is met by {int(table['goal met'].sum())} of 2" in text
+    assert "itself: MRP +0 [+0, +0]" in text and "(the goal)" not in text
 
 
 def test_relative_curves_start_at_the_untrained_robot_and_mark_stop_and_kept():
