@@ -976,13 +976,18 @@ PAIRED_DELAY = ("A paired delay is over the episodes both robots finished, so it
 
 def compared(row) -> str:
     """One paired comparison (a row of :func:`crowdnav.stats.compare_pairs`) in words:
-    a difference only when its interval excludes zero, "cannot be told apart" otherwise."""
-    unit = "%" if row["statistic"] == "delay (%)" else ""
+    a difference only when its interval excludes zero, "cannot be told apart" otherwise.
+
+    A difference of two delays is in percentage points; a count's interval bounds are
+    whole counts (a percentile of resampled counts can fall between two)."""
+    delay = row["statistic"] == "delay (%)"
+    unit, points = ("%", " points") if delay else ("", "")
+    bound = (lambda v: _signed(round(v))) if row["statistic"] in COUNTED else _signed
     a, b, what = _short(row["a"]), _short(row["b"]), _WHAT.get(row["statistic"],
                                                                row["statistic"])
     numbers = (f"{_n(row['value b'])}{unit} against {_n(row['value a'])}{unit}, difference "
-               f"{_signed(row['difference'])}{unit} [{_signed(row['low'])}, "
-               f"{_signed(row['high'])}]")
+               f"{_signed(row['difference'])}{points} [{bound(row['low'])}, "
+               f"{bound(row['high'])}]")
     if _few(row.get("episodes")):
         return f"{b} against {a}, {what}: {numbers}; on {plural(row['episodes'])}, {SMOKE}"
     if not bool(row["differs"]):
@@ -991,7 +996,6 @@ def compared(row) -> str:
             "fewer" if row["statistic"] in COUNTED else "less")
     if row["statistic"] == "success rate":
         more = "a higher" if row["difference"] > 0 else "a lower"
-        return f"{b} has {more} {what} than {a} ({numbers})"
     return f"{b} has {more} {what} than {a} ({numbers})"
 
 

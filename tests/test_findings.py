@@ -473,6 +473,12 @@ def test_counted_statistics_are_fewer_and_the_delay_is_less():
                                                    "D* Lite + SocialGRU", "delay (%)", 8.5, 6.0,
                                                    -3, -1)))
     assert less.startswith("SocialGRU has less delay than RandomForest")
+    # A difference of two percentages is in points; a count's bounds are whole counts.
+    assert "6% against 8.5%, difference -2.5 points [-3, -1]" in less
+    bounds = findings.compared(pd.Series(_comparison("D* Lite + RandomForest",
+                                                     "D* Lite + SocialGRU", "MRP", 586, 457,
+                                                     -180.4, -79.6)))
+    assert "[-180, -80]" in bounds
     assert "finished" in findings.PAIRED_DELAY and "own" in findings.PAIRED_DELAY
 
 
