@@ -80,8 +80,11 @@ def test_new_settings_leave_the_pinned_keys_alone():
     assert config.key()["ppo"]["shaping_form"] == "potential"
     field = screen.config("residual-rf", max_steps=1000)
     assert field.ppo.metadata()["lr_decay_steps"] == 1000
-    # A screening run is stopped by its step cap, never by the stopping rule.
-    assert field.stopping.min_steps > field.max_steps
+    # A screening run is stopped by its step cap, never by the stopping rule:
+    # not even on its last row, which may pass the cap by one step of each
+    # environment (5000 steps of 16 environments end at 5008).
+    assert field.stopping.min_steps >= field.max_steps + field.ppo.n_envs
+    assert screen.config("grid-sacadrl", max_steps=5000).stopping.min_steps > 5008
     assert field.name == "residual_rf_screen_seed0"
     # Under the rule, the rule's own floor applies and the cap sits above it.
     ruled = screen.config("residual-rf", seed=1, max_steps=2_150_000, rule=True)

@@ -54,6 +54,8 @@ class Design:
 
 
 DESIGNS = {d.name: d for d in (
+    Design("ego-grid", "ego-grid"),
+    Design("grid-sacadrl", "grid-sacadrl"),
     Design("ego-forecast-cv", "ego-forecast-cv"),
     Design("ego-forecast-rf", "ego-forecast-rf"),
     Design("residual-cv", "residual-cv"),
@@ -63,7 +65,9 @@ DESIGNS = {d.name: d for d in (
     *(Design(f"residual-rf-caused{abs(w):g}", "residual-rf", caused=w)
       for w in COLLISION_WEIGHTS if w != -0.5),
 )}
-"""The designs screened: the forecast robots from their priors, and from a
+"""The designs screened: the two robots pinned before (the ego-grid robot, which
+sees no forecast, and Grid-SA-CADRL), here under the field's PPO settings; the
+forecast robots from their priors, and from a
 behaviour-cloned warm start (:mod:`crowdnav.training.imitation`); and the
 frontier's collision weights (:data:`crowdnav.frontier.COLLISION_WEIGHTS`)."""
 
@@ -77,7 +81,11 @@ def config(design: str, seed: int = 0, max_steps: int = SCREEN_STEPS, rule: bool
     """The training of one design: screened (to the step cap, the rule held
     off), or with ``rule`` to the paired stopping rule, ``max_steps`` its cap."""
     d = DESIGNS[design]
-    stopping = PairedStop() if rule else PairedStop(min_steps=int(max_steps) + 1)
+    # A run stops at the end of the environment step that reaches the cap, so
+    # it may pass the cap by up to one step of every environment: the held-off
+    # floor lies beyond that, or the rule could fire on a screening run's last row.
+    held_off = PairedStop(min_steps=int(max_steps) + d.ppo.n_envs)
+    stopping = PairedStop() if rule else held_off
     if rule and max_steps < stopping.min_steps:
         raise ValueError(f"--max-steps {max_steps} is below the stopping rule's floor of "
                          f"{stopping.min_steps} steps: the rule could never fire")
