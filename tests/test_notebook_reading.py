@@ -193,10 +193,17 @@ def test_row_labels_say_which_baseline_and_are_not_cut(name):
     assert not problems, f"{name}: vague or truncated row labels: {problems}"
 
 
+def _found(cells, pattern, text=None):
+    """Every match of ``pattern`` in the cells' text (``text``: :func:`_text` unless
+    given), each as ``cell i: 'match'``."""
+    text = text or _text
+    return [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(cells)
+            for m in pattern.finditer(text(cell))]
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_counts_agree_with_their_nouns(name):
-    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
-             for m in DISAGREEING.finditer(_text(cell))]
+    found = _found(_cells(name), DISAGREEING)
     assert not found, f"{name}: {found}"
 
 
@@ -205,8 +212,7 @@ def test_a_smoke_run_states_no_verdict_on_the_papers_claims(name):
     cells = _cells(name)
     if not _smoke(cells):
         pytest.skip(f"{name} is not a smoke run's copy")
-    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(cells)
-             for m in VERDICTS.finditer(_text(cell))]
+    found = _found(cells, VERDICTS)
     assert not found, f"{name}: a smoke run's few episodes decide nothing: {found}"
     claims = [i for i, cell in enumerate(cells) if "The paper's claim" in _text(cell)
               or "paper's claim (" in _text(cell)]
@@ -224,15 +230,13 @@ def test_counts_print_as_integers(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_names_take_no_article_counts_are_fewer_and_no_label_is_possessive(name):
-    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
-             for m in WORDING.finditer(_reading(cell))]
+    found = _found(_cells(name), WORDING, _reading)
     assert not found, f"{name}: {found}"
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_no_printed_line_is_a_check_or_a_raw_dict(name):
-    found = [f"cell {i}: {m.group(0)!r}" for i, cell in enumerate(_cells(name))
-             for m in CHECK_LINES.finditer(_text(cell))]
+    found = _found(_cells(name), CHECK_LINES)
     assert not found, f"{name}: lines that check code belong in tests: {found}"
 
 
