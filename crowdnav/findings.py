@@ -982,7 +982,7 @@ def compared(row) -> str:
     whole counts (a percentile of resampled counts can fall between two)."""
     delay = row["statistic"] == "delay (%)"
     unit, points = ("%", " points") if delay else ("", "")
-    bound = (lambda v: _signed(round(v))) if row["statistic"] in COUNTED else _signed
+    bound = _whole if row["statistic"] in COUNTED else _signed
     a, b, what = _short(row["a"]), _short(row["b"]), _WHAT.get(row["statistic"],
                                                                row["statistic"])
     numbers = (f"{_n(row['value b'])}{unit} against {_n(row['value a'])}{unit}, difference "
