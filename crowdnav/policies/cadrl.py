@@ -88,7 +88,8 @@ class SACADRLPolicy(Policy):
     The paper calls it "SA-CADRL (checkpoint)"; the checkpoint is GA3C-CADRL
     (Everett et al. 2018).  The robot keeps a continuous position and
     heading in cell units.  Each grid step is ``decisions_per_step``
-    network decisions, as cadrl_ros decides every 0.1 s with each decision
+    network decisions (5 by default: one every 0.16 s of the 0.8 s step; cadrl_ros
+    itself decides every 0.1 s), each decision
     turning at most 30 degrees: a decision picks one of the 11 actions (a
     fraction of the preferred speed and a heading change) and moves the
     robot ``1 / decisions_per_step`` of that speed, with the pedestrians
