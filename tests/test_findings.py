@@ -561,6 +561,24 @@ def test_counts_print_as_integers_and_means_keep_their_decimals():
     assert str(mixed["MRP"].dtype) == "Int64" and mixed["goal met"].tolist() == [False, True]
 
 
+
+def test_a_shown_table_says_yes_or_no_and_rounds_its_means():
+    from crowdnav.plotting import readable, use_style
+
+    stopped = pd.DataFrame({"converged": [True, False], "delay (%)": [8.931037, 20.709843],
+                            "steps": [2000000.0, 1566192.0]}, index=["seed 0", "seed 1"])
+    shown = readable(stopped)
+    assert shown["converged"].tolist() == ["yes", "no"]
+    assert str(shown["steps"].dtype) == "Int64"
+    before = pd.get_option("display.float_format")
+    try:
+        use_style()
+        text = shown.to_string()
+        assert "8.931 " in text + " " and "20.71" in text and "20.709843" not in text
+        assert "True" not in text and "1566192" in text
+    finally:
+        pd.set_option("display.float_format", before)
+
 def _residual_rows(delay_low, delay_high, mrp_high=-40.0, episodes=1000):
     rows = {}
     for draw in ("generator seed 0", "generator seed 1"):

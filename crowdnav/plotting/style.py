@@ -7,8 +7,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from crowdnav.plotting.output import format_number
+
 __all__ = ["BEHAVIOR_CNN_FIRST", "BEHAVIOR_CNN_SWEPT", "COLORS", "LABELS", "PREDICTOR_COLORS",
-           "STYLE", "label", "predictor_color", "subplots", "use_style", "whole_numbers"]
+           "STYLE", "label", "predictor_color", "readable", "subplots", "use_style",
+           "whole_numbers"]
+
+SHOWN_DIGITS = 4
+"""Significant digits of a float a notebook table shows (``20.709843`` as ``20.71``)."""
 
 
 BEHAVIOR_CNN_FIRST = "Behavior-CNN (first training, 1 seed)"
@@ -89,6 +95,7 @@ def use_style() -> None:
     """
     mpl.rcParams.update(STYLE)
     pd.set_option("display.max_colwidth", None)
+    pd.set_option("display.float_format", lambda v: format_number(v, SHOWN_DIGITS))
     _show_whole_numbers()
 
 
@@ -104,6 +111,18 @@ def whole_numbers(frame: pd.DataFrame) -> pd.DataFrame:
         values = out.iloc[:, i]
         if _whole(values):
             out.isetitem(i, values.astype(float).astype("Int64"))
+    return out
+
+
+def readable(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` as a student reads it: counts as integers (:func:`whole_numbers`) and
+    flags as "yes"/"no" rather than Python's ``True``/``False``."""
+    out = whole_numbers(frame)
+    for i in range(out.shape[1]):
+        values = out.iloc[:, i]
+        flags = values.dropna()
+        if len(flags) and all(isinstance(v, (bool, np.bool_)) for v in flags):
+            out.isetitem(i, values.map(lambda v: v if pd.isna(v) else ("yes" if v else "no")))
     return out
 
 
@@ -134,9 +153,9 @@ def _show_whole_numbers() -> None:
     if shell is None:
         return
     formatters = shell.display_formatter.formatters
-    formatters["text/html"].for_type(pd.DataFrame, lambda f: whole_numbers(f)._repr_html_())
+    formatters["text/html"].for_type(pd.DataFrame, lambda f: readable(f)._repr_html_())
     formatters["text/plain"].for_type(
-        pd.DataFrame, lambda f, printer, cycle: printer.text(repr(whole_numbers(f))))
+        pd.DataFrame, lambda f, printer, cycle: printer.text(repr(readable(f))))
 
 
 def subplots(*args, **kwargs):
