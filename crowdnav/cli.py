@@ -244,10 +244,10 @@ def _evaluate(args) -> int:
         policy = _residual_robot(args)
     elif args.policy in RL_ROBOTS:
         robot = ppo.ROBOTS[args.policy].code
-        # The pinned seed 0 (sha256 checked), or weights of the user's; those of
-        # another format are refused, not run under this name.
+        # The pinned lowest seed's preferred run (sha256 checked), or weights of the
+        # user's; those of another format are refused, not run under this name.
         path = Path(args.model) if args.model else manifest.verify_file(
-            f"{args.policy.replace('-', '_')}_seed0")
+            _lowest_seed(pinned.robot_seeds(args.policy), args.policy))
         policy = models.load_model(robot.POLICY.load, path, robot.POLICY.name, "04",
                                    given=bool(args.model))
     else:
@@ -277,14 +277,18 @@ def _residual_robot(args):
     if args.model:
         path = Path(args.model)
     else:
-        seeds = pinned.residual_seeds()
-        if not seeds:
-            raise manifest.ModelFileError(
-                "models/MANIFEST lists no residual robot: train it with `python -m "
-                "crowdnav.training.screen residual-rf --rule --out models/`")
-        path = manifest.verify_file(seeds[min(seeds)])
+        path = manifest.verify_file(_lowest_seed(pinned.residual_seeds(), "residual-rf"))
     return models.load_model(lambda p: load_robot(p, args.data_home), path, "residual-rf", "04",
                              given=bool(args.model))
+
+
+def _lowest_seed(seeds: dict, robot: str) -> str:
+    """The MANIFEST name of the lowest pinned seed of ``seeds`` (seed -> name)."""
+    if not seeds:
+        raise manifest.ModelFileError(
+            f"models/MANIFEST lists no {robot} robot: train it with `python -m "
+            f"crowdnav.training.screen {robot} --rule --out models/`")
+    return seeds[min(seeds)]
 
 
 RL_ROBOTS = ("grid-sacadrl", "ego-grid", "residual-rf")

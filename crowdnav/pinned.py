@@ -27,7 +27,7 @@ from crowdnav.training import manifest
 __all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
            "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
            "residual_designs", "residual_robots", "residual_seeds", "retrained_grid_sacadrl",
-           "start_behavior_cnns"]
+           "robot_seeds", "start_behavior_cnns"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
@@ -189,52 +189,90 @@ def is_pinned(kind: str, models_dir=None) -> bool:
     return any(item.get("kind") == kind for item in manifest.read_manifest(models_dir).values())
 
 
+ROBOT_RUNS = ("rule", "")
+"""The runs of a pinned RL robot per seed, by preference: ``<robot>_rule_seed<k>``,
+trained under the field's PPO settings to the paired stopping rule with a cap of
+millions of steps (:mod:`crowdnav.training.screen`), else ``<robot>_seed<k>``,
+trained by ``crowdnav train`` beside its snapshot at the paper's budget."""
+
+
+def robot_seeds(kind: str, models_dir=None) -> dict:
+    """``{seed: MANIFEST name}`` of every pinned seed of the RL robot ``kind``,
+    each seed's run the first of :data:`ROBOT_RUNS` the MANIFEST lists (a
+    snapshot at the paper's budget is no run of its own)."""
+    prefix = kind.replace("-", "_")
+    found = {}
+    for name, item in manifest.read_manifest(models_dir).items():
+        if item.get("kind") != kind:
+            continue
+        seed = int(item["seed"])
+        for rank, run in enumerate(ROBOT_RUNS):
+            if name == "_".join(filter(None, (prefix, run, f"seed{seed}"))) and (
+                    seed not in found or rank < found[seed][0]):
+                found[seed] = (rank, name)
+    return {seed: found[seed][1] for seed in sorted(found)}
+
+
+def _stopped_label(display: str, stopped: dict, seed: int) -> str:
+    """``"<robot>, <state> at <where>, seed <k>"``: a run capped in steps says
+    its steps, one trained in episodes its episodes."""
+    state = "converged" if stopped["converged"] else "NOT converged"
+    steps = stopped.get("stopped at steps")
+    where = f"{steps / 1e6:.2f} M steps" if steps else f"{stopped['episodes']} episodes"
+    return f"{display}, {state} at {where}, seed {seed}"
+
+
 def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
                   snapshots: bool = True) -> GridModels:
     """Every pinned seed of an RL robot (``kind`` as in the MANIFEST), its sha256
-    checked: the policy trained to its stopping rule and (``snapshots``) the
-    one at the paper's budget of 1000 episodes."""
+    checked: per seed the run :func:`robot_seeds` prefers, trained to its
+    stopping rule, and (``snapshots``) the one at the paper's budget of 1000
+    episodes where that seed's ``crowdnav train`` run saved it."""
     from crowdnav.training.ppo import ROBOTS  # torch: seconds to import
 
     display, prefix = ROBOT_NAMES[kind], kind.replace("-", "_")
     entries = manifest.read_manifest(models_dir)
-    seeds = sorted(item["seed"] for name, item in entries.items()
-                   if item.get("kind") == kind and name == f"{prefix}_seed{item['seed']}")
-    if not seeds:
+    runs = robot_seeds(kind, models_dir)
+    if not runs:
         raise manifest.ModelFileError(
             f"models/MANIFEST lists no {display}: train it with `crowdnav train {kind}` "
             "or run `crowdnav reproduce --retrain`")
     load = ROBOTS[kind].code.POLICY.load
-    names = [f"{prefix}_seed{s}" for s in seeds]
-    if snapshots:
-        names += [f"{n}_{entries[n]['settings']['paper_budget']}" for n in names]
+    # The paper-budget snapshot of each seed's `crowdnav train` run, if it has one.
+    budgets = {seed: entries[f"{prefix}_seed{seed}"]["settings"]["paper_budget"]
+               for seed in runs if f"{prefix}_seed{seed}" in entries} if snapshots else {}
+    snaps = {seed: f"{prefix}_seed{seed}_{paper}" for seed, paper in budgets.items() if paper}
     # Weights and logs of their sha256, each entry as its log shows it.
-    checked = manifest.verify_all(models_dir, names)
+    checked = manifest.verify_all(models_dir, [*runs.values(), *snaps.values()])
     policies, slugs, logs, stopped = {}, {}, {}, {}
     final_labels, budget_labels = [], []
     slug = display.split(" (")[0].replace(" ", "-")
-    for seed in seeds:
-        name = f"{prefix}_seed{seed}"
-        paper = entries[name]["settings"]["paper_budget"]
+    for seed, name in runs.items():
         # Where it stopped, from its log (verify_all checked the MANIFEST agrees).
         stopped[seed] = {**entries[name]["stopped"],
                          **manifest.log_stop(entries[name], checked[name])}
-        state = "converged" if stopped[seed]["converged"] else "NOT converged"
-        label = f"{display}, {state} at {stopped[seed]['episodes']} episodes, seed {seed}"
+        label = _stopped_label(display, stopped[seed], seed)
         policies[label] = load(manifest.verify_file(name, models_dir))
-        slugs[label] = f"{slug}-final-seed{seed}"
+        run = "rule" if name != f"{prefix}_seed{seed}" else "final"
+        slugs[label] = f"{slug}-{run}-seed{seed}"
         final_labels.append(label)
-        if snapshots:
-            snap = f"{display}, {paper} episodes (the paper's budget), seed {seed}"
-            policies[snap] = load(manifest.verify_file(f"{name}_{paper}", models_dir))
-            slugs[snap] = f"{slug}-{paper}-seed{seed}"
-            budget_labels.append(snap)
         logs[seed] = checked[name]
-    k = f"{len(seeds)} seed" + ("s" if len(seeds) > 1 else "")
-    groups = {f"{display}, trained to its stopping rule ({k})": final_labels}
-    if snapshots:
-        groups[f"{display}, {paper} episodes, the paper's budget ({k})"] = budget_labels
+    for seed, name in snaps.items():
+        paper = budgets[seed]
+        snap = f"{display}, {paper} episodes (the paper's budget), seed {seed}"
+        policies[snap] = load(manifest.verify_file(name, models_dir))
+        slugs[snap] = f"{slug}-{paper}-seed{seed}"
+        budget_labels.append(snap)
+    paper = next(iter(budgets.values()), 1000)
+    groups = {f"{display}, trained to its stopping rule ({_seeds(runs)})": final_labels}
+    if budget_labels:
+        groups[f"{display}, {paper} episodes, the paper's budget ({_seeds(snaps)})"] = \
+            budget_labels
     return GridModels(policies, slugs, groups, logs, stopped, paper, "pinned")
+
+
+def _seeds(found) -> str:
+    return f"{len(found)} seed" + ("s" if len(found) > 1 else "")
 
 
 def grid_sacadrl(scene, smoke: bool = False, seed: int = 0, data_home=None,

@@ -211,6 +211,30 @@ def test_residual_seeds_prefer_the_rule_over_the_screen_and_skip_other_designs(t
                                                  "screen_caused1": [0]}
 
 
+def test_a_robot_seed_trained_to_the_paired_rule_is_preferred_and_has_no_snapshot(tmp_path):
+    """Per seed, the run under the field's PPO settings replaces `crowdnav train`'s;
+    a seed whose only run is that one shows no paper-budget snapshot."""
+    import shutil
+
+    entries = manifest.read_manifest()
+    models = {}
+    for name in ("ego_grid_seed0", "ego_grid_seed0_1000", "ego_grid_seed1"):
+        models[name] = entries[name]
+        for key in ("file", "log"):
+            shutil.copy(manifest.default_models_dir() / entries[name][key], tmp_path)
+    # Seed 1's run stands in for a rule run: the same weights and log, another name.
+    models["ego_grid_rule_seed1"] = models.pop("ego_grid_seed1")
+    (tmp_path / manifest.MANIFEST).write_text(json.dumps({"format": 2, "models": models}))
+    assert pinned.robot_seeds("ego-grid", tmp_path) == {0: "ego_grid_seed0",
+                                                        1: "ego_grid_rule_seed1"}
+    robots = pinned.pinned_robots("ego-grid", tmp_path)
+    rule, budget = robots.groups.values()
+    assert [label.split(", seed ")[1] for label in rule] == ["0", "1"]
+    assert [label.split(", seed ")[1] for label in budget] == ["0"]
+    assert len(set(robots.slugs.values())) == len(robots.policies) == 3
+    assert robots.slugs[rule[1]].endswith("rule-seed1")
+
+
 def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():
     robots = pinned.residual_robots(ConstantVelocity())
     names = pinned.residual_seeds()
