@@ -190,27 +190,31 @@ def is_pinned(kind: str, models_dir=None) -> bool:
 
 
 ROBOT_RUNS = ("rule", "")
-"""The runs of a pinned RL robot per seed, by preference: ``<robot>_rule_seed<k>``,
+"""The runs of a pinned RL robot, by preference: ``<robot>_rule_seed<k>``,
 trained under the field's PPO settings to the paired stopping rule with a cap of
 millions of steps (:mod:`crowdnav.training.screen`), else ``<robot>_seed<k>``,
 trained by ``crowdnav train`` beside its snapshot at the paper's budget."""
 
 
 def robot_seeds(kind: str, models_dir=None) -> dict:
-    """``{seed: MANIFEST name}`` of every pinned seed of the RL robot ``kind``,
-    each seed's run the first of :data:`ROBOT_RUNS` the MANIFEST lists (a
-    snapshot at the paper's budget is no run of its own)."""
+    """``{seed: MANIFEST name}`` of the pinned RL robot ``kind``: the seeds of the
+    first run of :data:`ROBOT_RUNS` that has every seed any of them has.
+
+    A run replaces another only once it has all its seeds, so that the seeds a
+    table groups were trained alike (a snapshot at the paper's budget is no run
+    of its own)."""
     prefix = kind.replace("-", "_")
-    found = {}
+    runs = {run: {} for run in ROBOT_RUNS}
     for name, item in manifest.read_manifest(models_dir).items():
         if item.get("kind") != kind:
             continue
         seed = int(item["seed"])
-        for rank, run in enumerate(ROBOT_RUNS):
-            if name == "_".join(filter(None, (prefix, run, f"seed{seed}"))) and (
-                    seed not in found or rank < found[seed][0]):
-                found[seed] = (rank, name)
-    return {seed: found[seed][1] for seed in sorted(found)}
+        for run in ROBOT_RUNS:
+            if name == "_".join(filter(None, (prefix, run, f"seed{seed}"))):
+                runs[run][seed] = name
+    every = set().union(*runs.values())
+    chosen = next((found for found in runs.values() if found and set(found) == every), {})
+    return dict(sorted(chosen.items()))
 
 
 def _stopped_label(display: str, stopped: dict, seed: int) -> str:
@@ -225,8 +229,8 @@ def _stopped_label(display: str, stopped: dict, seed: int) -> str:
 def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
                   snapshots: bool = True) -> GridModels:
     """Every pinned seed of an RL robot (``kind`` as in the MANIFEST), its sha256
-    checked: per seed the run :func:`robot_seeds` prefers, trained to its
-    stopping rule, and (``snapshots``) the one at the paper's budget of 1000
+    checked: the run :func:`robot_seeds` prefers, trained to its stopping rule,
+    and (``snapshots``) the one at the paper's budget of 1000
     episodes where that seed's ``crowdnav train`` run saved it."""
     from crowdnav.training.ppo import ROBOTS  # torch: seconds to import
 

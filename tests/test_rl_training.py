@@ -211,28 +211,43 @@ def test_residual_seeds_prefer_the_rule_over_the_screen_and_skip_other_designs(t
                                                  "screen_caused1": [0]}
 
 
-def test_a_robot_seed_trained_to_the_paired_rule_is_preferred_and_has_no_snapshot(tmp_path):
-    """Per seed, the run under the field's PPO settings replaces `crowdnav train`'s;
-    a seed whose only run is that one shows no paper-budget snapshot."""
+def test_a_robot_trained_to_the_paired_rule_replaces_its_first_run_once_it_has_every_seed(
+        tmp_path):
+    """The seeds a table groups are trained alike: the run under the field's PPO
+    settings replaces `crowdnav train`'s only when it has all its seeds, and then
+    shows the paper-budget snapshots of the first run beside it."""
     import shutil
 
     entries = manifest.read_manifest()
     models = {}
-    for name in ("ego_grid_seed0", "ego_grid_seed0_1000", "ego_grid_seed1"):
+    for name in ("ego_grid_seed0", "ego_grid_seed0_1000", "ego_grid_seed1",
+                 "ego_grid_seed1_1000"):
         models[name] = entries[name]
         for key in ("file", "log"):
             shutil.copy(manifest.default_models_dir() / entries[name][key], tmp_path)
+
+    def write():
+        (tmp_path / manifest.MANIFEST).write_text(json.dumps({"format": 2, "models": models}))
+
     # Seed 1's run stands in for a rule run: the same weights and log, another name.
-    models["ego_grid_rule_seed1"] = models.pop("ego_grid_seed1")
-    (tmp_path / manifest.MANIFEST).write_text(json.dumps({"format": 2, "models": models}))
-    assert pinned.robot_seeds("ego-grid", tmp_path) == {0: "ego_grid_seed0",
+    models["ego_grid_rule_seed1"] = models["ego_grid_seed1"]
+    write()
+    assert pinned.robot_seeds("ego-grid", tmp_path) == {0: "ego_grid_seed0", 1: "ego_grid_seed1"}
+    models["ego_grid_rule_seed0"] = models["ego_grid_seed0"]
+    write()
+    assert pinned.robot_seeds("ego-grid", tmp_path) == {0: "ego_grid_rule_seed0",
                                                         1: "ego_grid_rule_seed1"}
     robots = pinned.pinned_robots("ego-grid", tmp_path)
     rule, budget = robots.groups.values()
-    assert [label.split(", seed ")[1] for label in rule] == ["0", "1"]
-    assert [label.split(", seed ")[1] for label in budget] == ["0"]
-    assert len(set(robots.slugs.values())) == len(robots.policies) == 3
-    assert robots.slugs[rule[1]].endswith("rule-seed1")
+    assert [label.split(", seed ")[1] for label in rule + budget] == ["0", "1", "0", "1"]
+    assert [robots.slugs[label] for label in rule] == ["Ego-grid-PPO-rule-seed0",
+                                                       "Ego-grid-PPO-rule-seed1"]
+    # Without `crowdnav train`'s run of a seed, no snapshot of it.
+    del models["ego_grid_seed1"], models["ego_grid_seed1_1000"]
+    write()
+    assert len(pinned.pinned_robots("ego-grid", tmp_path).groups) == 2
+    assert [label.split(", seed ")[1] for label in
+            list(pinned.pinned_robots("ego-grid", tmp_path).groups.values())[1]] == ["0"]
 
 
 def test_pinned_residual_robots_say_where_and_why_each_seed_stopped():
