@@ -906,10 +906,12 @@ def empty_scene_found(table: pd.DataFrame, grid: list, ga3c: str,
 def paper_rule_note(paper_row: dict) -> str:
     """Notebook 04: why the paper's Baseline numbers stand beside no row of the authors'
     episodes (``paper_row``: :data:`crowdnav.paper.TABLE_I`'s ``"Baseline"``)."""
-    return (f"The paper's Baseline row (delay {_n(paper_row['delay (%)'])}%, MRP "
-            f"{_n(paper_row['MRP'])}, SR {_n(paper_row['SR'])}) is the authors' two-cell rule, "
-            "not the 3x3 block, so its columns are left empty beside the 3x3 block; notebook "
-            "05 sets them beside the authors' own Baseline, replayed by their code.")
+    return (f"Table I's Baseline numbers (delay {_n(paper_row['delay (%)'])}%, MRP "
+            f"{_n(paper_row['MRP'])}, SR {_n(paper_row['SR'])}) were made by the authors' code, "
+            "whose Baseline blocks only the pedestrians within two cells of the robot (the "
+            "two-cell rule), not the 3x3 block of the paper's text, so they are left empty "
+            "beside the 3x3 block; notebook 05 sets them beside the two-cell rule, replayed by "
+            "the authors' code.")
 
 
 def _blind_line(row: pd.Series) -> str:
@@ -1157,7 +1159,15 @@ def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
             f"for {verdict} here" + (f" ({'; '.join(why)})" if why else "") + ".")
 
 
-def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:
+AUTHORS_ROWS = {"D* Lite + Baseline": ("Baseline", "the authors' Baseline (two-cell rule)")}
+"""Methods whose paper row belongs to another robot: crowdnav's 3x3 block is the Baseline as
+the paper describes it, but the paper's numbers (and the authors' protocol) are those of the
+authors' dummy robot, which blocks only the pedestrians within two cells. Method ->
+(paper row, the label of the row of its own that carries them)."""
+
+
+def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None,
+             authors_rows: dict | None = None) -> pd.DataFrame:
     """Table I in three readings, one line per method: the paper's delay and
     MRP beside crowdnav's on the held-out episodes, on the authors' 975
     episodes, and by the authors' own protocol (point values; the intervals
@@ -1176,6 +1186,10 @@ def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd
         protocol`` block (:func:`crowdnav.ladder.authors_block`'s
         ``collisions``): the number the paper printed as MRP.  Without it
         that block shows crowdnav's MRP split of their count.
+    authors_rows : dict, optional
+        Method -> (paper row, label), as :data:`AUTHORS_ROWS`: the paper's columns and
+        the authors' protocol of that paper row go to a row of their own, named by the
+        label, right under the method's (which keeps crowdnav's readings only).
 
     Returns
     -------
@@ -1187,24 +1201,32 @@ def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd
     sets = list(dict.fromkeys(table_one.index.get_level_values(0)))
     simulated = [s for s in sets if s != "authors' protocol"]
     protocol = table_one.loc["authors' protocol"] if "authors' protocol" in sets else None
+    authors_rows = authors_rows or {}
+
+    def paper_and_protocol(row_name):
+        reference = paper.TABLE_I.get(row_name, {})
+        row = {"paper delay (%)": reference.get("delay (%)", np.nan),
+               "paper MRP": reference.get("MRP", np.nan)}
+        match = [m for m in protocol.index if m.endswith(f"({row_name})")] \
+            if protocol is not None and row_name else []
+        if match:
+            row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
+            row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
+                                    else their_counts[match[0]])
+        return row
+
     rows = []
     for method in table_one.loc[simulated[0]].index:
-        row_name = paper_rows.get(method)
-        reference = paper.TABLE_I.get(row_name, {})
-        row = {"method": method, "paper delay (%)": reference.get("delay (%)", np.nan),
-               "paper MRP": reference.get("MRP", np.nan)}
+        own = authors_rows.get(method)
+        row = {"method": method, **paper_and_protocol(None if own else paper_rows.get(method))}
         for s in simulated:
             block = table_one.loc[s]
             if method in block.index:
                 row[f"{s}: delay (%)"] = float(block.loc[method, "delay (%)"])
                 row[f"{s}: MRP"] = float(block.loc[method, "MRP"])
-        if protocol is not None and row_name:
-            match = [m for m in protocol.index if m.endswith(f"({row_name})")]
-            if match:
-                row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
-                row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
-                                        else their_counts[match[0]])
         rows.append(row)
+        if own:  # the paper's numbers are another robot's: a row of its own
+            rows.append({"method": own[1], **paper_and_protocol(own[0])})
     out = pd.DataFrame(rows)
     return out.astype(object).where(out.notna(), "")
 
@@ -1323,14 +1345,6 @@ SHORT_LABELS = (
 """Table I's method names as the README's short rows: the seeds of one training merged.
 (What is not in the paper says so by its empty paper columns.)"""
 
-TWO_CELL = {"D* Lite + Baseline (3x3 block)": "the authors' Baseline (two-cell rule)"}
-"""Short rows whose authors' code columns belong to another robot: crowdnav's 3x3 block is
-not the authors' dummy robot, which follows the two-cell rule, so its replay gets a row of
-its own."""
-
-AUTHORS_COLUMNS = ("authors' code: delay (%)", "authors' code: their count")
-
-
 def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
     """:func:`headline` for the README: short labels, the seeds of one training in one
     row (``low-high`` over the seeds, and how many), the authors' 975 reading left to the
@@ -1345,11 +1359,6 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
             values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
-        if label in TWO_CELL:  # the authors' replay is of another robot: a row of its own
-            own = {k: "" for k in row} | {"method": TWO_CELL[label]}
-            for column in AUTHORS_COLUMNS:
-                own[column], row[column] = row[column], ""
-            rows.append(own)
     return pd.DataFrame(rows)
 
 

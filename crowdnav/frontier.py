@@ -16,6 +16,7 @@ import pandas as pd
 
 from crowdnav import stats
 from crowdnav.evaluate import evaluate, summarise
+from crowdnav.plotting.style import short_label
 from crowdnav.policies import DStarLitePolicy
 
 __all__ = ["COLLISION_WEIGHTS", "HORIZONS", "against_planner", "goal_found", "planner_points",
@@ -118,8 +119,9 @@ def goal_found(table: pd.DataFrame, planner: str = "D* Lite + RandomForest") -> 
     if table.empty:
         return f"No robot was compared with {planner}."
     n = len(table)
-    lines = [f"{name}: MRP {_interval(row, 'MRP')}, delay {_interval(row, 'delay', ' points')} "
-             f"({verdict(row)})" for name, row in table.iterrows()]
+    lines = [f"{short_label(name)}: MRP {_interval(row, 'MRP')}, "
+             f"delay {_interval(row, 'delay', ' points')} ({verdict(row)})"
+             for name, row in table.iterrows()]
     fewer = table[table["fewer MRP"].astype(bool)]
     met = int(table["goal met"].sum())
     counts = (f"fewer MRP: {int(len(fewer))} of {n}; of these, with more delay "

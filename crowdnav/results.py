@@ -176,11 +176,23 @@ def across_seeds(summaries: pd.DataFrame, groups: dict,
     return pd.DataFrame(rows).T
 
 
+ACROSS_SEEDS_CAPTION = "each cell: mean [lowest seed, highest seed]; one seed: its value"
+"""What a cell of :func:`formatted_across_seeds` is, shown as the name of its columns."""
+
+
 def formatted_across_seeds(table: pd.DataFrame, digits: int = 3) -> pd.DataFrame:
-    """:func:`across_seeds` as ``mean [min, max]`` strings, one column per statistic."""
+    """:func:`across_seeds` as ``mean [min, max]`` strings, one column per statistic; a
+    row of one seed (a model fitted once) as its one value, since its lowest and highest
+    are that value.  The columns' name says what a cell is (:data:`ACROSS_SEEDS_CAPTION`)."""
     stats = [c for c in table.columns if c != "seeds" and not c.endswith((" min", " max"))]
-    out = pd.DataFrame({stat: [_with_interval(r[stat], r[f"{stat} min"], r[f"{stat} max"],
-                                              digits) for _, r in table.iterrows()]
-                        for stat in stats}, index=table.index)
+
+    def cell(r, stat):
+        if int(r["seeds"]) == 1 and np.isfinite(r[stat]):
+            return str(format_number(r[stat], digits))
+        return _with_interval(r[stat], r[f"{stat} min"], r[f"{stat} max"], digits)
+
+    out = pd.DataFrame({stat: [cell(r, stat) for _, r in table.iterrows()] for stat in stats},
+                       index=table.index)
     out.insert(0, "seeds", table["seeds"].astype(int))
+    out.columns.name = ACROSS_SEEDS_CAPTION
     return out

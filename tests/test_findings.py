@@ -541,6 +541,8 @@ def test_the_papers_baseline_is_said_to_be_the_two_cell_rule():
 
     said = findings.paper_rule_note(paper.TABLE_I["Baseline"])
     assert "7.57%" in said and "two-cell rule" in said and "not the 3x3 block" in said
+    # One meaning per word: "the paper's Baseline" is not both the text's rule and the row.
+    assert "the paper's Baseline" not in said and "Table I's Baseline numbers" in said
 
 
 def test_counts_print_as_integers_and_means_keep_their_decimals():
@@ -639,3 +641,22 @@ def test_draws_and_comparisons_show_counts_whole_and_delay_in_points():
     assert shown.iloc[0, 0] == "1144 → 991, -153 [-288, -23]"
     assert "points" in shown.columns[1]
     assert "(-0.88 [-2.2, +0.27] points)" in findings.draws_found(draws, 1000)
+
+
+def test_the_papers_baseline_numbers_stand_beside_the_two_cell_row_only():
+    table_one = pd.read_csv(FIGURES / "05_table_one_numbers.csv").set_index(
+        ["episode set", "method"])
+    paper_rows = {"D* Lite + Perfect": "Perfect prediction", "D* Lite + Baseline": None}
+    headline = findings.headline(table_one, paper_rows, None, findings.AUTHORS_ROWS)
+    by_method = headline.set_index("method")
+    two_cell = "the authors' Baseline (two-cell rule)"
+    assert list(headline["method"]).index(two_cell) == list(
+        headline["method"]).index("D* Lite + Baseline") + 1
+    assert by_method.loc["D* Lite + Baseline", "paper delay (%)"] == ""
+    assert by_method.loc["D* Lite + Baseline", "paper MRP"] == ""
+    assert by_method.loc[two_cell, "paper delay (%)"] == 7.57
+    assert by_method.loc[two_cell, "paper MRP"] == 143
+    assert by_method.loc[two_cell, "held-out: MRP"] == ""
+    short = findings.short_headline(headline).set_index("method")
+    assert short.loc["D* Lite + Baseline (3x3 block)", "paper delay (%)"] == ""
+    assert short.loc[two_cell, "paper MRP"] != ""

@@ -29,20 +29,23 @@ def results_bars(axes, results, title: str = ""):
     """Delay and collisions per method, from :func:`crowdnav.results.table`.
 
     ``axes``: two axes.  Left, the delay with its 95% interval and the paper's delay as
-    a white diamond, on a log axis: the delays run from about 1% to some 200%, and on a
+    a hollow diamond, on a log axis: the delays run from about 1% to some 200%, and on a
     linear axis the largest squeezes the others flat.  Right, SR, SP and MRP side by side
     with their intervals, on an axis linear up to 1 and logarithmic above (they span four
     orders of magnitude, and 0 must stay visible: the paper's zeros are diamonds at 0,
     left of the axis' start, not on its edge).  A point and its whisker, not a bar, so
-    that neither axis needs a base.  Rows without paper values get no diamond.
+    that neither axis needs a base.  Rows without paper values get no diamond.  The
+    diamonds are hollow and drawn under crowdnav's points, so that a value of crowdnav's
+    equal to the paper's (both 0) shows both.
     """
-    paper_marker = {"marker": "D", "color": "black", "mfc": "white", "mew": 1.2,
+    paper_marker = {"marker": "D", "color": "black", "mfc": "none", "mew": 1.2,
                     "linestyle": "none", "zorder": 3}
+    ours = {"zorder": 4}  # on top of the paper's diamond
     names = [label(name) for name in results.index]
     y = np.arange(len(names))
     ax = axes[0]
     values, err = _error_bars(results, "delay (%)")
-    ax.errorbar(values, y, xerr=err, fmt="o", color="#4C72B0", ms=5, capsize=2)
+    ax.errorbar(values, y, xerr=err, fmt="o", color="#4C72B0", ms=5, capsize=2, **ours)
     ax.plot(results["delay (%) (paper)"].to_numpy(float), y, ms=6, label="paper",
             **paper_marker)
     if np.nanmin(values - err[0]) > 0:
@@ -60,7 +63,7 @@ def results_bars(axes, results, title: str = ""):
     _row_bands(ax, y)
     ax.invert_yaxis()
     # The paper's marker is named in the right panel's legend: a legend here sits on the data.
-    ax.set(xlabel=f"delay (%), {scale}; white diamond: the paper's", title=title)
+    ax.set(xlabel=f"delay (%), {scale}; hollow diamond: the paper's", title=title)
     ax.grid(axis="x", alpha=0.3)
     ax = axes[1]
     kinds = [("SR", "#55A868"), ("SP", "#C44E52"), ("MRP", "#8172B2")]
@@ -69,8 +72,8 @@ def results_bars(axes, results, title: str = ""):
         offset = (i - 1) * width
         values, err = _error_bars(results, kind)
         ax.errorbar(values, y + offset, xerr=err, fmt="s", color=color, ms=4, capsize=1.5,
-                    label=kind)
-        # Larger than the value's marker and hollow: a value of 0 under a paper's 0 shows.
+                    label=kind, **ours)
+        # Larger than the value's marker and hollow: a value of 0 inside a paper's 0 shows.
         ax.plot(results[f"{kind} (paper)"].to_numpy(float), y + offset, ms=7,
                 label="paper" if i == 0 else None, **paper_marker)
     ax.set_xscale("symlog", linthresh=1)

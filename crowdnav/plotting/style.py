@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
@@ -10,8 +12,8 @@ import pandas as pd
 from crowdnav.plotting.output import format_number
 
 __all__ = ["BEHAVIOR_CNN_FIRST", "BEHAVIOR_CNN_SWEPT", "COLORS", "LABELS", "PREDICTOR_COLORS",
-           "STYLE", "label", "predictor_color", "readable", "subplots", "use_style",
-           "whole_numbers"]
+           "SHORT_LABELS", "STYLE", "label", "predictor_color", "readable", "short_label",
+           "subplots", "use_style", "whole_numbers"]
 
 SHOWN_DIGITS = 4
 """Significant digits of a float a notebook table shows (``20.709843`` as ``20.71``)."""
@@ -27,10 +29,12 @@ BEHAVIOR_CNN_SWEPT = "Behavior-CNN (after the sweep)"
 
 LABELS = {"Baseline": "Baseline (3x3 block)",
           "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)",
-          "BehaviorCNN": BEHAVIOR_CNN_FIRST}
+          "BehaviorCNN": BEHAVIOR_CNN_FIRST,
+          "dummy (Baseline)": "the authors' Baseline (two-cell rule)"}
 """Row labels as a reader sees them in tables, figures and sentences: crowdnav's Baseline
 predictor blocks the 3x3 block around each pedestrian (the glossary's "3x3 block"), which is
-neither notebook 03's constant-position forecast nor the authors' two-cell rule; the
+neither notebook 03's constant-position forecast nor the authors' two-cell rule (their
+``dummy`` robot, the paper's Baseline row); the
 ``BehaviorCNN`` predictor is the first pinned training, told apart from the swept seeds
 (:data:`BEHAVIOR_CNN_SWEPT`)."""
 
@@ -38,6 +42,26 @@ neither notebook 03's constant-position forecast nor the authors' two-cell rule;
 def label(name) -> str:
     """``name`` as a reader sees it (:data:`LABELS`)."""
     return LABELS.get(name, name)
+
+
+SHORT_LABELS = (
+    # A residual seed: where it stopped and which checkpoint it kept are columns of the
+    # table of its training (``crowdnav.pinned.residual_robots``'s ``stopped``), not words
+    # of every row label.
+    (re.compile(r"^Residual PPO over D\* Lite \+ RandomForest \(not in the paper\), "
+                r"(NOT converged|converged): .*, (seed \d+)$"), r"Residual PPO, \1, \2"),
+)
+"""Long row labels as a table shows them: (pattern, replacement)."""
+
+
+def short_label(name):
+    """``name`` shortened by :data:`SHORT_LABELS` (anything but a string is returned
+    as it is)."""
+    if not isinstance(name, str):
+        return name
+    for pattern, short in SHORT_LABELS:
+        name = pattern.sub(short, name)
+    return name
 
 
 STYLE = {
@@ -115,9 +139,10 @@ def whole_numbers(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def readable(frame: pd.DataFrame) -> pd.DataFrame:
-    """``frame`` as a student reads it: counts as integers (:func:`whole_numbers`) and
-    flags as "yes"/"no" rather than Python's ``True``/``False``."""
-    out = whole_numbers(frame)
+    """``frame`` as a student reads it: counts as integers (:func:`whole_numbers`),
+    flags as "yes"/"no" rather than Python's ``True``/``False``, and long row labels
+    short (:func:`short_label`)."""
+    out = whole_numbers(frame).rename(index=short_label)
     for i in range(out.shape[1]):
         values = out.iloc[:, i]
         flags = values.dropna()
