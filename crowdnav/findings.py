@@ -481,8 +481,9 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     _, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
-            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) needs a paired "
-            "test on the same episodes; without one it is not judged here.")
+            f"(fewer MRP collisions than the forest; crowdnav's bound: at most "
+            f"{_n(max_delay)}% delay) needs crowdnav's paired test on the same episodes; "
+            "without one it is not judged here.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -538,8 +539,8 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
         (why["more"], "with more MRP than the forest"),
         (why["apart"], "whose MRP cannot be told apart from the forest's"),
         (why["slower"], "with fewer MRP but more delay")) if k]
-    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions "
-            f"at no more delay) is reached by {verdict}"
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions, "
+            f"and a delay the paired interval does not show to be more) is reached by {verdict}"
             + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
@@ -1115,9 +1116,11 @@ def _grid_claims(table_one: pd.DataFrame, comparisons=None) -> list[str]:
 
 def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
                       max_delay: float = 5.0, forest: str = "D* Lite + RandomForest") -> str:
-    """Notebook 05: the paper's claim (Grid-SA-CADRL makes fewer MRP collisions than
-    D* Lite + RandomForest at no more than ``max_delay`` percent delay), seed by seed,
-    with fewer MRP only where the paired interval of the difference lies below zero.
+    """Notebooks 04 and 05: the paper's claim (Grid-SA-CADRL makes fewer MRP collisions than
+    D* Lite + RandomForest; section VI), seed by seed, with fewer MRP only where the
+    paired interval of the difference lies below zero (crowdnav's test) and a delay of
+    at most ``max_delay`` percent (crowdnav's bound, on the seed's point value; the paper
+    says only that the methods' speeds are comparable).
 
     ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows (``a`` the forest, ``b``
     each seed's row); ``labels``: the seeds' rows to judge; ``table``: MRP and delay by
@@ -1147,16 +1150,17 @@ def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
         return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + "
                 f"RandomForest: MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. On "
                 f"{plural(n)}: "
-                + _tell(f"whether the paper's claim (fewer MRP collisions at no more than "
-                        f"{_n(max_delay)}% delay) holds") + ".")
+                + _tell(f"whether the paper's claim (fewer MRP collisions; crowdnav's bound: "
+                        f"at most {_n(max_delay)}% delay) holds") + ".")
     why = [f"{len(group)} {text}" for group, text in (
         (more, "with more MRP than the forest"),
         (apart, "whose MRP cannot be told apart from the forest's"),
         (slow, f"with fewer MRP but more than {_n(max_delay)}% delay")) if group]
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
-            f"MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. The paper's claim (fewer MRP "
-            f"collisions, by the paired test, at no more than {_n(max_delay)}% delay) holds "
-            f"for {verdict} here" + (f" ({'; '.join(why)})" if why else "") + ".")
+            f"MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. The paper's claim, fewer MRP "
+            f"collisions than the forest, judged by crowdnav's paired test and crowdnav's "
+            f"bound of at most {_n(max_delay)}% delay (the seed's value), holds for {verdict} "
+            "here" + (f" ({'; '.join(why)})" if why else "") + ".")
 
 
 AUTHORS_ROWS = {"D* Lite + Baseline": ("Baseline", "the authors' Baseline (two-cell rule)")}
@@ -1462,13 +1466,18 @@ def residual_goal(table: pd.DataFrame) -> str:
         return f" ({', '.join(names)})" if names else ""
 
     verdict = "is met" if len(met) == n else "is not met"
-    return (f"The goal (fewer MRP than D* Lite + RandomForest at no more delay, on every seed "
-            f"and on both draws) {verdict}: {len(met)} of {n} seeds show both halves on both "
-            f"draws{named(met)}. {len(fewer)} of {n} have fewer MRP on both draws{named(fewer)};"
-            f" of these, {len(untold)} with delay that cannot be told apart from the planner's "
-            f"{named(untold)}, not shown to be no more, and "
-            f"{len([s for s in fewer if s in slower])} with more delay on at least one draw"
-            f"{named([s for s in fewer if s in slower])}.")
+    slow_fewer = [s for s in fewer if s in slower]
+    parts = [f"{plural(len(untold), 'seed')}{named(untold)} with a delay that cannot be told "
+             "apart from the planner's, so not shown to be no more"] if untold else []
+    if slow_fewer:
+        parts.append(f"{plural(len(slow_fewer), 'seed')}{named(slow_fewer)} with more delay "
+                     "on at least one draw")
+    of_these = f" Of these: {'; '.join(parts)}." if parts else ""
+    return (f"The goal: fewer MRP than D* Lite + RandomForest, and no more delay, both shown "
+            f"by the paired intervals (that of the MRP difference below 0, that of the delay "
+            f"difference at most 0), on every seed and on both draws. It {verdict}: "
+            f"{len(met)} of {n} seeds show both on both draws{named(met)}. "
+            f"{len(fewer)} of {n} have fewer MRP on both draws{named(fewer)}." + of_these)
 
 
 def readable(frame: pd.DataFrame, counts=(), digits: int = 2, yes_no=()) -> pd.DataFrame:

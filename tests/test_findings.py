@@ -196,7 +196,10 @@ def test_results_findings_use_the_paired_tests():
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
     claims = [line for line in lines if "The paper's claim" in line]
     held = next(line for line in claims if line.startswith("* On the held-out episodes"))
-    assert "by the paired test" in held and "holds for no seed here (3 with more MRP" in held
+    assert "holds for no seed here (3 with more MRP" in held
+    # The paired test and the 5% bound are crowdnav's, not the paper's.
+    assert "by crowdnav's paired test" in held and "crowdnav's bound of at most 5% delay" in held
+    assert "paper's claim (fewer MRP collisions, by the paired test" not in held
     # The authors' 975 block has no paired rows here: its numbers, and no verdict.
     authors = next(line for line in claims if "authors' 975 episodes (in-sample" in line)
     assert "not judged here" in authors and "holds for" not in authors
@@ -604,10 +607,13 @@ def test_the_residual_goal_counts_seeds_and_needs_no_more_delay_shown():
     # Seed 0's delay interval lies across zero, seed 1's above, seed 2's at or below.
     table = _residual_rows([-1.2, 3.5, -2.0], [1.5, 6.8, -0.1])
     text = findings.residual_goal(table)
-    assert "is not met: 1 of 3 seeds show both halves on both draws (seed 2)" in text
+    assert "is not met: 1 of 3 seeds show both on both draws (seed 2)" in text
     assert "3 of 3 have fewer MRP" in text
-    assert "1 with delay that cannot be told apart" in text and "(seed 0)" in text
-    assert "1 with more delay on at least one draw (seed 1)" in text
+    assert ("1 seed (seed 0) with a delay that cannot be told apart from the planner's, so not "
+            "shown to be no more") in text
+    assert "1 seed (seed 1) with more delay on at least one draw" in text
+    # What "no more delay" means here is said, and no doubled space is left.
+    assert "that of the delay difference at most 0" in text and "  " not in text
     # Every seed's delay shown no more: met.
     assert "is met: 3 of 3" in findings.residual_goal(_residual_rows([-2.0] * 3, [-0.5] * 3))
     # An interval across zero never counts as "no more delay".

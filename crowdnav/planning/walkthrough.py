@@ -241,7 +241,8 @@ def story(w: dict) -> dict[str, str]:
     lengths = (costs["planned"], w["paths"]["planned"].index(w["robot"]) + costs["repaired"])
     change = (
         f"The first search expands {w['expansions']['first search']} cells and finds a path "
-        f"of {_fmt(costs['planned'])} steps from {w['start']} through the gap. The robot takes "
+        f"of {_fmt(costs['planned'])} steps from the robot's first cell {w['start']} through "
+        f"the gap. The robot takes "
         f"its first step to {w['robot']}, so `k_m` grows from {_fmt(km['planned'])} to "
         f"{_fmt(km['changed'])}: the heuristic distance it moved. Then a pedestrian closes the "
         f"gap ({', '.join(map(str, w['block']))}). The repair expands "
@@ -251,13 +252,13 @@ def story(w: dict) -> dict[str, str]:
     top = stop["top key"]
     stop_text = (
         f"When the repair stops, the smallest key in the queue is "
-        f"({_fmt(top[0])}, {_fmt(top[1])}), not below the start's "
-        f"({_fmt(stop['start key'][0])}, {_fmt(stop['start key'][1])}), and the robot's cell "
+        f"({_fmt(top[0])}, {_fmt(top[1])}), not below the robot's cell's "
+        f"({_fmt(stop['start key'][0])}, {_fmt(stop['start key'][1])}), and that cell "
         f"has g = {_fmt(stop['g(start)'])}, rhs = {_fmt(stop['rhs(start)'])}: "
-        + ("not underconsistent, so the search ends with the start still queued."
+        + ("not underconsistent, so the search ends with the robot's cell still queued."
            if w["robot"] in w["states"]["repaired"]["queue"]
            else "consistent, so the search ends."))
     lazy = (f"{len(w['lazy'])} cells are left in the queue at g = ∞ with a finite rhs "
             f"(for example {', '.join(map(str, w['lazy'][:3]))}): each could reach the goal, "
-            "but no key of theirs came below the start's.")
+            "but no key of theirs came below the robot's cell's.")
     return {"change": change, "stop": stop_text, "lazy": lazy}

@@ -12,8 +12,8 @@ import pandas as pd
 from crowdnav.plotting.output import format_number
 
 __all__ = ["BEHAVIOR_CNN_FIRST", "BEHAVIOR_CNN_SWEPT", "COLORS", "LABELS", "PREDICTOR_COLORS",
-           "SHORT_LABELS", "STYLE", "label", "predictor_color", "readable", "short_label",
-           "subplots", "use_style", "whole_numbers"]
+           "SHORT_LABELS", "STYLE", "TextTable", "label", "predictor_color", "readable",
+           "short_label", "subplots", "use_style", "whole_numbers"]
 
 SHOWN_DIGITS = 4
 """Significant digits of a float a notebook table shows (``20.709843`` as ``20.71``)."""
@@ -149,6 +149,30 @@ def readable(frame: pd.DataFrame) -> pd.DataFrame:
         if len(flags) and all(isinstance(v, (bool, np.bool_)) for v in flags):
             out.isetitem(i, values.map(lambda v: v if pd.isna(v) else ("yes" if v else "no")))
     return out
+
+
+class TextTable:
+    """A table of text cells (code beside pseudocode) as a reader sees it: left-aligned
+    HTML without the index in a notebook and the book, and blocks of labelled lines as
+    plain text (a pandas Styler's plain text is only its repr, ``<...Styler at 0x...>``).
+
+    ``frame``: one row per block, its first column the block's heading.
+    """
+
+    def __init__(self, frame: pd.DataFrame):
+        self.frame = frame
+
+    def _repr_html_(self) -> str:
+        # A fixed uuid: the same table gives the same HTML in every run.
+        return (self.frame.style.hide(axis="index").set_uuid("text_table")
+                .set_properties(**{"text-align": "left"})
+                .set_table_styles([{"selector": "th", "props": "text-align: left;"}])
+                .to_html())
+
+    def __repr__(self) -> str:
+        first, *rest = self.frame.columns
+        return "\n\n".join("\n".join([str(row[first]), *(f"  {c}: {row[c]}" for c in rest)])
+                           for _, row in self.frame.iterrows())
 
 
 def _whole(values: pd.Series) -> bool:

@@ -14,8 +14,9 @@ The validation episodes are the dense validation set of
 a time-shifted copy of its own crowd laid over it, to the test window's mean
 density -- with episodes that start early enough to end inside the window at
 D* Lite's step cap.  The rule (:class:`ThresholdRule`): of a small grid of
-``tau``, the one of fewest MRP collisions among those whose delay is no more
-than D* Lite + RandomForest's on the same episodes (ties: the larger ``tau``,
+``tau``, the one of fewest MRP collisions among those whose delay, as a point
+value (no interval), is at most D* Lite + RandomForest's on the same episodes
+(ties: the larger ``tau``,
 which marks fewer cells).  The whole table -- per ``tau`` the occupancy hit
 rate and false alarms at ``t+1`` and D* Lite's MRP, SP, SR and delay, beside
 D* Lite with the forest and with constant velocity -- is a
