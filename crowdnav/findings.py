@@ -342,7 +342,10 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     points = " points" if unit == "%" else ""  # a difference of percentages
     # A count's bounds are whole numbers (a percentile falls between two counts).
     bound = _signed if unit else (lambda v: _whole(v) if np.isfinite(v) else "n/a")
-    interval = f"[{bound(row['low'])}, {bound(row['high'])}]{points}"
+    # The point difference beside its interval (paired: over the episodes both finished).
+    point = bound(row["difference"]) if "difference" in row else None
+    interval = (f"{point}{points} [{bound(row['low'])}, {bound(row['high'])}]" if point
+                else f"[{bound(row['low'])}, {bound(row['high'])}]{points}")
     if _few(row.get("episodes")):  # no verdict: the caller says why, once
         return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):

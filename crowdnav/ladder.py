@@ -541,23 +541,25 @@ def table() -> pd.DataFrame:
 
 
 def _change(row, shown=None) -> str:
-    """One change in words: the ladder table's values (``shown``: before, after) and the
-    interval of the difference; a delay difference in points, and where the paired
-    delay leaves episodes out, its own values over the episodes both rungs finished."""
+    """One change in words: the values compared and the interval of their difference
+    (a delay difference in points).  In bold the pair the difference is of: the ladder
+    table's values (``shown``: before, after), or, where the paired delay leaves out
+    episodes one rung did not finish and so its values differ from the table's, its own
+    values over the episodes both rungs finished, with the table's beside them."""
     delay = row["statistic"] == "delay (%)"
     unit, digits, diff_unit = ("%", 2, " points") if delay else ("", 0, "")
     name = "delay" if delay else row["statistic"]
     before, after = shown if shown is not None else (row["before"], row["after"])
-    text = (f"**{name} {before:.{digits}f}{unit} → {after:.{digits}f}{unit}** "
-            f"({row['difference']:+.{digits}f}{diff_unit} [{row['low']:+.{digits}f}, "
-            f"{row['high']:+.{digits}f}]")
     moved = (round(float(before), digits), round(float(after), digits)) != (
         round(float(row["before"]), digits), round(float(row["after"]), digits))
+    interval = (f"{row['difference']:+.{digits}f}{diff_unit} [{row['low']:+.{digits}f}, "
+                f"{row['high']:+.{digits}f}]")
     if delay and moved:
         left = int(row.get("left out", 0) or 0)
-        text += (f"; over the episodes both rungs finished ({left} left out): "
-                 f"{row['before']:.{digits}f}% → {row['after']:.{digits}f}%")
-    return text + ")"
+        return (f"**delay {row['before']:.{digits}f}% → {row['after']:.{digits}f}% over the "
+                f"episodes both rungs finished** ({interval}; {left} left out; the table's "
+                f"{before:.{digits}f}% → {after:.{digits}f}%, each rung over its own)")
+    return (f"**{name} {before:.{digits}f}{unit} → {after:.{digits}f}{unit}** ({interval})")
 
 
 def _shown(ladder: pd.DataFrame, before: int, rung: int, robot: str, statistic: str):

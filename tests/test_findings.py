@@ -243,6 +243,12 @@ def test_the_horizon_changes_are_stated_only_when_paired_intervals_exclude_zero(
     changes["RandomForest"].loc["MRP", ["low", "high"]] = [-6.02, 5.0]
     assert "MRP cannot be told apart (678 and 586, difference [-6, +5])" in findings.horizon(
         table, changes)
+    # With the point difference, it stands beside its interval.
+    changes["RandomForest"]["difference"] = [1.83, -92.0, 6.0]
+    changes["RandomForest"]["differs"] = [True, True, False]
+    text = findings.horizon(table, changes)
+    assert "delay grows from 6.58% to 8.48% (difference +1.83 points [+0.9, +2.9])" in text
+    assert "(difference -92 [-6, +5])" in text
 
 
 def test_the_authors_counts_are_reconciled_in_one_sentence():

@@ -292,3 +292,16 @@ def test_one_collision_rule_counts_per_pedestrian_or_per_step():
     assert classify((0, 0), (0, 1), ids, before, ids, after, per="step") == Collisions(MRP=1)
     with pytest.raises(ValueError, match="per must be"):
         classify((0, 0), (0, 0), ids, before, ids, after, per="episode")
+
+
+def test_a_delay_change_sets_in_bold_the_pair_its_difference_is_of():
+    # The paired delay over the episodes both rungs finished (36.37 -> 48.37) differs
+    # from the table's (42.91 -> 48.37): the difference +12.00 is of the first pair.
+    row = pd.Series({"statistic": "delay (%)", "before": 36.37, "after": 48.37,
+                     "difference": 12.0, "low": 4.32, "high": 21.11, "left out": 1})
+    said = ladder._change(row, (42.91, 48.37))
+    assert said.startswith("**delay 36.37% → 48.37% over the episodes both rungs finished** "
+                           "(+12.00 points [+4.32, +21.11]")
+    assert "the table's 42.91% → 48.37%" in said and "**delay 42.91%" not in said
+    same = ladder._change(row, (36.37, 48.37))
+    assert same.startswith("**delay 36.37% → 48.37%** (+12.00 points") and "table's" not in same

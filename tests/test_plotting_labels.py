@@ -61,3 +61,20 @@ def test_across_seeds_says_what_a_cell_is_and_a_single_fit_is_one_number():
     assert shown.loc["SocialGRU", "NMSE"] == "0.0112 [0.0111, 0.0113]"
     assert "mean [lowest seed, highest seed]" in shown.columns.name
     assert "mean [lowest seed, highest seed]" in repr(shown[["seeds", "NMSE"]])
+
+
+def test_the_frontiers_horizon_labels_do_not_overlap():
+    from pathlib import Path
+
+    frontier = pd.read_csv(Path(__file__).resolve().parents[1] / "figures" / "04_frontier.csv")
+    planner = frontier[frontier["robot"] == "D* Lite"]
+    fig, ax = plotting.subplots(figsize=(9.5, 4.5))
+    plotting.training.frontier(ax, planner, frontier[frontier["robot"] != "D* Lite"])
+    fig.canvas.draw()
+    labels = [t for t in ax.texts if t.get_text().startswith("h")]
+    assert len(labels) == int(planner["horizon"].notna().sum())  # h4 and h5 among them
+    boxes = [t.get_window_extent() for t in labels]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b), "two horizon labels overlap"
+    plt.close(fig)

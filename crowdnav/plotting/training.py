@@ -3,6 +3,7 @@ statistics by training episode."""
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 __all__ = ["cnn_learning_curves", "frontier", "relative_curves", "seed_learning_curves"]
@@ -72,23 +73,21 @@ SEED_MARKERS = ("X", "P", "v", "D", "*")
 
 def frontier(ax, planner: pd.DataFrame, robots: pd.DataFrame | None = None):
     """MRP against delay: D* Lite's points joined per predictor (horizons 1..5,
-    labelled ``h1`` .. ``h5`` on alternate sides so that two curves' labels do not
-    meet), and the RL robots' points, one marker per seed (:mod:`crowdnav.frontier`).
+    labelled ``h1`` .. ``h5``, each where it is clearest of the other points and labels,
+    so that two points close together (h4 and h5) keep their labels apart), and the RL
+    robots' points, one marker per seed (:mod:`crowdnav.frontier`).
 
     A planner point without a horizon (ignoring pedestrians) far above the others is
     written at the top edge with its value instead of stretching the axis: drawn to
     scale it squeezes the curves into a strip."""
     curves = planner[planner["horizon"].notna()]
     rest = planner[planner["horizon"].isna()]
-    for i, (name, rows) in enumerate(curves.groupby("predictor", sort=False)):
+    drawn = []
+    for name, rows in curves.groupby("predictor", sort=False):
         rows = rows.sort_values("horizon")
         line, = ax.plot(rows["delay (%)"], rows["MRP"], marker="o", ms=4,
                         label=f"D* Lite + {name} (h: horizon)")
-        above = i % 2 == 0
-        for _, row in rows.iterrows():
-            ax.annotate(f"h{int(row['horizon'])}", (row["delay (%)"], row["MRP"]),
-                        textcoords="offset points", xytext=(-4, 5) if above else (4, -11),
-                        ha="right" if above else "left", fontsize=7, color=line.get_color())
+        drawn.append((rows, line.get_color()))
     points = [curves[["delay (%)", "MRP"]]]
     if robots is not None and len(robots):
         points.append(robots[["delay (%)", "MRP"]])
@@ -113,10 +112,42 @@ def frontier(ax, planner: pd.DataFrame, robots: pd.DataFrame | None = None):
             ax.scatter([row["delay (%)"]], [row["MRP"]], marker="^", color="0.3",
                        label=f"D* Lite, {row['predictor']}")
     ax.set_xlim(left=min(0.0, float(planner["delay (%)"].min())) - 0.5)
+    # The limits are set: place the labels on the screen, clear of every point drawn.
+    _horizon_labels(ax, drawn, shown[["delay (%)", "MRP"]].to_numpy(float))
     ax.set_xlabel("delay (%)")
     ax.set_ylabel("MRP collisions")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return ax
+
+
+LABEL_DIRECTIONS = np.array([(np.cos(a), np.sin(a)) for a in np.linspace(0, 2 * np.pi, 8,
+                                                                         endpoint=False)])
+"""The eight directions a horizon label may take from its point."""
+
+
+def _horizon_labels(ax, curves, others, distance: float = 8.0):
+    """``h1`` .. ``h5`` beside each curve's points (``curves``: (rows, colour) pairs),
+    each in the one of :data:`LABEL_DIRECTIONS` whose label lies farthest (on the
+    screen) from every point (``others`` and the curves') and every label placed before
+    it: two close points (h4 and h5) get their labels on opposite sides."""
+    points = ax.transData.transform(others)
+    placed = []
+    for rows, color in curves:
+        values = rows[["delay (%)", "MRP"]].to_numpy(float)
+        for (x, y), horizon in zip(values, rows["horizon"].astype(int)):
+            at = ax.transData.transform([(x, y)])[0]
+            # A label's centre sits about 1.6 x ``distance`` out (its text's size, in pixels).
+            scale = 1.6 * distance * ax.figure.dpi / 72
+            blocked = np.vstack([points, *placed]) if placed else points
+            clear = [np.min(np.hypot(*(blocked - (at + scale * d)).T)) for d in
+                     LABEL_DIRECTIONS]
+            d = LABEL_DIRECTIONS[int(np.argmax(clear))]
+            placed.append((at + scale * d)[None, :])
+            ax.annotate(f"h{horizon}", (x, y), textcoords="offset points",
+                        xytext=tuple(distance * d),
+                        ha="left" if d[0] > 0.3 else "right" if d[0] < -0.3 else "center",
+                        va="bottom" if d[1] > 0.3 else "top" if d[1] < -0.3 else "center",
+                        fontsize=7, color=color)
 
 
 RELATIVE_STATS = {"MRP": ("ratio", "MRP / untrained robot's"),
