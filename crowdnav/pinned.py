@@ -404,7 +404,8 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                          "reason": where["reason"], "converged": where["converged"],
                          "kept at steps": kept,
                          # Screened before the paired rule: no rule, the last checkpoint kept.
-                         "rule": where.get("rule", "none (screened to its step cap)"),
+                         "stopping rule's last verdict": where.get(
+                             "rule", "none: a screening run, stopped at its step cap"),
                          "processor minutes": round(item["processor_seconds"] / 60, 1)}
     k = f"{len(names)} seed" + ("s" if len(names) > 1 else "")
     return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({k})": list(policies)}, logs,

@@ -359,7 +359,7 @@ shows it, a goal scored as met because more delay was not shown."""
 PYTHON_LIST = re.compile(r": \[[-\d.]+(?:, [-\d.]+)*\]")
 """A Python list printed in a sentence (``rule: [1, 2]``)."""
 
-GOAL_COUNTED = re.compile(r"The goal \(.*\) is (?:not )?met: \d+ of \d+ seeds"
+GOAL_COUNTED = re.compile(r"The goal\b.*?\bis (?:not )?met: \d+ of \d+ seeds"
                           r"|too few episodes to tell whether the goal is met")
 """The residual robot's goal sentence: how many seeds meet it, and whether it is met."""
 
@@ -432,6 +432,7 @@ def test_the_new_checks_catch_what_they_are_for():
     assert PYTHON_LIST.search("rule: [1, 2]; screen: [0]")
     assert not PYTHON_LIST.search("MRP 586 [530, 645]")
     assert GOAL_COUNTED.search("The goal (fewer MRP at no more delay) is not met: 0 of 3 seeds")
+    assert GOAL_COUNTED.search("The goal: fewer MRP, both shown. It is not met: 0 of 3 seeds")
     assert _td("<tr><td>True</td><td> 3 </td></tr>") == ["True", "3"]
 
 
@@ -449,3 +450,66 @@ def test_table_one_counts_have_whole_interval_bounds():
     cells = results.formatted(pd.DataFrame([row], index=["D* Lite + Perfect"])).iloc[0]
     assert cells["MRP"] == "4 [1, 8]" and not COUNT_WITH_FRACTION.match(cells["SP"])
     assert COUNT_WITH_FRACTION.match(cells["delay (%)"])  # a delay keeps its digits
+
+
+# ------------------------------------------------------------------------------------------
+# One meaning per word, and tables that say what their cells are (a student's reading of
+# the full run found each of these).
+
+ONE_SEED_INTERVAL = re.compile(r"^(\S+) \[\1, \1\]$")
+"""A model fitted once shown as a mean over seeds: ``0.01688 [0.01688, 0.01688]``."""
+
+ACROSS_SEEDS = "mean [lowest seed, highest seed]"
+"""The caption of a table of means over seeds (crowdnav.results.ACROSS_SEEDS_CAPTION)."""
+
+SEARCH_START = re.compile(r"\bthe start's\b|\bstart still queued\b")
+"""D* Lite's ``s_start`` called "the start" where the robot's cell is meant (the robot's
+first cell is S)."""
+
+
+def _sources(cells, needle):
+    return [(i, c) for i, c in enumerate(cells) if needle in "".join(c["source"])
+            and c["cell_type"] == "code"]
+
+
+def test_the_pseudocode_renders_as_html_and_reads_as_plain_text():
+    shown = _sources(_cells("04_planning.ipynb"), "pseudocode_table()")
+    assert shown, "notebook 04 shows no pseudocode"
+    for i, cell in shown:
+        html, plain = _outputs(cell, "text/html"), _outputs(cell, "text/plain")
+        assert html and "<table" in html[0], f"cell {i}: the pseudocode is not an HTML table"
+        assert plain and not plain[0].startswith("<"), f"cell {i}: plain text {plain[0][:60]!r}"
+        assert "CalculateKey(s)" in plain[0]
+
+
+@pytest.mark.parametrize("name", ["03_nmse.ipynb", "04_planning.ipynb"])
+def test_tables_of_means_over_seeds_say_so_and_a_single_fit_is_one_number(name):
+    problems = []
+    for i, cell in _sources(_cells(name), "formatted_across_seeds("):
+        for html in _outputs(cell, "text/html"):
+            if ACROSS_SEEDS not in html:
+                problems.append(f"cell {i}: no caption {ACROSS_SEEDS!r}")
+            problems += [f"cell {i}: {t!r}" for t in _td(html) if ONE_SEED_INTERVAL.match(t)]
+    assert not problems, problems
+
+
+def test_04_gives_each_word_one_meaning():
+    cells = _cells("04_planning.ipynb")
+    said = "\n".join(_reading(c) for c in cells)
+    assert "the paper's Baseline" not in said, "the paper's Baseline: its text's or its row's?"
+    found = [m.group(0) for m in SEARCH_START.finditer(said)]
+    assert not found, f"'start' for the robot's cell: {found}"
+    first_paired = next(i for i, c in enumerate(cells)
+                        if re.search(r"\bpaired\b", _reading(c)))
+    assert "**paired**" in _reading(cells[first_paired]), \
+        f"cell {first_paired} says 'paired' before it is defined"
+    first_loop = next(i for i, c in enumerate(cells) if "control loop" in _reading(c))
+    assert "**control loop**" in _reading(cells[first_loop]), \
+        f"cell {first_loop} says 'control loop' before it is defined"
+
+
+def test_the_one_meaning_checks_catch_what_they_are_for():
+    assert ONE_SEED_INTERVAL.match("0.01688 [0.01688, 0.01688]")
+    assert not ONE_SEED_INTERVAL.match("0.01126 [0.01113, 0.01137]")
+    assert SEARCH_START.search("not below the start's (7, 6)")
+    assert not SEARCH_START.search("the robot's first cell (4, 0)")
