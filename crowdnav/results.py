@@ -176,7 +176,7 @@ def across_seeds(summaries: pd.DataFrame, groups: dict,
     return pd.DataFrame(rows).T
 
 
-ACROSS_SEEDS_CAPTION = "each cell: mean [lowest seed, highest seed]; one seed: its value"
+ACROSS_SEEDS_CAPTION = "mean [lowest seed, highest seed]"
 """What a cell of :func:`formatted_across_seeds` is, shown as the name of its columns."""
 
 

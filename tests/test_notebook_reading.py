@@ -459,6 +459,9 @@ def test_table_one_counts_have_whole_interval_bounds():
 ONE_SEED_INTERVAL = re.compile(r"^(\S+) \[\1, \1\]$")
 """A model fitted once shown as a mean over seeds: ``0.01688 [0.01688, 0.01688]``."""
 
+INTERVAL = re.compile(r"^\S+ \[\S+, \S+\]$")
+"""A cell ``value [low, high]``."""
+
 ACROSS_SEEDS = "mean [lowest seed, highest seed]"
 """The caption of a table of means over seeds (crowdnav.results.ACROSS_SEEDS_CAPTION)."""
 
@@ -487,9 +490,17 @@ def test_tables_of_means_over_seeds_say_so_and_a_single_fit_is_one_number(name):
     problems = []
     for i, cell in _sources(_cells(name), "formatted_across_seeds("):
         for html in _outputs(cell, "text/html"):
-            if ACROSS_SEEDS not in html:
-                problems.append(f"cell {i}: no caption {ACROSS_SEEDS!r}")
-            problems += [f"cell {i}: {t!r}" for t in _td(html) if ONE_SEED_INTERVAL.match(t)]
+            parser = _Cells()
+            parser.feed(html)
+            for rows in parser.tables:
+                data = [cells for _, cells in rows if cells]
+                if not any(INTERVAL.match(t) for cells in data for t in cells):
+                    continue  # not a table of means over seeds
+                if ACROSS_SEEDS not in html:
+                    problems.append(f"cell {i}: no caption {ACROSS_SEEDS!r}")
+                # A row of one seed (its first cell, "seeds", is 1): no interval of one value.
+                problems += [f"cell {i}: {t!r}" for cells in data if cells[0] == "1"
+                             for t in cells if ONE_SEED_INTERVAL.match(t)]
     assert not problems, problems
 
 
@@ -510,6 +521,7 @@ def test_04_gives_each_word_one_meaning():
 
 def test_the_one_meaning_checks_catch_what_they_are_for():
     assert ONE_SEED_INTERVAL.match("0.01688 [0.01688, 0.01688]")
+    assert INTERVAL.match("10.5 [8.5, 11.6]") and not INTERVAL.match("0.01688")
     assert not ONE_SEED_INTERVAL.match("0.01126 [0.01113, 0.01137]")
     assert SEARCH_START.search("not below the start's (7, 6)")
     assert not SEARCH_START.search("the robot's first cell (4, 0)")

@@ -171,8 +171,14 @@ class TextTable:
 
     def __repr__(self) -> str:
         first, *rest = self.frame.columns
-        return "\n\n".join("\n".join([str(row[first]), *(f"  {c}: {row[c]}" for c in rest)])
-                           for _, row in self.frame.iterrows())
+        blocks = []
+        for _, row in self.frame.iterrows():
+            lines = [f"  {c}: {row[c]}" for c in rest]
+            if str(row[first]).strip() or not blocks:  # a new heading
+                blocks.append([str(row[first]), *lines])
+            else:  # a row without a heading continues the block above
+                blocks[-1] += lines
+        return "\n\n".join("\n".join(block) for block in blocks)
 
 
 def _whole(values: pd.Series) -> bool:
