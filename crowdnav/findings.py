@@ -1359,13 +1359,21 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
     labels = headline["method"].astype(str)
     for pattern, short in SHORT_LABELS:
         labels = labels.str.replace(pattern, short, regex=True)
+    own = {label(method): name for method, (_, name) in AUTHORS_ROWS.items()}
     rows = []
-    for label, part in headline.groupby(labels.to_numpy(), sort=False):
-        row = {"method": label + (f" ({len(part)} seeds)" if len(part) > 1 else "")}
+    for label_, part in headline.groupby(labels.to_numpy(), sort=False):
+        row = {"method": label_ + (f" ({len(part)} seeds)" if len(part) > 1 else "")}
         for column, short in SHORT_COLUMNS.items():
             values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
+        if label_ in own and own[label_] not in set(labels):
+            # A headline written before :data:`AUTHORS_ROWS` (the paper's and the authors'
+            # columns on crowdnav's row): they go to the authors' robot's row all the same.
+            moved = [c for c in SHORT_COLUMNS.values() if not c.startswith("held-out")]
+            rows.append({"method": own[label_], **{c: "" for c in SHORT_COLUMNS.values()},
+                         **{c: row[c] for c in moved}})
+            row.update(dict.fromkeys(moved, ""))
     return pd.DataFrame(rows)
 
 

@@ -672,3 +672,16 @@ def test_the_papers_baseline_numbers_stand_beside_the_two_cell_row_only():
     short = findings.short_headline(headline).set_index("method")
     assert short.loc["D* Lite + Baseline (3x3 block)", "paper delay (%)"] == ""
     assert short.loc[two_cell, "paper MRP"] != ""
+
+
+def test_a_headline_of_before_the_two_cell_row_still_gives_it_its_own_short_row():
+    old = pd.DataFrame([{"method": "D* Lite + Baseline", "paper delay (%)": 7.57,
+                         "paper MRP": 143.0, "held-out: delay (%)": 186.0, "held-out: MRP": 1268.0,
+                         "authors' protocol: delay (%)": 7.57,
+                         "authors' protocol: their count": 144.0}])
+    short = findings.short_headline(old).set_index("method")
+    crowdnavs = short.loc["D* Lite + Baseline (3x3 block)"]
+    assert crowdnavs["paper MRP"] == "" and crowdnavs["held-out MRP"] != ""
+    authors = short.loc["the authors' Baseline (two-cell rule)"]
+    assert authors["paper MRP"] != "" and authors["authors' code: their count"] != ""
+    assert authors["held-out MRP"] == ""
