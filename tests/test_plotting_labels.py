@@ -82,6 +82,7 @@ def test_the_frontiers_horizon_labels_do_not_overlap():
 
 def test_a_text_table_is_html_in_a_notebook_and_labelled_lines_as_plain_text():
     frame = pd.DataFrame([["Main()", "s_last = s_start", "the first step"],
+                          ["", "while k < g & h", "compute"],
                           ["", "while s_start != s_goal", "next_cell"],
                           ["Init()", "k_m = 0", "__init__"]],
                          columns=["procedure", "paper", "code"])
@@ -89,6 +90,8 @@ def test_a_text_table_is_html_in_a_notebook_and_labelled_lines_as_plain_text():
     html = shown._repr_html_()
     assert "<table" in html and "text-align: left" in html and "T_text_table" in html
     assert html == plotting.TextTable(frame)._repr_html_()  # the same in every run
+    assert "while k &lt; g &amp; h" in html
     assert repr(shown) == ("Main()\n  paper: s_last = s_start\n  code: the first step\n"
+                           "  paper: while k < g & h\n  code: compute\n"
                            "  paper: while s_start != s_goal\n  code: next_cell\n\n"
                            "Init()\n  paper: k_m = 0\n  code: __init__")

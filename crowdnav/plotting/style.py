@@ -164,7 +164,9 @@ class TextTable:
 
     def _repr_html_(self) -> str:
         # A fixed uuid: the same table gives the same HTML in every run.
-        return (self.frame.style.hide(axis="index").set_uuid("text_table")
+        # Escaped: pseudocode holds "<" and "&".
+        return (self.frame.style.format(escape="html").format_index(escape="html", axis=1)
+                .hide(axis="index").set_uuid("text_table")
                 .set_properties(**{"text-align": "left"})
                 .set_table_styles([{"selector": "th", "props": "text-align: left;"}])
                 .to_html())
