@@ -342,7 +342,10 @@ def _paired_trend(before, after, row, unit: str = "") -> str:
     points = " points" if unit == "%" else ""  # a difference of percentages
     # A count's bounds are whole numbers (a percentile falls between two counts).
     bound = _signed if unit else (lambda v: _whole(v) if np.isfinite(v) else "n/a")
-    interval = f"[{bound(row['low'])}, {bound(row['high'])}]{points}"
+    # The point difference beside its interval (paired: over the episodes both finished).
+    point = bound(row["difference"]) if "difference" in row else None
+    interval = (f"{point}{points} [{bound(row['low'])}, {bound(row['high'])}]" if point
+                else f"[{bound(row['low'])}, {bound(row['high'])}]{points}")
     if _few(row.get("episodes")):  # no verdict: the caller says why, once
         return f"goes from {_n(before)}{unit} to {_n(after)}{unit} (difference {interval})"
     if not bool(row["differs"]):
@@ -481,8 +484,9 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
     _, seeds, mrp, delay = _against_forest(rl, labels, forest, max_delay)
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
             f"MRP {_n(forest['MRP'])} at {_n(forest['delay (%)'])}% delay. The paper's claim "
-            f"(fewer MRP collisions at no more than {_n(max_delay)}% delay) needs a paired "
-            "test on the same episodes; without one it is not judged here.")
+            f"(fewer MRP collisions than the forest; crowdnav's bound: at most "
+            f"{_n(max_delay)}% delay) needs crowdnav's paired test on the same episodes; "
+            "without one it is not judged here.")
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
@@ -538,8 +542,8 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
         (why["more"], "with more MRP than the forest"),
         (why["apart"], "whose MRP cannot be told apart from the forest's"),
         (why["slower"], "with fewer MRP but more delay")) if k]
-    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions "
-            f"at no more delay) is reached by {verdict}"
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions, "
+            f"and a delay the paired interval does not show to be more) is reached by {verdict}"
             + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
@@ -906,10 +910,12 @@ def empty_scene_found(table: pd.DataFrame, grid: list, ga3c: str,
 def paper_rule_note(paper_row: dict) -> str:
     """Notebook 04: why the paper's Baseline numbers stand beside no row of the authors'
     episodes (``paper_row``: :data:`crowdnav.paper.TABLE_I`'s ``"Baseline"``)."""
-    return (f"The paper's Baseline row (delay {_n(paper_row['delay (%)'])}%, MRP "
-            f"{_n(paper_row['MRP'])}, SR {_n(paper_row['SR'])}) is the authors' two-cell rule, "
-            "not the 3x3 block, so its columns are left empty beside the 3x3 block; notebook "
-            "05 sets them beside the authors' own Baseline, replayed by their code.")
+    return (f"Table I's Baseline numbers (delay {_n(paper_row['delay (%)'])}%, MRP "
+            f"{_n(paper_row['MRP'])}, SR {_n(paper_row['SR'])}) were made by the authors' code, "
+            "whose Baseline blocks only the pedestrians within two cells of the robot (the "
+            "two-cell rule), not the 3x3 block of the paper's text, so they are left empty "
+            "beside the 3x3 block; notebook 05 sets them beside the two-cell rule, replayed by "
+            "the authors' code.")
 
 
 def _blind_line(row: pd.Series) -> str:
@@ -1113,9 +1119,11 @@ def _grid_claims(table_one: pd.DataFrame, comparisons=None) -> list[str]:
 
 def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
                       max_delay: float = 5.0, forest: str = "D* Lite + RandomForest") -> str:
-    """Notebook 05: the paper's claim (Grid-SA-CADRL makes fewer MRP collisions than
-    D* Lite + RandomForest at no more than ``max_delay`` percent delay), seed by seed,
-    with fewer MRP only where the paired interval of the difference lies below zero.
+    """Notebooks 04 and 05: the paper's claim (Grid-SA-CADRL makes fewer MRP collisions than
+    D* Lite + RandomForest; section VI), seed by seed, with fewer MRP only where the
+    paired interval of the difference lies below zero (crowdnav's test) and a delay of
+    at most ``max_delay`` percent (crowdnav's bound, on the seed's point value; the paper
+    says only that the methods' speeds are comparable).
 
     ``comparisons``: :func:`crowdnav.stats.compare_pairs` rows (``a`` the forest, ``b``
     each seed's row); ``labels``: the seeds' rows to judge; ``table``: MRP and delay by
@@ -1145,19 +1153,28 @@ def grid_claim_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
         return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + "
                 f"RandomForest: MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. On "
                 f"{plural(n)}: "
-                + _tell(f"whether the paper's claim (fewer MRP collisions at no more than "
-                        f"{_n(max_delay)}% delay) holds") + ".")
+                + _tell(f"whether the paper's claim (fewer MRP collisions; crowdnav's bound: "
+                        f"at most {_n(max_delay)}% delay) holds") + ".")
     why = [f"{len(group)} {text}" for group, text in (
         (more, "with more MRP than the forest"),
         (apart, "whose MRP cannot be told apart from the forest's"),
         (slow, f"with fewer MRP but more than {_n(max_delay)}% delay")) if group]
     return (f"Grid-SA-CADRL ({seeds}): MRP {mrp} at {delay}% delay; D* Lite + RandomForest: "
-            f"MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. The paper's claim (fewer MRP "
-            f"collisions, by the paired test, at no more than {_n(max_delay)}% delay) holds "
-            f"for {verdict} here" + (f" ({'; '.join(why)})" if why else "") + ".")
+            f"MRP {_n(f['MRP'])} at {_n(f['delay (%)'])}% delay. The paper's claim, fewer MRP "
+            f"collisions than the forest, judged by crowdnav's paired test and crowdnav's "
+            f"bound of at most {_n(max_delay)}% delay (the seed's value), holds for {verdict} "
+            "here" + (f" ({'; '.join(why)})" if why else "") + ".")
 
 
-def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd.DataFrame:
+AUTHORS_ROWS = {"D* Lite + Baseline": ("Baseline", "the authors' Baseline (two-cell rule)")}
+"""Methods whose paper row belongs to another robot: crowdnav's 3x3 block is the Baseline as
+the paper describes it, but the paper's numbers (and the authors' protocol) are those of the
+authors' dummy robot, which blocks only the pedestrians within two cells. Method ->
+(paper row, the label of the row of its own that carries them)."""
+
+
+def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None,
+             authors_rows: dict | None = None) -> pd.DataFrame:
     """Table I in three readings, one line per method: the paper's delay and
     MRP beside crowdnav's on the held-out episodes, on the authors' 975
     episodes, and by the authors' own protocol (point values; the intervals
@@ -1176,6 +1193,10 @@ def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd
         protocol`` block (:func:`crowdnav.ladder.authors_block`'s
         ``collisions``): the number the paper printed as MRP.  Without it
         that block shows crowdnav's MRP split of their count.
+    authors_rows : dict, optional
+        Method -> (paper row, label), as :data:`AUTHORS_ROWS`: the paper's columns and
+        the authors' protocol of that paper row go to a row of their own, named by the
+        label, right under the method's (which keeps crowdnav's readings only).
 
     Returns
     -------
@@ -1187,24 +1208,32 @@ def headline(table_one: pd.DataFrame, paper_rows: dict, their_counts=None) -> pd
     sets = list(dict.fromkeys(table_one.index.get_level_values(0)))
     simulated = [s for s in sets if s != "authors' protocol"]
     protocol = table_one.loc["authors' protocol"] if "authors' protocol" in sets else None
+    authors_rows = authors_rows or {}
+
+    def paper_and_protocol(row_name):
+        reference = paper.TABLE_I.get(row_name, {})
+        row = {"paper delay (%)": reference.get("delay (%)", np.nan),
+               "paper MRP": reference.get("MRP", np.nan)}
+        match = [m for m in protocol.index if m.endswith(f"({row_name})")] \
+            if protocol is not None and row_name else []
+        if match:
+            row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
+            row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
+                                    else their_counts[match[0]])
+        return row
+
     rows = []
     for method in table_one.loc[simulated[0]].index:
-        row_name = paper_rows.get(method)
-        reference = paper.TABLE_I.get(row_name, {})
-        row = {"method": method, "paper delay (%)": reference.get("delay (%)", np.nan),
-               "paper MRP": reference.get("MRP", np.nan)}
+        own = authors_rows.get(method)
+        row = {"method": method, **paper_and_protocol(None if own else paper_rows.get(method))}
         for s in simulated:
             block = table_one.loc[s]
             if method in block.index:
                 row[f"{s}: delay (%)"] = float(block.loc[method, "delay (%)"])
                 row[f"{s}: MRP"] = float(block.loc[method, "MRP"])
-        if protocol is not None and row_name:
-            match = [m for m in protocol.index if m.endswith(f"({row_name})")]
-            if match:
-                row["authors' protocol: delay (%)"] = float(protocol.loc[match[0], "delay (%)"])
-                row[collisions] = float(protocol.loc[match[0], "MRP"] if their_counts is None
-                                        else their_counts[match[0]])
         rows.append(row)
+        if own:  # the paper's numbers are another robot's: a row of its own
+            rows.append({"method": own[1], **paper_and_protocol(own[0])})
     out = pd.DataFrame(rows)
     return out.astype(object).where(out.notna(), "")
 
@@ -1323,14 +1352,6 @@ SHORT_LABELS = (
 """Table I's method names as the README's short rows: the seeds of one training merged.
 (What is not in the paper says so by its empty paper columns.)"""
 
-TWO_CELL = {"D* Lite + Baseline (3x3 block)": "the authors' Baseline (two-cell rule)"}
-"""Short rows whose authors' code columns belong to another robot: crowdnav's 3x3 block is
-not the authors' dummy robot, which follows the two-cell rule, so its replay gets a row of
-its own."""
-
-AUTHORS_COLUMNS = ("authors' code: delay (%)", "authors' code: their count")
-
-
 def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
     """:func:`headline` for the README: short labels, the seeds of one training in one
     row (``low-high`` over the seeds, and how many), the authors' 975 reading left to the
@@ -1338,18 +1359,21 @@ def short_headline(headline: pd.DataFrame) -> pd.DataFrame:
     labels = headline["method"].astype(str)
     for pattern, short in SHORT_LABELS:
         labels = labels.str.replace(pattern, short, regex=True)
+    own = {label(method): name for method, (_, name) in AUTHORS_ROWS.items()}
     rows = []
-    for label, part in headline.groupby(labels.to_numpy(), sort=False):
-        row = {"method": label + (f" ({len(part)} seeds)" if len(part) > 1 else "")}
+    for label_, part in headline.groupby(labels.to_numpy(), sort=False):
+        row = {"method": label_ + (f" ({len(part)} seeds)" if len(part) > 1 else "")}
         for column, short in SHORT_COLUMNS.items():
             values = pd.to_numeric(part.get(column, pd.Series(dtype=float)), errors="coerce")
             row[short] = _span(values.to_numpy(float)) if values.notna().any() else ""
         rows.append(row)
-        if label in TWO_CELL:  # the authors' replay is of another robot: a row of its own
-            own = {k: "" for k in row} | {"method": TWO_CELL[label]}
-            for column in AUTHORS_COLUMNS:
-                own[column], row[column] = row[column], ""
-            rows.append(own)
+        if label_ in own and own[label_] not in set(labels):
+            # A headline written before :data:`AUTHORS_ROWS` (the paper's and the authors'
+            # columns on crowdnav's row): they go to the authors' robot's row all the same.
+            moved = [c for c in SHORT_COLUMNS.values() if not c.startswith("held-out")]
+            rows.append({"method": own[label_], **{c: "" for c in SHORT_COLUMNS.values()},
+                         **{c: row[c] for c in moved}})
+            row.update(dict.fromkeys(moved, ""))
     return pd.DataFrame(rows)
 
 
@@ -1453,13 +1477,18 @@ def residual_goal(table: pd.DataFrame) -> str:
         return f" ({', '.join(names)})" if names else ""
 
     verdict = "is met" if len(met) == n else "is not met"
-    return (f"The goal (fewer MRP than D* Lite + RandomForest at no more delay, on every seed "
-            f"and on both draws) {verdict}: {len(met)} of {n} seeds show both halves on both "
-            f"draws{named(met)}. {len(fewer)} of {n} have fewer MRP on both draws{named(fewer)};"
-            f" of these, {len(untold)} with delay that cannot be told apart from the planner's "
-            f"{named(untold)}, not shown to be no more, and "
-            f"{len([s for s in fewer if s in slower])} with more delay on at least one draw"
-            f"{named([s for s in fewer if s in slower])}.")
+    slow_fewer = [s for s in fewer if s in slower]
+    parts = [f"{plural(len(untold), 'seed')}{named(untold)} with a delay that cannot be told "
+             "apart from the planner's, so not shown to be no more"] if untold else []
+    if slow_fewer:
+        parts.append(f"{plural(len(slow_fewer), 'seed')}{named(slow_fewer)} with more delay "
+                     "on at least one draw")
+    of_these = f" Of these: {'; '.join(parts)}." if parts else ""
+    return (f"The goal: fewer MRP than D* Lite + RandomForest, and no more delay, both shown "
+            f"by the paired intervals (that of the MRP difference below 0, that of the delay "
+            f"difference at most 0), on every seed and on both draws. It {verdict}: "
+            f"{len(met)} of {n} seeds show both on both draws{named(met)}. "
+            f"{len(fewer)} of {n} have fewer MRP on both draws{named(fewer)}." + of_these)
 
 
 def readable(frame: pd.DataFrame, counts=(), digits: int = 2, yes_no=()) -> pd.DataFrame:

@@ -196,7 +196,10 @@ def test_results_findings_use_the_paired_tests():
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
     claims = [line for line in lines if "The paper's claim" in line]
     held = next(line for line in claims if line.startswith("* On the held-out episodes"))
-    assert "by the paired test" in held and "holds for no seed here (3 with more MRP" in held
+    assert "holds for no seed here (3 with more MRP" in held
+    # The paired test and the 5% bound are crowdnav's, not the paper's.
+    assert "by crowdnav's paired test" in held and "crowdnav's bound of at most 5% delay" in held
+    assert "paper's claim (fewer MRP collisions, by the paired test" not in held
     # The authors' 975 block has no paired rows here: its numbers, and no verdict.
     authors = next(line for line in claims if "authors' 975 episodes (in-sample" in line)
     assert "not judged here" in authors and "holds for" not in authors
@@ -240,6 +243,12 @@ def test_the_horizon_changes_are_stated_only_when_paired_intervals_exclude_zero(
     changes["RandomForest"].loc["MRP", ["low", "high"]] = [-6.02, 5.0]
     assert "MRP cannot be told apart (678 and 586, difference [-6, +5])" in findings.horizon(
         table, changes)
+    # With the point difference, it stands beside its interval.
+    changes["RandomForest"]["difference"] = [1.83, -92.0, 6.0]
+    changes["RandomForest"]["differs"] = [True, True, False]
+    text = findings.horizon(table, changes)
+    assert "delay grows from 6.58% to 8.48% (difference +1.83 points [+0.9, +2.9])" in text
+    assert "(difference -92 [-6, +5])" in text
 
 
 def test_the_authors_counts_are_reconciled_in_one_sentence():
@@ -541,6 +550,8 @@ def test_the_papers_baseline_is_said_to_be_the_two_cell_rule():
 
     said = findings.paper_rule_note(paper.TABLE_I["Baseline"])
     assert "7.57%" in said and "two-cell rule" in said and "not the 3x3 block" in said
+    # One meaning per word: "the paper's Baseline" is not both the text's rule and the row.
+    assert "the paper's Baseline" not in said and "Table I's Baseline numbers" in said
 
 
 def test_counts_print_as_integers_and_means_keep_their_decimals():
@@ -602,10 +613,13 @@ def test_the_residual_goal_counts_seeds_and_needs_no_more_delay_shown():
     # Seed 0's delay interval lies across zero, seed 1's above, seed 2's at or below.
     table = _residual_rows([-1.2, 3.5, -2.0], [1.5, 6.8, -0.1])
     text = findings.residual_goal(table)
-    assert "is not met: 1 of 3 seeds show both halves on both draws (seed 2)" in text
+    assert "is not met: 1 of 3 seeds show both on both draws (seed 2)" in text
     assert "3 of 3 have fewer MRP" in text
-    assert "1 with delay that cannot be told apart" in text and "(seed 0)" in text
-    assert "1 with more delay on at least one draw (seed 1)" in text
+    assert ("1 seed (seed 0) with a delay that cannot be told apart from the planner's, so not "
+            "shown to be no more") in text
+    assert "1 seed (seed 1) with more delay on at least one draw" in text
+    # What "no more delay" means here is said, and no doubled space is left.
+    assert "that of the delay difference at most 0" in text and "  " not in text
     # Every seed's delay shown no more: met.
     assert "is met: 3 of 3" in findings.residual_goal(_residual_rows([-2.0] * 3, [-0.5] * 3))
     # An interval across zero never counts as "no more delay".
@@ -639,3 +653,35 @@ def test_draws_and_comparisons_show_counts_whole_and_delay_in_points():
     assert shown.iloc[0, 0] == "1144 → 991, -153 [-288, -23]"
     assert "points" in shown.columns[1]
     assert "(-0.88 [-2.2, +0.27] points)" in findings.draws_found(draws, 1000)
+
+
+def test_the_papers_baseline_numbers_stand_beside_the_two_cell_row_only():
+    table_one = pd.read_csv(FIGURES / "05_table_one_numbers.csv").set_index(
+        ["episode set", "method"])
+    paper_rows = {"D* Lite + Perfect": "Perfect prediction", "D* Lite + Baseline": None}
+    headline = findings.headline(table_one, paper_rows, None, findings.AUTHORS_ROWS)
+    by_method = headline.set_index("method")
+    two_cell = "the authors' Baseline (two-cell rule)"
+    assert list(headline["method"]).index(two_cell) == list(
+        headline["method"]).index("D* Lite + Baseline") + 1
+    assert by_method.loc["D* Lite + Baseline", "paper delay (%)"] == ""
+    assert by_method.loc["D* Lite + Baseline", "paper MRP"] == ""
+    assert by_method.loc[two_cell, "paper delay (%)"] == 7.57
+    assert by_method.loc[two_cell, "paper MRP"] == 143
+    assert by_method.loc[two_cell, "held-out: MRP"] == ""
+    short = findings.short_headline(headline).set_index("method")
+    assert short.loc["D* Lite + Baseline (3x3 block)", "paper delay (%)"] == ""
+    assert short.loc[two_cell, "paper MRP"] != ""
+
+
+def test_a_headline_of_before_the_two_cell_row_still_gives_it_its_own_short_row():
+    old = pd.DataFrame([{"method": "D* Lite + Baseline", "paper delay (%)": 7.57,
+                         "paper MRP": 143.0, "held-out: delay (%)": 186.0, "held-out: MRP": 1268.0,
+                         "authors' protocol: delay (%)": 7.57,
+                         "authors' protocol: their count": 144.0}])
+    short = findings.short_headline(old).set_index("method")
+    crowdnavs = short.loc["D* Lite + Baseline (3x3 block)"]
+    assert crowdnavs["paper MRP"] == "" and crowdnavs["held-out MRP"] != ""
+    authors = short.loc["the authors' Baseline (two-cell rule)"]
+    assert authors["paper MRP"] != "" and authors["authors' code: their count"] != ""
+    assert authors["held-out MRP"] == ""

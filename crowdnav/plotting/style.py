@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
@@ -10,8 +12,8 @@ import pandas as pd
 from crowdnav.plotting.output import format_number
 
 __all__ = ["BEHAVIOR_CNN_FIRST", "BEHAVIOR_CNN_SWEPT", "COLORS", "LABELS", "PREDICTOR_COLORS",
-           "STYLE", "label", "predictor_color", "readable", "subplots", "use_style",
-           "whole_numbers"]
+           "SHORT_LABELS", "STYLE", "TextTable", "label", "predictor_color", "readable",
+           "short_label", "subplots", "use_style", "whole_numbers"]
 
 SHOWN_DIGITS = 4
 """Significant digits of a float a notebook table shows (``20.709843`` as ``20.71``)."""
@@ -27,10 +29,12 @@ BEHAVIOR_CNN_SWEPT = "Behavior-CNN (after the sweep)"
 
 LABELS = {"Baseline": "Baseline (3x3 block)",
           "D* Lite + Baseline": "D* Lite + Baseline (3x3 block)",
-          "BehaviorCNN": BEHAVIOR_CNN_FIRST}
+          "BehaviorCNN": BEHAVIOR_CNN_FIRST,
+          "dummy (Baseline)": "the authors' Baseline (two-cell rule)"}
 """Row labels as a reader sees them in tables, figures and sentences: crowdnav's Baseline
 predictor blocks the 3x3 block around each pedestrian (the glossary's "3x3 block"), which is
-neither notebook 03's constant-position forecast nor the authors' two-cell rule; the
+neither notebook 03's constant-position forecast nor the authors' two-cell rule (their
+``dummy`` robot, the paper's Baseline row); the
 ``BehaviorCNN`` predictor is the first pinned training, told apart from the swept seeds
 (:data:`BEHAVIOR_CNN_SWEPT`)."""
 
@@ -38,6 +42,26 @@ neither notebook 03's constant-position forecast nor the authors' two-cell rule;
 def label(name) -> str:
     """``name`` as a reader sees it (:data:`LABELS`)."""
     return LABELS.get(name, name)
+
+
+SHORT_LABELS = (
+    # A residual seed: where it stopped and which checkpoint it kept are columns of the
+    # table of its training (``crowdnav.pinned.residual_robots``'s ``stopped``), not words
+    # of every row label.
+    (re.compile(r"^Residual PPO over D\* Lite \+ RandomForest \(not in the paper\), "
+                r"(NOT converged|converged): .*, (seed \d+)$"), r"Residual PPO, \1, \2"),
+)
+"""Long row labels as a table shows them: (pattern, replacement)."""
+
+
+def short_label(name):
+    """``name`` shortened by :data:`SHORT_LABELS` (anything but a string is returned
+    as it is)."""
+    if not isinstance(name, str):
+        return name
+    for pattern, short in SHORT_LABELS:
+        name = pattern.sub(short, name)
+    return name
 
 
 STYLE = {
@@ -115,15 +139,48 @@ def whole_numbers(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def readable(frame: pd.DataFrame) -> pd.DataFrame:
-    """``frame`` as a student reads it: counts as integers (:func:`whole_numbers`) and
-    flags as "yes"/"no" rather than Python's ``True``/``False``."""
-    out = whole_numbers(frame)
+    """``frame`` as a student reads it: counts as integers (:func:`whole_numbers`),
+    flags as "yes"/"no" rather than Python's ``True``/``False``, and long row labels
+    short (:func:`short_label`)."""
+    out = whole_numbers(frame).rename(index=short_label)
     for i in range(out.shape[1]):
         values = out.iloc[:, i]
         flags = values.dropna()
         if len(flags) and all(isinstance(v, (bool, np.bool_)) for v in flags):
             out.isetitem(i, values.map(lambda v: v if pd.isna(v) else ("yes" if v else "no")))
     return out
+
+
+class TextTable:
+    """A table of text cells (code beside pseudocode) as a reader sees it: left-aligned
+    HTML without the index in a notebook and the book, and blocks of labelled lines as
+    plain text (a pandas Styler's plain text is only its repr, ``<...Styler at 0x...>``).
+
+    ``frame``: one row per block, its first column the block's heading.
+    """
+
+    def __init__(self, frame: pd.DataFrame):
+        self.frame = frame
+
+    def _repr_html_(self) -> str:
+        # A fixed uuid: the same table gives the same HTML in every run.
+        # Escaped: pseudocode holds "<" and "&".
+        return (self.frame.style.format(escape="html").format_index(escape="html", axis=1)
+                .hide(axis="index").set_uuid("text_table")
+                .set_properties(**{"text-align": "left"})
+                .set_table_styles([{"selector": "th", "props": "text-align: left;"}])
+                .to_html())
+
+    def __repr__(self) -> str:
+        first, *rest = self.frame.columns
+        blocks = []
+        for _, row in self.frame.iterrows():
+            lines = [f"  {c}: {row[c]}" for c in rest]
+            if str(row[first]).strip() or not blocks:  # a new heading
+                blocks.append([str(row[first]), *lines])
+            else:  # a row without a heading continues the block above
+                blocks[-1] += lines
+        return "\n\n".join("\n".join(block) for block in blocks)
 
 
 def _whole(values: pd.Series) -> bool:
