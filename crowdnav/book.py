@@ -114,8 +114,8 @@ def _index(notebooks) -> str:
     lines = ["# crowdnav, the companion as a book", "",
              "The reproducible companion of Gaydashenko, Kudenko and Shpilman, *A comparative "
              "evaluation of machine learning methods for robot navigation through human "
-             "crowds*: five executed notebooks, then the glossary, the exercises with their "
-             "solutions, the results and the design. Use the search box for any term.", ""]
+             "crowds*: the executed notebooks in order, then the glossary, the exercises with "
+             "their solutions, the results and the design. Use the search box for any term.", ""]
     scale = ("the full run" if all(not _smoke(p) for p in notebooks)
              else "a smoke run (each notebook says so at its top)")
     lines += [f"The notebooks shown are those of {scale}.", ""]

@@ -486,7 +486,7 @@ def grid_claim(rl: pd.DataFrame, labels, forest: pd.Series, max_delay: float = 5
 
 
 def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-grid PPO") -> str:
-    """Notebook 04: does an RL robot beyond the paper make fewer MRP collisions than
+    """Notebook 06: does an RL robot beyond the paper make fewer MRP collisions than
     D* Lite + RandomForest at no more delay, seed by seed?
 
     ``table``: summaries by policy label; ``labels``: its seeds' rows;
@@ -501,7 +501,7 @@ def rl_goal(table: pd.DataFrame, labels, forest: pd.Series, name: str = "Ego-gri
 
 def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
                    name: str = "Ego-grid PPO", forest: str = "D* Lite + RandomForest") -> str:
-    """Notebook 04: :func:`rl_goal` by the paired test: a seed reaches the goal when its
+    """Notebook 06: :func:`rl_goal` by the paired test: a seed reaches the goal when its
     MRP lies below the forest's and its delay not above it, each by the paired interval
     of the difference on the same episodes.
 
@@ -1392,7 +1392,8 @@ def rl_summary(comparisons: pd.DataFrame, forest: str = "D* Lite + RandomForest"
 
 
 def _seed_label(name: str) -> str:
-    """``seed S``, the end of a residual robot's long label (notebook 04 gives it whole)."""
+    """``seed S``, the end of a residual robot's long label (notebook 06's first tables give
+    it whole)."""
     return name.rsplit(", ", 1)[-1]
 
 
@@ -1406,7 +1407,7 @@ def _int_interval(d, low, high) -> str:
 
 
 def residual_seeds(table: pd.DataFrame) -> pd.DataFrame:
-    """Notebook 05's table of the residual robot against its planner on each draw
+    """Notebook 06's table of the residual robot against its planner on each draw
     (:func:`crowdnav.frontier.against_planner` rows indexed by ``(draw, policy)``), for
     reading: counts as integers, each difference with its paired 95% interval, the
     delay over the episodes both finished, short row labels and the verdict in words."""

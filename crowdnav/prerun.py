@@ -1,8 +1,8 @@
-"""The deep-RL robots' evaluations of notebooks 04 and 05, run in the background from the
+"""The deep-RL robots' evaluations of notebooks 04-06, run in the background from the
 run's start.
 
 GA3C-CADRL, the pinned Grid-SA-CADRL and ego-grid seeds, and GA3C-CADRL's control-loop
-ablation are most of notebooks 04 and 05's processor time, and they need nothing a
+ablation are most of notebooks 04-06's processor time, and they need nothing a
 notebook makes: the data, the pinned models of ``models/`` and cadrl_ros's checkpoint.
 ``crowdnav reproduce`` runs them (:func:`run_all`, last first) in a background process
 from the run's start; each notebook then takes its records (:func:`records`) first to
@@ -168,7 +168,7 @@ def forecasts(name: str, predictor, scene, steps, smoke: bool = False):
 
 
 def run_all(smoke: bool = False, seed: int = 0, n_jobs: int = 1, data_home=None) -> None:
-    """Evaluate notebook 04's and 05's deep-RL robots on the pinned models, and 05's
+    """Evaluate notebooks 04-06's deep-RL robots on the pinned models, and 05's
     Behavior-CNN forecasts, into the model cache (:func:`records`, :func:`forecasts`)."""
     # torch (seconds to import): only the job that runs the networks needs it.
     from crowdnav.policies.cadrl import ABLATION, SACADRLPolicy, load_ga3c_network

@@ -241,7 +241,7 @@ def run(
     background = []
     if not retrain and any(p.name.startswith("03") for p in todo):
         background.append(_start_forests(seed, smoke, n_jobs, build / "forests.log", log))
-    if not retrain and any(p.name[:2] in ("04", "05") for p in todo):
+    if not retrain and any(p.name[:2] in ("04", "05", "06") for p in todo):
         background.append(_start_prerun(seed, smoke, n_jobs, build / "rl_records.log", log))
     if retrain and any(p.name.startswith("04") for p in todo):
         background.append(_start_training(seed, smoke, build / "grid_sacadrl_training.log", log))
@@ -316,7 +316,7 @@ def _start_forests(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
 
 
 def _start_prerun(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
-    """Start notebooks 04 and 05's runs of the pinned deep-RL robots in a background
+    """Start notebooks 04-06's runs of the pinned deep-RL robots in a background
     process (:func:`crowdnav.prerun.run_all`), which the notebooks then take.
 
     They read only the data and ``models/``, and are most of notebook 04's
@@ -326,8 +326,8 @@ def _start_prerun(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):
     """
     code = ("from crowdnav import prerun; "
             f"prerun.run_all(smoke={bool(smoke)}, seed={int(seed)}, n_jobs={int(n_jobs)})")
-    log(f"running the deep-RL robots for notebooks 04 and 05 in the background (log: {log_file})")
-    return _start_background(code, log_file, "notebooks 04 and 05 ran them themselves")
+    log(f"running the deep-RL robots for notebooks 04-06 in the background (log: {log_file})")
+    return _start_background(code, log_file, "notebooks 04-06 ran them themselves")
 
 
 def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, log):

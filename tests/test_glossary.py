@@ -1,6 +1,6 @@
 """Every term of docs/glossary.md is defined where the notebooks first use it.
 
-The notebooks are read in order, 01 to 05, as one text: their markdown
+The notebooks are read in order, 01 onwards, as one text: their markdown
 cells and the string literals of their code cells (a table's column names
 are strings there, and the reader sees them).  A term is *defined* where a
 bold span (``**...**``) of a markdown cell contains it, and *used* wherever

@@ -330,13 +330,14 @@ def test_the_checks_catch_what_they_are_for():
 
 
 # ------------------------------------------------------------------------------------------
-# Notebook 05, and notebook 04 from its frontier on: what the tables show and the verdicts
-# say (a student's reading of the full run found each of these).
+# Notebooks 05 and 06, and notebook 04 from its GA3C-CADRL appendix on: what the tables show
+# and the verdicts say (a student's reading of the full run found each of these).
 
 RESULTS = "05_results.ipynb"
-FRONTIER_FROM = "residual-frontier-md"
-"""The id of the first cell of notebook 04's frontier; the cells before it are checked
-with the rest of notebook 04."""
+LEARNING = "06_learning.ipynb"
+APPENDIX_FROM = "rl-ablation-md"
+"""The id of the first cell of notebook 04's GA3C-CADRL appendix (the cells before it are
+checked with the rest of notebook 04)."""
 
 RAW_CELLS = re.compile(r"^(?:True|False|NaN|nan|<NA>|None)$")
 """A table cell a reader should never see: a Python truth value or a missing-value marker."""
@@ -374,16 +375,16 @@ def _td(html):
 
 
 def _checked(name):
-    """The cells of notebook 05 whole, and of notebook 04 from its frontier on."""
+    """The cells of notebooks 05 and 06 whole, and of notebook 04 from its appendix on."""
     cells = _cells(name)
-    if name == RESULTS:
+    if name in (RESULTS, LEARNING):
         return list(enumerate(cells))
-    start = next((i for i, c in enumerate(cells) if c.get("id") == FRONTIER_FROM), None)
-    assert start is not None, f"{name}: no cell {FRONTIER_FROM}"
+    start = next((i for i, c in enumerate(cells) if c.get("id") == APPENDIX_FROM), None)
+    assert start is not None, f"{name}: no cell {APPENDIX_FROM}"
     return list(enumerate(cells))[start:]
 
 
-@pytest.mark.parametrize("name", [RESULTS, "04_planning.ipynb"])
+@pytest.mark.parametrize("name", [RESULTS, LEARNING, "04_planning.ipynb"])
 def test_tables_show_words_and_whole_counts(name):
     found = []
     for i, cell in _checked(name):
@@ -394,7 +395,7 @@ def test_tables_show_words_and_whole_counts(name):
     assert not found, f"{name}: raw values in shown tables: {sorted(set(found))[:12]}"
 
 
-@pytest.mark.parametrize("name", [RESULTS, "04_planning.ipynb"])
+@pytest.mark.parametrize("name", [RESULTS, LEARNING, "04_planning.ipynb"])
 def test_sentences_judge_differences_by_paired_intervals(name):
     found = [f"cell {i}: {m.group(0)!r}" for i, cell in _checked(name)
              for pattern in (OVERLAP, UNSHOWN, PYTHON_LIST) for m in pattern.finditer(
@@ -403,9 +404,9 @@ def test_sentences_judge_differences_by_paired_intervals(name):
 
 
 def test_the_residual_goal_is_counted_seed_by_seed():
-    texts = [_text(c) for c in _cells(RESULTS)]
+    texts = [_text(c) for c in _cells(LEARNING)]
     assert any(GOAL_COUNTED.search(t) for t in texts), \
-        "notebook 05 does not say how many seeds meet the residual robot's goal"
+        "notebook 06 does not say how many seeds meet the residual robot's goal"
 
 
 def test_notebook_05_names_its_baselines_and_keeps_labels_short():

@@ -16,6 +16,19 @@ def test_there_are_notebooks():
     assert [p.name for p in SOURCES][:1] == ["01_data.ipynb"]
 
 
+def test_reproduce_and_the_book_take_the_notebooks_in_their_numbered_order():
+    """01, 02, ... with no gap, the learning robots' 06 after the results' 05: `crowdnav
+    reproduce` runs them in this order, `--only 06` picks one, the book lists them so."""
+    from crowdnav import book, reproduce
+
+    found = reproduce.discover()
+    assert found == SOURCES
+    assert [p.name[:2] for p in found] == [f"{i:02d}" for i in range(1, len(found) + 1)]
+    assert [p.name for p in reproduce.discover(only=["06"])] == ["06_learning.ipynb"]
+    toc = book._toc(found)
+    assert toc.index("notebooks/05_results") < toc.index("notebooks/06_learning")
+
+
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
 def test_source_notebook_carries_no_outputs(path):
     nb = json.loads(path.read_text())
