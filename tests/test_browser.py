@@ -48,15 +48,19 @@ def report(tmp_path_factory):
         ("127.0.0.1", 0), functools.partial(_Quiet, directory=str(site)))
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
+    # Every notebook the book holds, in its order (a sixth one is opened like the first five).
+    notebooks = [f"notebooks/{p.stem}.html" for p in sorted(GOLDEN.glob("[0-9][0-9]_*.ipynb"))]
     try:
         done = subprocess.run(["node", str(BROWSER / "check_book.js"),
-                               f"http://127.0.0.1:{server.server_address[1]}/"],
+                               f"http://127.0.0.1:{server.server_address[1]}/", *notebooks],
                               cwd=BROWSER, capture_output=True, text=True, timeout=600)
     finally:
         server.shutdown()
         server.server_close()
     assert done.returncode == 0, f"the browser run failed:\n{done.stderr[-3000:]}"
-    return json.loads(done.stdout)
+    opened = json.loads(done.stdout)
+    assert [p for p in opened["pages"] if p.startswith("notebooks/")] == notebooks
+    return opened
 
 
 def test_the_search_page_finds_mrp(report):

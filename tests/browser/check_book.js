@@ -1,8 +1,9 @@
 // Open the built book in headless Chromium and report what a reader would meet.
 //
-// Usage: node check_book.js BASE_URL
+// Usage: node check_book.js BASE_URL [PAGE ...]
 //   BASE_URL serves the built site (tests/test_browser.py starts a server on
-//   127.0.0.1).  Prints one JSON object: the search results for "MRP", every
+//   127.0.0.1); each PAGE (notebooks/01_data.html, ...) is opened after the index,
+//   the exercises and the glossary.  Prints one JSON object: the search results for "MRP", every
 //   image that did not load, whether a folded solution opens when clicked,
 //   and every console error and failed request, per page.
 //
@@ -14,8 +15,7 @@ const chromium = require("@sparticuz/chromium");
 const puppeteer = require("puppeteer-core");
 
 const PAGES = ["index.html", "docs/exercises.html", "docs/glossary.html",
-  "notebooks/01_data.html", "notebooks/02_features.html", "notebooks/03_nmse.html",
-  "notebooks/04_planning.html", "notebooks/05_results.html"];
+  ...process.argv.slice(3)];
 
 async function launch() {
   const executablePath = process.env.CHROMIUM_PATH || await chromium.executablePath();
