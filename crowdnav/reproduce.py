@@ -21,6 +21,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -349,12 +350,25 @@ def _start_authors_loops(seed: int, smoke: bool, n_jobs: int, log_file: Path, lo
 
 _EXIT_ON_SIGTERM = """\
 import signal, sys
-# SIGTERM as an exit, so that the job's finally blocks remove its unfinished
-# temporary files (the saves are atomic: no finished-looking file is left).
-signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+class _Stopped(BaseException):
+    pass
+def _stop(signum, frame):
+    raise _Stopped(signum)
+# SIGTERM as an exception that unwinds to an exit, so that the job's finally blocks
+# remove its unfinished temporary files (the saves are atomic: no finished-looking
+# file is left).  Not SystemExit: crowdnav reports that, raised inside a policy or
+# a predictor, as the extension's own call of sys.exit.
+signal.signal(signal.SIGTERM, _stop)
 # The job and its workers end with the run, even one killed outright (SIGKILL).
 from crowdnav.parallel import die_with_parent
 die_with_parent({parent}, group=True)
+"""
+
+_STOPPED_EXITS = """\
+try:
+{code}
+except _Stopped as stopped:
+    sys.exit(128 + stopped.args[0])
 """
 
 _LOWER_PRIORITY = """\
@@ -383,7 +397,8 @@ def _start_background(code: str, log_file: Path, fallback: str, niceness: int = 
     out = open(log_file, "w")  # noqa: SIM115 -- closed by _finish_background
     if niceness:
         code = _LOWER_PRIORITY.format(n=int(niceness)) + code
-    code = _EXIT_ON_SIGTERM.format(parent=os.getpid()) + code
+    code = _EXIT_ON_SIGTERM.format(parent=os.getpid()) + _STOPPED_EXITS.format(
+        code=textwrap.indent(code, "    "))
     process = subprocess.Popen([sys.executable, "-c", code], stdout=out,
                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                start_new_session=True)

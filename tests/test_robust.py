@@ -338,6 +338,27 @@ def test_sigterm_ends_a_command_with_one_line_and_its_finally_blocks(monkeypatch
 
 
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="no process groups here")
+def test_a_background_job_stopped_inside_a_policy_ends_as_stopped_not_failed(tmp_path):
+    # The run ends the job while it is inside a policy's act(), whose guard reports
+    # a SystemExit there as the extension's own sys.exit (crowdnav.evaluate).
+    code = ("import time\n"
+            f"open({str(tmp_path / 'started')!r}, 'w').write('yes')\n"
+            "try:\n"
+            "    time.sleep(120)\n"
+            "except SystemExit as err:\n"
+            "    raise RuntimeError(f'policy called sys.exit({err.code})') from err\n")
+    job = reproduce._start_background(code, tmp_path / "job.log", "redone")
+    deadline = time.time() + 30
+    while not (tmp_path / "started").exists():
+        assert time.time() < deadline, (tmp_path / "job.log").read_text()
+        time.sleep(0.05)
+    said = []
+    reproduce._finish_background(job, said.append)
+    assert job[0].returncode == 128 + signal.SIGTERM and said == []
+    assert "sys.exit" not in (tmp_path / "job.log").read_text()
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="no process groups here")
 def test_a_background_job_ends_with_its_workers(tmp_path):
     # The job starts a worker of its own, as loky does, then waits.
     code = ("import subprocess, sys, time\n"
