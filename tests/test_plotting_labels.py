@@ -66,7 +66,7 @@ def test_across_seeds_says_what_a_cell_is_and_a_single_fit_is_one_number():
 def test_the_frontiers_horizon_labels_do_not_overlap():
     from pathlib import Path
 
-    frontier = pd.read_csv(Path(__file__).resolve().parents[1] / "figures" / "04_frontier.csv")
+    frontier = pd.read_csv(Path(__file__).resolve().parents[1] / "figures" / "06_frontier.csv")
     planner = frontier[frontier["robot"] == "D* Lite"]
     fig, ax = plotting.subplots(figsize=(9.5, 4.5))
     plotting.training.frontier(ax, planner, frontier[frontier["robot"] != "D* Lite"])
