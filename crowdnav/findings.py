@@ -766,7 +766,8 @@ def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
     """Notebook 03: one sentence per protocol and model with seeds of an across-seeds
     table (:func:`crowdnav.training.social_gru.across_seeds`): its NMSE, ADE and FDE as
     mean [lowest, highest] over the seeds against ``reference``'s, and whether every
-    seed, no seed or only some are below it (the seeds' spread, not a paired test)."""
+    seed, no seed or only some are below it, said as point values (the seeds' spread,
+    not a paired test) with a pointer to the paired verdict."""
     out = []
     for protocol in table.index.get_level_values("protocol").unique():
         part = table.loc[protocol]
@@ -780,13 +781,18 @@ def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
             for stat in SEED_ERRORS:
                 d = 5 if stat.startswith("NMSE") else 1
                 low, high = row[f"{stat} min"], row[f"{stat} max"]
-                side = ("every seed below it" if high < ref[stat] else "every seed above it"
-                        if low > ref[stat] else "the seeds on both sides of it")
+                side = ("every seed's value below it" if high < ref[stat] else
+                        "every seed's value above it" if low > ref[stat] else
+                        "the seeds' values on both sides of it")
                 said.append(f"{stat.split(' (')[0]} {row[stat]:.{d}f} [{low:.{d}f}, "
                             f"{high:.{d}f}] against {ref[stat]:.{d}f}, {side}")
+            # Point values side by side are no test: the verdict is the paired one.
             out.append(f"**{label(model)}, {protocol}** ({int(row['seeds'])} seeds, mean "
                        f"[lowest, highest]) against {label(reference)}: "
-                       + "; ".join(said) + ".")
+                       + "; ".join(said) + ". These are point values, not a verdict: "
+                       f"whether a seed's NMSE differs from {_of(label(reference))} is "
+                       "the paired test's answer under \"What we found\" (ADE and FDE "
+                       "have no paired test).")
     return out
 
 

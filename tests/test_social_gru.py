@@ -257,5 +257,7 @@ def test_errors_across_seeds_and_their_sentence():
     assert row["NMSE (paper formula) max"] == 0.013 and row["ADE (px)"] == 18.0
     assert table.loc[("time split", "BehaviorCNN"), "seeds"] == 1
     (line,) = seeds_found(table)  # one seed only: no sentence for Behavior-CNN
-    assert "SocialGRU, time split" in line and "the seeds on both sides of it" in line
-    assert "ADE 18.0 [17.0, 19.0] against 20.0, every seed below it" in line
+    assert "SocialGRU, time split" in line and "the seeds' values on both sides of it" in line
+    assert "ADE 18.0 [17.0, 19.0] against 20.0, every seed's value below it" in line
+    # Point values beside one another are no verdict: the sentence says so.
+    assert "point values, not a verdict" in line and "paired test" in line
