@@ -1045,7 +1045,8 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
     delay = held["delay (%)"].astype(float).sort_values()
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
-        f"{_family(caused, 0)} and the most with {_family(caused, -1)}; the delay ranges "
+        f"{_family(caused, 0)}; {_highest(caused, _of_set(comparisons, 'held-out'))}; "
+        "the delay ranges "
         f"from {_n(delay.iloc[0])}% ({label(delay.index[0])}) to {_n(delay.iloc[-1])}% "
         f"({label(delay.index[-1])}).",
     ]
@@ -1084,6 +1085,27 @@ def _family(values: pd.Series, at: int) -> str:
         return f"{name} ({_n(values.iloc[at])})"
     seeds = values[[re.sub(r", seed \d+$", "", label(m)) == family for m in values.index]]
     return f"{family}, its {len(seeds)} seeds {_span(seeds.astype(float))}"
+
+
+def _family_of(name: str) -> str:
+    return re.sub(r", seed \d+$", "", label(name))
+
+
+def _highest(caused: pd.Series, pairs: pd.DataFrame | None) -> str:
+    """The two families of sorted ``caused`` with the highest counts, said as point
+    values, and whether a paired test of ``pairs`` compares them: the larger of two
+    point values is no verdict (cf. Efron & Tibshirani 1993, ch. 16, on paired
+    bootstrap tests)."""
+    families = list(dict.fromkeys(_family_of(m) for m in caused.index[::-1]))
+    if len(families) < 2:
+        return f"the highest count is {_family(caused, -1)}'s"
+    second = max(i for i, m in enumerate(caused.index) if _family_of(m) == families[1])
+    tested = pairs is not None and any(
+        {_family_of(a), _family_of(b)} == set(families[:2])
+        for a, b in pairs[["a", "b"]].to_numpy())
+    return (f"the highest counts, as point values, come with {_family(caused, -1)} and "
+            f"{_family(caused, second)}"
+            + ("" if tested else ", which no paired test here compares with each other"))
 
 
 def _of_set(comparisons, set_name):

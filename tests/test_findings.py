@@ -188,9 +188,12 @@ def test_results_findings_use_the_paired_tests():
                             "statistic": "their count", "differs": [False, True, False]})
     lines = _bullets(findings.results_found(table, changes, comparisons))
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
-    # No seed picked by its point value: the most is a family's, over all its seeds.
-    most = lines[0].split("the most with ")[1].split(";")[0]
-    assert ", seed " not in most and "seeds" in most
+    # No seed picked by its point value: the highest counts are families', over all
+    # their seeds, said as point values, and no "most" without a paired test.
+    most = lines[0].split("the highest counts, as point values, come with ")[1].split(";")[0]
+    assert ", seed " not in most and "seeds" in most and " and " in most
+    assert "the most with" not in lines[0]
+    assert "which no paired test here compares with each other" in lines[0]
     assert any("RandomForest and ConstantVelocity cannot be told apart" in line
                for line in lines)
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
