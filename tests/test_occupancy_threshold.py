@@ -111,7 +111,7 @@ def test_what_better_prediction_bought_is_said_as_far_as_the_paired_test_goes():
     curve = pd.DataFrame({"tau": [0.3, 0.4, 0.5], "hit rate": [0.87, 0.82, 0.75],
                           "false alarms": [0.32, 0.25, 0.19]})
     lines = threshold.bought(_pairs(True, 0.0), quality, curve, 0.45)
-    assert "does not reach the target" in lines[0]
+    assert "does not reach crowdnav's own target (the paper sets none" in lines[0]
     assert "No tau of its held-out sweep reaches it" in lines[1] and "0.250 or more" in lines[1]
     assert "fewer MRP collisions than both, by the paired test" in lines[-1]
     # A delay interval across zero: the delays cannot be told apart, never "no more delay";

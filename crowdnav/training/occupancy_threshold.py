@@ -293,9 +293,10 @@ def bought(comparisons: pd.DataFrame, quality, curve: pd.DataFrame, tau: float,
     reach = "reaches" if target_met(row) else "does not reach"
     lines = [f"At the threshold chosen on the validation episodes (tau = {tau:g}) SocialGRU "
              f"marks {row['hit rate']:.3f} of the next step's occupied cells with "
-             f"{row['false alarms']:.3f} false alarms: it {reach} the target of a hit rate "
-             f"of at least {TARGET['hit rate']:g} at false alarms of at most "
-             f"{TARGET['false alarms']:g}."]
+             f"{row['false alarms']:.3f} false alarms: it {reach} crowdnav's own target (the "
+             f"paper sets none; `occupancy_threshold.TARGET`, set between the forest's "
+             f"forecast and the noisy oracle's) of a hit rate of at least "
+             f"{TARGET['hit rate']:g} at false alarms of at most {TARGET['false alarms']:g}."]
     met = curve[[target_met(r) for _, r in curve.iterrows()]]
     high = curve[curve["hit rate"] >= TARGET["hit rate"]]
     if len(met):
