@@ -927,7 +927,8 @@ def paper_rule_note(paper_row: dict) -> str:
 def _blind_line(row: pd.Series) -> str:
     return (f"Ignoring the pedestrians, the robot has {_n(row['delay (%)'])}% delay "
             f"and causes {_n(row['SP'] + row['MRP'])} "
-            "collisions, the count each predictor above starts from.")
+            "collisions: what the robot causes when it blocks no cell at all, the count "
+            "that blocking the predicted cells is meant to bring down.")
 
 
 def _perfect_leaves(rows: pd.DataFrame) -> str:
@@ -1535,3 +1536,26 @@ def readable(frame: pd.DataFrame, counts=(), digits: int = 2, yes_no=()) -> pd.D
         elif pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
             out[column] = values.map(lambda v: "" if pd.isna(v) else f"{float(v):.{digits}f}")
     return out
+
+
+def ablation_found(table: pd.DataFrame, changes: int) -> str:
+    """Notebook 04's appendix: which of GA3C-CADRL's control-loop changes lowers the
+    delay most, with the delay and MRP before and after it, as point values.
+
+    ``table``: one row per control loop, in order, with ``delay (%)``, ``MRP`` and
+    ``episodes`` or not; its first ``changes`` rows each add one change to the row above
+    (:data:`crowdnav.policies.cadrl.ABLATION`), the rest are variants of the defaults.
+    """
+    rows = table.iloc[:changes].astype(float, errors="ignore")
+    if len(rows) < 2:
+        return "One control loop only: no change to read."
+    delay, mrp = rows["delay (%)"].astype(float), rows["MRP"].astype(float)
+    drops = -delay.diff().iloc[1:]
+    at = rows.index.get_loc(drops.idxmax())
+    total = delay.iloc[0] - delay.iloc[-1]
+    share = drops.max() / total if total > 0 else np.nan
+    whole = (f", {_n(100 * share, 2)}% of the whole drop from {_n(delay.iloc[0])}% to "
+             f"{_n(delay.iloc[-1])}%" if np.isfinite(share) else "")
+    return (f"By point values, the change that lowers the delay most is "
+            f"\"{rows.index[at]}\": delay {_n(delay.iloc[at - 1])}% -> {_n(delay.iloc[at])}%"
+            f"{whole}; MRP {_n(mrp.iloc[at - 1])} -> {_n(mrp.iloc[at])}.")

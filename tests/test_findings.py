@@ -688,3 +688,15 @@ def test_a_headline_of_before_the_two_cell_row_still_gives_it_its_own_short_row(
     authors = short.loc["the authors' Baseline (two-cell rule)"]
     assert authors["paper MRP"] != "" and authors["authors' code: their count"] != ""
     assert authors["held-out MRP"] == ""
+
+
+def test_the_ablation_sentence_names_the_change_that_lowers_the_delay_most():
+    table = pd.DataFrame({"delay (%)": [73.87, 57.7, 31.1, 30.5, 29.0, 40.0],
+                          "MRP": [56, 48, 16, 15, 14, 30]},
+                         index=["before", "+ tie-break", "+ 5 decisions per step", "+ slide",
+                                "+ radii", "defaults, 1 decision per step"])
+    line = findings.ablation_found(table, 5)
+    assert '"+ 5 decisions per step": delay 57.7% -> 31.1%' in line
+    assert "MRP 48 -> 16" in line and "By point values" in line
+    assert "defaults" not in line  # the variants after the changes are no change
+    assert "One control loop only" in findings.ablation_found(table, 1)
