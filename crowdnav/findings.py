@@ -1072,7 +1072,8 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
         lines.append(f"On the ladder, {len(moved)} of {len(rungs)} changes move some robot's "
                      "delay or collisions by more than chance (the interval on the difference "
                      "from the rung before excludes zero)"
-                     + (f": rungs {named}." if moved else "."))
+                     + (f": rungs {named}." if moved else ".") + " "
+                     + _by_chance(*_live(changes)))
     return bullets(lines + _grid_claims(table_one, comparisons))
 
 
@@ -1347,7 +1348,32 @@ def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
                f"between the draws beyond chance "
                f"({', '.join(_short(m) for m in moved['method'])})" if len(moved) else
                f"no row's two draws can be told apart ({len(rows)} rows)") + ".")
+    if not few and len(draws):
+        lines.append(_by_chance(*_live(draws)))
     return bullets(lines)
+
+
+CHANCE = 0.05
+"""The share of 95% intervals that exclude zero when nothing differs: what chance alone
+gives when many intervals are read one at a time."""
+
+
+def _live(rows: pd.DataFrame) -> tuple[int, int]:
+    """How many of ``rows``' intervals exclude zero, and how many could: an interval of
+    one point (a robot with the same count on every episode, e.g. 0) cannot by chance."""
+    if {"low", "high"} <= set(rows.columns):
+        rows = rows[rows["low"].astype(float) != rows["high"].astype(float)]
+    return int(rows["differs"].astype(bool).sum()), len(rows)
+
+
+def _by_chance(excluding: int, intervals: int) -> str:
+    """How many of ``intervals`` 95% intervals exclude zero, beside the number chance
+    alone would give, so that a count read interval by interval is not taken for a
+    finding (the multiple-comparisons caveat)."""
+    return (f"Of the {plural(intervals, 'interval')} read here, {excluding} "
+            f"{'excludes' if excluding == 1 else 'exclude'} zero; with nothing changed, "
+            f"chance alone would make about {_n(CHANCE * intervals, 2)} of them do so "
+            f"({_n(100 * CHANCE)}% of 95% intervals).")
 
 
 def formatted_draws(draws: pd.DataFrame) -> pd.DataFrame:

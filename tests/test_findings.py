@@ -197,6 +197,8 @@ def test_results_findings_use_the_paired_tests():
     assert any("RandomForest and ConstantVelocity cannot be told apart" in line
                for line in lines)
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
+    assert any("Of the 3 intervals read here, 1 excludes zero" in line
+               and "about 0.15 of them" in line for line in lines)
     claims = [line for line in lines if "The paper's claim" in line]
     held = next(line for line in claims if line.startswith("* On the held-out episodes"))
     assert "holds for no seed here (3 with more MRP" in held
@@ -274,6 +276,10 @@ def test_the_draws_say_how_far_a_row_moves():
     assert "no row's two draws can be told apart (2 rows)" in text
     moved = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]))
     assert "1 of 2 rows differs between the draws beyond chance (RandomForest)" in moved
+    # Read one at a time, the intervals are set beside what chance alone gives; the
+    # Perfect row's one-point interval (0 on every episode) cannot differ by chance.
+    assert ("Of the 1 interval read here, 1 excludes zero; with nothing changed, chance "
+            "alone would make about 0.05 of them do so (5% of 95% intervals).") in moved
     few = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]), 12)
     assert "too few episodes to tell (a smoke run)" in few and "beyond chance" not in few
 
