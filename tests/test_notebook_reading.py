@@ -526,3 +526,41 @@ def test_the_one_meaning_checks_catch_what_they_are_for():
     assert not ONE_SEED_INTERVAL.match("0.01126 [0.01113, 0.01137]")
     assert SEARCH_START.search("not below the start's (7, 6)")
     assert not SEARCH_START.search("the robot's first cell (4, 0)")
+
+
+POINT_VERDICTS = {
+    "03_nmse.ipynb": ("every seed below it", "every seed above it"),
+    "04_planning.ipynb": ("8-neighbourhood", "the count each predictor above starts from",
+                          "up to 10 x 7"),
+    "05_results.ipynb": ("the most with", "ladder.UNFILTERED_STEP_CAP", "does not reach the "
+                         "target of", "reaches the target of"),
+}
+"""Phrases read as verdicts on point values, or as riddles, that the notebooks no longer
+say: a seed "below" the forest by its point value (03's verdict is the paired test), "the
+most" collisions with no paired test between the top rows (05), the authors' robots
+"blocking their own 8-neighbourhood" (04), a code constant where its value is meant."""
+
+
+@pytest.mark.parametrize("name", sorted(POINT_VERDICTS))
+def test_point_values_are_not_said_as_verdicts(name):
+    cells = _cells(name)
+    for i, cell in enumerate(cells):
+        text = _reading(cell) + "".join(cell["source"])
+        for phrase in POINT_VERDICTS[name]:
+            assert phrase not in text, f"{name}, cell {i}: {phrase!r}"
+
+
+def test_what_point_values_and_targets_are_is_said():
+    text03 = "\n".join(_reading(c) for c in _cells("03_nmse.ipynb"))
+    if "SocialGRU, time split" in text03:
+        assert "These are point values, not a verdict" in text03
+    first = text03.find("Behavior-CNN (first training, 1 seed)** is the one model")
+    assert 0 <= first < text03.find("Beyond the paper: a predictor"), \
+        "03: 'first training' explained only after the error table"
+    text04 = "\n".join(_reading(c) for c in _cells("04_planning.ipynb"))
+    assert "By point values, the change that lowers the delay most is" in text04
+    assert "reads three nearby pedestrians" in text04
+    text05 = "\n".join(_reading(c) for c in _cells("05_results.ipynb"))
+    assert "RandomForest's, as a point value" in text05
+    if "the target" in text05 or "own target" in text05:
+        assert "crowdnav's own target (the paper sets none" in text05
