@@ -927,8 +927,8 @@ def paper_rule_note(paper_row: dict) -> str:
 def _blind_line(row: pd.Series) -> str:
     return (f"Ignoring the pedestrians, the robot has {_n(row['delay (%)'])}% delay "
             f"and causes {_n(row['SP'] + row['MRP'])} "
-            "collisions: what the robot causes when it blocks no cell at all, the count "
-            "that blocking the predicted cells is meant to bring down.")
+            "collisions, the count that blocking the predicted cells is meant to bring "
+            "down.")
 
 
 def _perfect_leaves(rows: pd.DataFrame) -> str:
@@ -1579,7 +1579,8 @@ def ablation_found(table: pd.DataFrame, changes: int) -> str:
     drops = -delay.diff().iloc[1:]
     at = rows.index.get_loc(drops.idxmax())
     total = delay.iloc[0] - delay.iloc[-1]
-    share = drops.max() / total if total > 0 else np.nan
+    # A share only where the changes, taken together, lower the delay at least as much.
+    share = drops.max() / total if 0 < drops.max() <= total else np.nan
     whole = (f", {_n(100 * share, 2)}% of the whole drop from {_n(delay.iloc[0])}% to "
              f"{_n(delay.iloc[-1])}%" if np.isfinite(share) else "")
     return (f"By point values, the change that lowers the delay most is "
