@@ -704,5 +704,8 @@ def test_the_ablation_sentence_names_the_change_that_lowers_the_delay_most():
     line = findings.ablation_found(table, 5)
     assert '"+ 5 decisions per step": delay 57.7% -> 31.1%' in line
     assert "MRP 48 -> 16" in line and "By point values" in line
+    assert "59% of the whole drop from 73.9% to 29%" in line
+    rising = findings.ablation_found(table.assign(**{"delay (%)": [50, 40, 20, 60, 70, 1]}), 5)
+    assert "of the whole drop" not in rising  # the changes together raise the delay
     assert "defaults" not in line  # the variants after the changes are no change
     assert "One control loop only" in findings.ablation_found(table, 1)
