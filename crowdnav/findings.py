@@ -766,7 +766,8 @@ def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
     """Notebook 03: one sentence per protocol and model with seeds of an across-seeds
     table (:func:`crowdnav.training.social_gru.across_seeds`): its NMSE, ADE and FDE as
     mean [lowest, highest] over the seeds against ``reference``'s, and whether every
-    seed, no seed or only some are below it (the seeds' spread, not a paired test)."""
+    seed, no seed or only some are below it, said as point values (the seeds' spread,
+    not a paired test) with a pointer to the paired verdict."""
     out = []
     for protocol in table.index.get_level_values("protocol").unique():
         part = table.loc[protocol]
@@ -780,13 +781,18 @@ def seeds_found(table: pd.DataFrame, reference: str = "RandomForest") -> list:
             for stat in SEED_ERRORS:
                 d = 5 if stat.startswith("NMSE") else 1
                 low, high = row[f"{stat} min"], row[f"{stat} max"]
-                side = ("every seed below it" if high < ref[stat] else "every seed above it"
-                        if low > ref[stat] else "the seeds on both sides of it")
+                side = ("every seed's value below it" if high < ref[stat] else
+                        "every seed's value above it" if low > ref[stat] else
+                        "the seeds' values on both sides of it")
                 said.append(f"{stat.split(' (')[0]} {row[stat]:.{d}f} [{low:.{d}f}, "
                             f"{high:.{d}f}] against {ref[stat]:.{d}f}, {side}")
+            # Point values side by side are no test: the verdict is the paired one.
             out.append(f"**{label(model)}, {protocol}** ({int(row['seeds'])} seeds, mean "
                        f"[lowest, highest]) against {label(reference)}: "
-                       + "; ".join(said) + ".")
+                       + "; ".join(said) + ". These are point values, not a verdict: "
+                       f"whether a seed's NMSE differs from {_of(label(reference))} is "
+                       "the paired test's answer under \"What we found\" (ADE and FDE "
+                       "have no paired test).")
     return out
 
 
@@ -921,7 +927,8 @@ def paper_rule_note(paper_row: dict) -> str:
 def _blind_line(row: pd.Series) -> str:
     return (f"Ignoring the pedestrians, the robot has {_n(row['delay (%)'])}% delay "
             f"and causes {_n(row['SP'] + row['MRP'])} "
-            "collisions, the count each predictor above starts from.")
+            "collisions, the count that blocking the predicted cells is meant to bring "
+            "down.")
 
 
 def _perfect_leaves(rows: pd.DataFrame) -> str:
@@ -1039,7 +1046,8 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
     delay = held["delay (%)"].astype(float).sort_values()
     lines = [
         f"On the held-out episodes the robot causes the fewest collisions (SP + MRP) with "
-        f"{_family(caused, 0)} and the most with {_family(caused, -1)}; the delay ranges "
+        f"{_family(caused, 0)}; {_highest(caused, _of_set(comparisons, 'held-out'))}; "
+        "the delay ranges "
         f"from {_n(delay.iloc[0])}% ({label(delay.index[0])}) to {_n(delay.iloc[-1])}% "
         f"({label(delay.index[-1])}).",
     ]
@@ -1064,7 +1072,8 @@ def results_found(table_one: pd.DataFrame, changes: pd.DataFrame,
         lines.append(f"On the ladder, {len(moved)} of {len(rungs)} changes move some robot's "
                      "delay or collisions by more than chance (the interval on the difference "
                      "from the rung before excludes zero)"
-                     + (f": rungs {named}." if moved else "."))
+                     + (f": rungs {named}." if moved else ".") + " "
+                     + _by_chance(*_live(changes)))
     return bullets(lines + _grid_claims(table_one, comparisons))
 
 
@@ -1078,6 +1087,27 @@ def _family(values: pd.Series, at: int) -> str:
         return f"{name} ({_n(values.iloc[at])})"
     seeds = values[[re.sub(r", seed \d+$", "", label(m)) == family for m in values.index]]
     return f"{family}, its {len(seeds)} seeds {_span(seeds.astype(float))}"
+
+
+def _family_of(name: str) -> str:
+    return re.sub(r", seed \d+$", "", label(name))
+
+
+def _highest(caused: pd.Series, pairs: pd.DataFrame | None) -> str:
+    """The two families of sorted ``caused`` with the highest counts, said as point
+    values, and whether a paired test of ``pairs`` compares them: the larger of two
+    point values is no verdict (cf. Efron & Tibshirani 1993, ch. 16, on paired
+    bootstrap tests)."""
+    families = list(dict.fromkeys(_family_of(m) for m in caused.index[::-1]))
+    if len(families) < 2:
+        return f"the highest count is {_family(caused, -1)}'s"
+    second = max(i for i, m in enumerate(caused.index) if _family_of(m) == families[1])
+    tested = pairs is not None and any(
+        {_family_of(a), _family_of(b)} == set(families[:2])
+        for a, b in pairs[["a", "b"]].to_numpy())
+    return (f"the highest counts, as point values, come with {_family(caused, -1)} and "
+            f"{_family(caused, second)}"
+            + ("" if tested else ", which no paired test here compares with each other"))
 
 
 def _of_set(comparisons, set_name):
@@ -1318,7 +1348,32 @@ def draws_found(draws: pd.DataFrame, n_episodes: int | None = None) -> str:
                f"between the draws beyond chance "
                f"({', '.join(_short(m) for m in moved['method'])})" if len(moved) else
                f"no row's two draws can be told apart ({len(rows)} rows)") + ".")
+    if not few and len(draws):
+        lines.append(_by_chance(*_live(draws)))
     return bullets(lines)
+
+
+CHANCE = 0.05
+"""The share of 95% intervals that exclude zero when nothing differs: what chance alone
+gives when many intervals are read one at a time."""
+
+
+def _live(rows: pd.DataFrame) -> tuple[int, int]:
+    """How many of ``rows``' intervals exclude zero, and how many could: an interval of
+    one point (a robot with the same count on every episode, e.g. 0) cannot by chance."""
+    if {"low", "high"} <= set(rows.columns):
+        rows = rows[rows["low"].astype(float) != rows["high"].astype(float)]
+    return int(rows["differs"].astype(bool).sum()), len(rows)
+
+
+def _by_chance(excluding: int, intervals: int) -> str:
+    """How many of ``intervals`` 95% intervals exclude zero, beside the number chance
+    alone would give, so that a count read interval by interval is not taken for a
+    finding (the multiple-comparisons caveat)."""
+    return (f"Of the {plural(intervals, 'interval')} read here, {excluding} "
+            f"{'excludes' if excluding == 1 else 'exclude'} zero; with nothing changed, "
+            f"chance alone would make about {_n(CHANCE * intervals, 2)} of them do so "
+            f"({_n(100 * CHANCE)}% of 95% intervals).")
 
 
 def formatted_draws(draws: pd.DataFrame) -> pd.DataFrame:
@@ -1507,3 +1562,27 @@ def readable(frame: pd.DataFrame, counts=(), digits: int = 2, yes_no=()) -> pd.D
         elif pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
             out[column] = values.map(lambda v: "" if pd.isna(v) else f"{float(v):.{digits}f}")
     return out
+
+
+def ablation_found(table: pd.DataFrame, changes: int) -> str:
+    """Notebook 04's appendix: which of GA3C-CADRL's control-loop changes lowers the
+    delay most, with the delay and MRP before and after it, as point values.
+
+    ``table``: one row per control loop, in order, with ``delay (%)``, ``MRP`` and
+    ``episodes`` or not; its first ``changes`` rows each add one change to the row above
+    (:data:`crowdnav.policies.cadrl.ABLATION`), the rest are variants of the defaults.
+    """
+    rows = table.iloc[:changes].astype(float, errors="ignore")
+    if len(rows) < 2:
+        return "One control loop only: no change to read."
+    delay, mrp = rows["delay (%)"].astype(float), rows["MRP"].astype(float)
+    drops = -delay.diff().iloc[1:]
+    at = rows.index.get_loc(drops.idxmax())
+    total = delay.iloc[0] - delay.iloc[-1]
+    # A share only where the changes, taken together, lower the delay at least as much.
+    share = drops.max() / total if 0 < drops.max() <= total else np.nan
+    whole = (f", {_n(100 * share, 2)}% of the whole drop from {_n(delay.iloc[0])}% to "
+             f"{_n(delay.iloc[-1])}%" if np.isfinite(share) else "")
+    return (f"By point values, the change that lowers the delay most is "
+            f"\"{rows.index[at]}\": delay {_n(delay.iloc[at - 1])}% -> {_n(delay.iloc[at])}%"
+            f"{whole}; MRP {_n(mrp.iloc[at - 1])} -> {_n(mrp.iloc[at])}.")

@@ -188,12 +188,17 @@ def test_results_findings_use_the_paired_tests():
                             "statistic": "their count", "differs": [False, True, False]})
     lines = _bullets(findings.results_found(table, changes, comparisons))
     assert "fewest collisions (SP + MRP) with D* Lite + Perfect" in lines[0]
-    # No seed picked by its point value: the most is a family's, over all its seeds.
-    most = lines[0].split("the most with ")[1].split(";")[0]
-    assert ", seed " not in most and "seeds" in most
+    # No seed picked by its point value: the highest counts are families', over all
+    # their seeds, said as point values, and no "most" without a paired test.
+    most = lines[0].split("the highest counts, as point values, come with ")[1].split(";")[0]
+    assert ", seed " not in most and "seeds" in most and " and " in most
+    assert "the most with" not in lines[0]
+    assert "which no paired test here compares with each other" in lines[0]
     assert any("RandomForest and ConstantVelocity cannot be told apart" in line
                for line in lines)
     assert any("1 of 2 changes" in line and "rungs 1." in line for line in lines)
+    assert any("Of the 3 intervals read here, 1 excludes zero" in line
+               and "about 0.15 of them" in line for line in lines)
     claims = [line for line in lines if "The paper's claim" in line]
     held = next(line for line in claims if line.startswith("* On the held-out episodes"))
     assert "holds for no seed here (3 with more MRP" in held
@@ -271,6 +276,10 @@ def test_the_draws_say_how_far_a_row_moves():
     assert "no row's two draws can be told apart (2 rows)" in text
     moved = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]))
     assert "1 of 2 rows differs between the draws beyond chance (RandomForest)" in moved
+    # Read one at a time, the intervals are set beside what chance alone gives; the
+    # Perfect row's one-point interval (0 on every episode) cannot differ by chance.
+    assert ("Of the 1 interval read here, 1 excludes zero; with nothing changed, chance "
+            "alone would make about 0.05 of them do so (5% of 95% intervals).") in moved
     few = findings.draws_found(draws.assign(low=[0.0, 10.0], differs=[False, True]), 12)
     assert "too few episodes to tell (a smoke run)" in few and "beyond chance" not in few
 
@@ -685,3 +694,18 @@ def test_a_headline_of_before_the_two_cell_row_still_gives_it_its_own_short_row(
     authors = short.loc["the authors' Baseline (two-cell rule)"]
     assert authors["paper MRP"] != "" and authors["authors' code: their count"] != ""
     assert authors["held-out MRP"] == ""
+
+
+def test_the_ablation_sentence_names_the_change_that_lowers_the_delay_most():
+    table = pd.DataFrame({"delay (%)": [73.87, 57.7, 31.1, 30.5, 29.0, 40.0],
+                          "MRP": [56, 48, 16, 15, 14, 30]},
+                         index=["before", "+ tie-break", "+ 5 decisions per step", "+ slide",
+                                "+ radii", "defaults, 1 decision per step"])
+    line = findings.ablation_found(table, 5)
+    assert '"+ 5 decisions per step": delay 57.7% -> 31.1%' in line
+    assert "MRP 48 -> 16" in line and "By point values" in line
+    assert "59% of the whole drop from 73.9% to 29%" in line
+    rising = findings.ablation_found(table.assign(**{"delay (%)": [50, 40, 20, 60, 70, 1]}), 5)
+    assert "of the whole drop" not in rising  # the changes together raise the delay
+    assert "defaults" not in line  # the variants after the changes are no change
+    assert "One control loop only" in findings.ablation_found(table, 1)
