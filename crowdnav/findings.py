@@ -22,7 +22,7 @@ from crowdnav.plotting import format_number, style
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
            "prediction_errors", "quality_vs_navigation", "readable", "residual_goal",
            "residual_seeds",
-           "rl_goal", "seed_learning_curves"]
+           "rl_goal", "seed_learning_curves", "stopping_rules"]
 
 
 def _n(value, digits: int = 3) -> str:
@@ -436,9 +436,31 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
         unit = "%" if "%" in stat else ""
         parts.append(f"validation {stat.split(' ')[0]} {_span(at)}{unit} at the paper's "
                      f"budget against {_span(end)}{unit} where training stopped")
-    verdict = (f"{len(settled)} of {len(stopped)} seeds met the stopping rule"
+    verdict = (f"{len(settled)} of {len(stopped)} seeds met their stopping rule"
                if stopped else "no seed was trained")
-    return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
+    rules = stopping_rules(stopped)
+    return (f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
+            + (f" {rules}" if rules else ""))
+
+
+def stopping_rules(stopped: dict) -> str:
+    """Which rule stopped which seeds, in a sentence: ``stopped``'s ``"stopped by"``
+    (:func:`crowdnav.pinned.stopping_rule`, read from ``models/MANIFEST``); empty
+    when no seed says (a retrained run, stopped by this run's budget)."""
+    by = {}
+    for seed, where in stopped.items():
+        if "stopped by" in where:
+            by.setdefault(where["stopped by"], []).append(seed)
+    return " ".join(f"{_seed_list(seeds).capitalize()} {'was' if len(seeds) == 1 else 'were'} "
+                    f"stopped by {rule}." for rule, seeds in by.items())
+
+
+def _seed_list(seeds) -> str:
+    """``"seed 0"``, ``"seeds 0 and 1"``, ``"seeds 0, 1 and 2"``."""
+    names = [str(s) for s in seeds]
+    if len(names) == 1:
+        return f"seed {names[0]}"
+    return f"seeds {', '.join(names[:-1])} and {names[-1]}"
 
 
 def _training(labels) -> str:

@@ -27,7 +27,7 @@ from crowdnav.training import manifest
 __all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
            "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
            "residual_designs", "residual_robots", "residual_seeds", "retrained_grid_sacadrl",
-           "robot_seeds", "start_behavior_cnns"]
+           "robot_seeds", "start_behavior_cnns", "stopping_rule"]
 
 
 def pinned_behavior_cnn(protocol: str = "time split", models_dir=None):
@@ -217,6 +217,37 @@ def robot_seeds(kind: str, models_dir=None) -> dict:
     return dict(sorted(chosen.items()))
 
 
+def stopping_rule(item: dict) -> str:
+    """Which rule stopped a pinned RL run, in words, read from its MANIFEST settings.
+
+    ``docs/training.md`` describes both rules: the paired rule (section "The
+    stopping rule: paired, on caused collisions and delay"; settings
+    ``stopping``, the best checkpoint kept) and the earlier unpaired one the
+    first RL robots were pinned with (section "The earlier rule: unpaired, the
+    last checkpoint"; settings ``min_episodes`` and no ``stopping``).  A run
+    whose first permitted check lies beyond its own caps is a screening run,
+    stopped by a cap, not by a rule.
+    """
+    settings = item.get("settings", {})
+    cap = settings.get("max_steps")
+    if "stopping" in settings:
+        floor = settings["stopping"]["min_steps"]
+        once = ("; its step cap equals that floor, so the rule was consulted once, at the cap"
+                if cap is not None and cap <= floor else "")
+        return ("the paired stopping rule (docs/training.md, \"The stopping rule\"): "
+                f"never before {floor / 1e6:g} M steps, the best checkpoint kept{once}")
+    if "min_episodes" not in settings:
+        raise ValueError(f"models/MANIFEST: {item.get('file')} names no stopping rule")
+    first = settings["min_episodes"]
+    if first >= settings.get("max_episodes", float("inf")) or (cap and first > cap):
+        limit = f"{cap / 1e6:g} M steps" if cap else f"{settings['max_episodes']:,} episodes"
+        return f"no stopping rule: a screening run to its cap of {limit}, the last checkpoint kept"
+    return ("the earlier, unpaired rule (docs/training.md, \"The earlier rule\"): means of "
+            f"{settings['n_validation']} validation episodes compared every "
+            f"{settings['validate_every']:,} episodes from {first:,} episodes on, "
+            "the last checkpoint kept")
+
+
 def _stopped_label(display: str, stopped: dict, seed: int) -> str:
     """``"<robot>, <state> at <where>, seed <k>"``: a run capped in steps says
     its steps, one trained in episodes its episodes."""
@@ -254,7 +285,8 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
     for seed, name in runs.items():
         # Where it stopped, from its log (verify_all checked the MANIFEST agrees).
         stopped[seed] = {**entries[name]["stopped"],
-                         **manifest.log_stop(entries[name], checked[name])}
+                         **manifest.log_stop(entries[name], checked[name]),
+                         "stopped by": stopping_rule(entries[name])}
         label = _stopped_label(display, stopped[seed], seed)
         policies[label] = load(manifest.verify_file(name, models_dir))
         run = "rule" if name != f"{prefix}_seed{seed}" else "final"
@@ -448,6 +480,7 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                          # Screened before the paired rule: no rule, the last checkpoint kept.
                          "stopping rule's last verdict": where.get(
                              "rule", "none: a screening run, stopped at its step cap"),
+                         "stopped by": stopping_rule(item),
                          "processor minutes": round(item["processor_seconds"] / 60, 1)}
     k = f"{len(names)} seed" + ("s" if len(names) > 1 else "")
     return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({k})": list(policies)}, logs,
