@@ -546,7 +546,7 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     n = rows["episodes"].min() if "episodes" in rows and len(rows) else None
     if _few(n):
         return f"{head} On {plural(n)}: {_tell('whether it reaches its goal')}."
-    reached, why = [], {"more": 0, "apart": 0, "slower": 0}
+    reached, why = [], {"more": 0, "apart": 0, "slower": 0, "untold": 0}
     for lab in labels:
         mine = rows[rows["b"] == lab].set_index("statistic")
         m, d = mine.loc["MRP"], mine.loc["delay (%)"]
@@ -554,8 +554,10 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
             why["apart"] += 1
         elif m["difference"] > 0:
             why["more"] += 1
-        elif bool(d["differs"]) and d["difference"] > 0:
+        elif d["low"] > 0:
             why["slower"] += 1
+        elif d["high"] > 0:  # the interval holds zero: not shown to be no more
+            why["untold"] += 1
         else:
             reached.append(lab)
     verdict = ("every seed" if len(reached) == len(labels) else "no seed" if not reached
@@ -563,10 +565,11 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     said = [f"{k} {text}" for k, text in (
         (why["more"], "with more MRP than the forest"),
         (why["apart"], "whose MRP cannot be told apart from the forest's"),
-        (why["slower"], "with fewer MRP but more delay")) if k]
-    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions, "
-            f"and a delay the paired interval does not show to be more) is reached by {verdict}"
-            + (f" ({'; '.join(said)})" if said else "") + ".")
+        (why["slower"], "with fewer MRP but more delay"),
+        (why["untold"], "with fewer MRP and a delay that cannot be told apart")) if k]
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP, and no more "
+            f"delay: the paired interval of the delay difference at or below 0) is reached by "
+            f"{verdict}" + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
 # --------------------------------------------------------------------------

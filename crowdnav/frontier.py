@@ -114,22 +114,47 @@ def verdict(row) -> str:
 
 def goal_found(table: pd.DataFrame, planner: str = "D* Lite + RandomForest") -> str:
     """The goal's verdict over :func:`against_planner`'s rows, robot by robot, in words:
-    how many have fewer MRP, and of those how many with more delay, with delay that
-    cannot be told apart, and with no more delay (the goal, both halves shown)."""
+    each robot's intervals, then, by name, which have fewer MRP, with what delay, and
+    which show both halves of the goal (fewer MRP, and no more delay)."""
     if table.empty:
         return f"No robot was compared with {planner}."
-    n = len(table)
     lines = [f"{short_label(name)}: MRP {_interval(row, 'MRP')}, "
              f"delay {_interval(row, 'delay', ' points')} ({verdict(row)})"
              for name, row in table.iterrows()]
-    fewer = table[table["fewer MRP"].astype(bool)]
-    met = int(table["goal met"].sum())
-    counts = (f"fewer MRP: {int(len(fewer))} of {n}; of these, with more delay "
-              f"{int(fewer['more delay shown'].sum())}, with delay that cannot be told apart "
-              f"{int(fewer['delay not told apart'].sum())}, with no more delay "
-              f"{int(fewer['no more delay shown'].sum())}")
-    goal = (f"the goal (fewer MRP at no more delay, both shown) is met by {met} of {n}"
-            + ("" if met == n else ", so it is not met on every one"))
     return (f"Against {planner}, paired on the same {int(table['episodes'].iloc[0])} episodes "
             f"(robot minus planner, 95% intervals of the difference): " + "; ".join(lines)
-            + f". {counts[0].upper()}{counts[1:]}: {goal}.")
+            + ". " + _goal_sentence(table))
+
+
+def _named(labels) -> str:
+    """``"seed 0"``, ``"seeds 0 and 1"``: the seeds at the end of the robots' labels
+    (``"..., seed <k>"``), else the short labels."""
+    names = [lab.rsplit("seed ", 1)[-1] if lab.rsplit(", ", 1)[-1].startswith("seed ")
+             else short_label(lab) for lab in labels]
+    if all(n.isdigit() for n in names):
+        head = "seed" if len(names) == 1 else "seeds"
+        return f"{head} " + (names[0] if len(names) == 1
+                             else f"{', '.join(names[:-1])} and {names[-1]}")
+    return ", ".join(names)
+
+
+def _goal_sentence(table: pd.DataFrame) -> str:
+    """The goal's verdict naming the robots: which have fewer MRP, with what delay, and
+    which show both halves (fewer MRP, and no more delay by the paired interval)."""
+    fewer = table[table["fewer MRP"].astype(bool)]
+    met = list(table.index[table["goal met"].astype(bool)])
+    if fewer.empty:
+        return "No robot has fewer MRP (by the paired interval), so none meets the goal."
+    have = "has" if len(fewer) == 1 else "have"
+    delays = [f"{_named(list(fewer.index[fewer[column].astype(bool)]))} {words}"
+              for column, words in (("more delay shown", "with more delay"),
+                                    ("delay not told apart",
+                                     "with a delay that cannot be told apart"),
+                                    ("no more delay shown", "with no more delay"))
+              if fewer[column].astype(bool).any()]
+    goal = ("every one shows both, so the goal is met" if len(met) == len(table)
+            else f"only {_named(met)} shows both, so the goal is not met on every one" if met
+            else "none shows both fewer MRP and no more delay, so the goal is not met")
+    return (f"{_named(list(fewer.index)).capitalize()} {have} fewer MRP; "
+            + ", ".join(delays) + f": {goal}.")
+

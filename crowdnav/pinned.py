@@ -25,7 +25,7 @@ from crowdnav.splits import time_split
 from crowdnav.training import manifest
 
 __all__ = ["GRID_SACADRL_BUDGETS", "ROBOT_NAMES", "CNNTraining", "GridModels", "behavior_cnns",
-           "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
+           "design_words", "grid_sacadrl", "is_pinned", "pinned_behavior_cnn", "pinned_robots",
            "residual_designs", "residual_robots", "residual_seeds", "retrained_grid_sacadrl",
            "robot_seeds", "start_behavior_cnns", "stopping_rule"]
 
@@ -426,6 +426,19 @@ def residual_seeds(models_dir=None) -> dict:
         if seed not in found or rank < found[seed][0]:
             found[seed] = (rank, name)
     return {seed: found[seed][1] for seed in sorted(found)}
+
+
+RUN_WORDS = {"rule": "trained to the stopping rule", "screen": "a screening run to its step cap"}
+"""How a table or sentence names each run label of :data:`RESIDUAL_RUNS`."""
+
+
+def design_words(label: str) -> str:
+    """A residual run's label (:func:`residual_designs`' keys) in words:
+    ``"screen_caused1"`` -> ``"a screening run to its step cap, a caused collision
+    weighted -1"``."""
+    run, _, weight = label.partition("_caused")
+    words = RUN_WORDS.get(run, run)
+    return f"{words}, a caused collision weighted -{weight}" if weight else words
 
 
 def residual_designs(models_dir=None) -> dict:

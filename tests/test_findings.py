@@ -685,3 +685,18 @@ def test_a_headline_of_before_the_two_cell_row_still_gives_it_its_own_short_row(
     authors = short.loc["the authors' Baseline (two-cell rule)"]
     assert authors["paper MRP"] != "" and authors["authors' code: their count"] != ""
     assert authors["held-out MRP"] == ""
+
+
+def test_the_ego_grid_goal_needs_the_delay_interval_at_or_below_zero():
+    labels = ["Ego-grid PPO, converged at 8000 episodes, seed 0"]
+    forest = "D* Lite + RandomForest"
+    table = pd.DataFrame({"MRP": [300.0, 500.0], "delay (%)": [9.0, 8.5]},
+                         index=labels + [forest])
+    # Fewer MRP, and a delay interval that holds zero: not shown to be no more.
+    pairs = pd.DataFrame([_comparison(forest, labels[0], "MRP", 500, 300, -250, -150),
+                          _comparison(forest, labels[0], "delay (%)", 8.5, 9.0, -0.2, 1.2)])
+    said = findings.rl_goal_paired(pairs, labels, table)
+    assert "reached by no seed" in said and "a delay that cannot be told apart" in said
+    assert "at or below 0" in said
+    pairs.loc[1, ["low", "high"]] = (-1.0, -0.1)
+    assert "reached by every seed" in findings.rl_goal_paired(pairs, labels, table)

@@ -310,7 +310,8 @@ def test_a_robot_against_the_planner_is_judged_by_the_paired_intervals(scene):
     assert other["goal met"] == (other["fewer MRP"] and other["delay high"] <= 0)
     assert other["delay not told apart"] == (other["delay low"] <= 0 < other["delay high"])
     text = goal_found(table)
-    assert f"is met by {int(table['goal met'].sum())} of 2" in text
+    assert " of 2" not in text  # the robots named, not counted
+    assert ("so the goal is met" in text) == bool(table["goal met"].all())
     assert "itself: MRP +0 [+0, +0]" in text and "(the goal)" not in text
 
 
@@ -326,3 +327,56 @@ def test_relative_curves_start_at_the_untrained_robot_and_mark_stop_and_kept():
     np.testing.assert_allclose(curve.get_ydata(), [1.0, 0.75, 0.8])
     np.testing.assert_allclose(axes[2].lines[0].get_ydata(), [0.0, 1.0, 1.5])
     assert list(stop.get_xdata()) == [2.0] and list(kept.get_xdata()) == [1.0]
+
+
+def test_each_pinned_run_says_which_stopping_rule_stopped_it_from_its_settings():
+    earlier = {"settings": {"min_episodes": 8000, "max_episodes": 60000, "n_validation": 300,
+                            "validate_every": 1000}}
+    paired = {"settings": {"max_steps": 2_000_000, "stopping": {"min_steps": 2_000_000}}}
+    screen = {"settings": {"min_episodes": 10**9, "max_episodes": 10**9,
+                           "max_steps": 2_000_000}}
+    said = pinned.stopping_rule(earlier)
+    assert said.startswith("the earlier, unpaired rule") and "from 8,000 episodes on" in said
+    assert "the last checkpoint kept" in said and "paired stopping" not in said
+    said = pinned.stopping_rule(paired)
+    assert said.startswith("the paired stopping rule") and "the best checkpoint kept" in said
+    assert "consulted once, at the cap" in said  # the cap is the rule's own floor
+    longer = {"settings": {"max_steps": 5_000_000, "stopping": {"min_steps": 2_000_000}}}
+    assert "consulted once" not in pinned.stopping_rule(longer)
+    assert pinned.stopping_rule(screen).startswith("no stopping rule: a screening run")
+    with pytest.raises(ValueError, match="names no stopping rule"):
+        pinned.stopping_rule({"settings": {}, "file": "x.pt"})
+    # The pinned Grid-SA-CADRL seeds were stopped by the earlier rule, whatever replaces them.
+    entries = manifest.read_manifest(None)
+    for name in pinned.robot_seeds("grid-sacadrl").values():
+        expected = "paired" if "stopping" in entries[name]["settings"] else "earlier"
+        assert pinned.stopping_rule(entries[name]).startswith(f"the {expected}")
+
+
+def test_the_residual_runs_are_named_in_words_not_code_labels():
+    assert pinned.design_words("rule") == "trained to the stopping rule"
+    assert pinned.design_words("screen") == "a screening run to its step cap"
+    assert pinned.design_words("screen_caused1") == (
+        "a screening run to its step cap, a caused collision weighted -1")
+
+
+def test_the_goal_sentence_names_the_seeds_and_their_delay():
+    from crowdnav.frontier import goal_found
+
+    def row(fewer, more, apart):
+        return {"MRP difference": -10 if fewer else 5, "MRP low": -20 if fewer else -5,
+                "MRP high": -1 if fewer else 15, "delay difference": 0.1, "delay low": -0.1,
+                "delay high": 0.3, "fewer MRP": fewer, "more delay shown": more,
+                "delay not told apart": apart, "no more delay shown": not (more or apart),
+                "goal met": fewer and not (more or apart), "episodes": 1000}
+
+    table = pd.DataFrame({f"Residual PPO, seed {k}": row(*flags) for k, flags in
+                          enumerate([(True, False, True), (True, True, False),
+                                     (False, False, True)])}).T
+    text = goal_found(table)
+    assert "Seeds 0 and 1 have fewer MRP; seed 1 with more delay, seed 0 with a delay that " \
+           "cannot be told apart: none shows both" in text
+    assert "so the goal is not met" in text and "of 3" not in text
+    table.loc["Residual PPO, seed 1", ["more delay shown", "no more delay shown", "goal met"]] = (
+        False, True, True)
+    assert "only seed 1 shows both, so the goal is not met on every one" in goal_found(table)
