@@ -19,8 +19,8 @@ from crowdnav.evaluate import evaluate, summarise
 from crowdnav.plotting.style import short_label
 from crowdnav.policies import DStarLitePolicy
 
-__all__ = ["COLLISION_WEIGHTS", "HORIZONS", "against_planner", "goal_found", "planner_points",
-           "point", "verdict"]
+__all__ = ["COLLISION_WEIGHTS", "HORIZONS", "against_planner", "csv_rows", "goal_found",
+           "planner_points", "point", "verdict"]
 
 HORIZONS = (1, 2, 3, 4, 5)
 COLLISION_WEIGHTS = (-0.25, -0.5, -1.0, -2.0)
@@ -157,4 +157,20 @@ def _goal_sentence(table: pd.DataFrame) -> str:
             else "none shows both fewer MRP and no more delay, so the goal is not met")
     return (f"{_named(list(fewer.index)).capitalize()} {have} fewer MRP; "
             + ", ".join(delays) + f": {goal}.")
+
+
+def csv_rows(frame: pd.DataFrame, stopped: dict) -> pd.DataFrame:
+    """``frame`` (a ``policy`` column of full labels) as a figures/ CSV saves it: the
+    short label the notebook shows (:func:`crowdnav.plotting.short_label`), and where
+    each robot's training stopped in columns of its own (``stopped``: label -> the
+    robot's :attr:`crowdnav.pinned.GridModels.stopped` entry); rows of no robot (the
+    planner) leave them empty."""
+    detail = pd.DataFrame({label: {"stopped at steps": where["steps"],
+                                   "kept at steps": where["kept at steps"],
+                                   "stopping reason": where["reason"],
+                                   "stopped by": where.get("stopped by", "")}
+                           for label, where in stopped.items()}).T
+    rows = frame.join(detail, on="policy")
+    rows["policy"] = rows["policy"].map(short_label)
+    return rows
 

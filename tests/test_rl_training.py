@@ -380,3 +380,19 @@ def test_the_goal_sentence_names_the_seeds_and_their_delay():
     table.loc["Residual PPO, seed 1", ["more delay shown", "no more delay shown", "goal met"]] = (
         False, True, True)
     assert "only seed 1 shows both, so the goal is not met on every one" in goal_found(table)
+
+
+def test_the_residual_csv_keeps_the_short_label_and_the_stopping_detail_apart():
+    from crowdnav.frontier import csv_rows
+
+    long = ("Residual PPO over D* Lite + RandomForest (not in the paper), NOT converged: "
+            "stopped at 2.00 M steps, kept its 1.57 M checkpoint, seed 2")
+    frame = pd.DataFrame({"policy": [long, "D* Lite + RandomForest"], "MRP": [400, 586]})
+    stopped = {long: {"steps": 2_000_000, "kept at steps": 1_566_192, "reason": "step cap",
+                      "stopped by": "the paired stopping rule"}}
+    rows = csv_rows(frame, stopped)
+    assert rows["policy"].tolist() == ["Residual PPO, NOT converged, seed 2",
+                                       "D* Lite + RandomForest"]
+    assert rows.loc[0, "kept at steps"] == 1_566_192
+    assert rows.loc[0, "stopping reason"] == "step cap"
+    assert pd.isna(rows.loc[1, "stopped at steps"]) and rows["MRP"].tolist() == [400, 586]
