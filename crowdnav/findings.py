@@ -451,7 +451,7 @@ def stopping_rules(stopped: dict) -> str:
     for seed, where in stopped.items():
         if "stopped by" in where:
             by.setdefault(where["stopped by"], []).append(seed)
-    return " ".join(f"{_seed_list(seeds).capitalize()} {'was' if len(seeds) == 1 else 'were'} "
+    return " ".join(f"S{_seed_list(seeds)[1:]} {'was' if len(seeds) == 1 else 'were'} "
                     f"stopped by {rule}." for rule, seeds in by.items())
 
 

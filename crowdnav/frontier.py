@@ -155,7 +155,8 @@ def _goal_sentence(table: pd.DataFrame) -> str:
     goal = ("every one shows both, so the goal is met" if len(met) == len(table)
             else f"only {_named(met)} shows both, so the goal is not met on every one" if met
             else "none shows both fewer MRP and no more delay, so the goal is not met")
-    return (f"{_named(list(fewer.index)).capitalize()} {have} fewer MRP; "
+    named = _named(list(fewer.index))
+    return (f"{named[0].upper()}{named[1:]} {have} fewer MRP; "
             + ", ".join(delays) + f": {goal}.")
 
 

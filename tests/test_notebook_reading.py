@@ -526,3 +526,22 @@ def test_the_one_meaning_checks_catch_what_they_are_for():
     assert not ONE_SEED_INTERVAL.match("0.01126 [0.01113, 0.01137]")
     assert SEARCH_START.search("not below the start's (7, 6)")
     assert not SEARCH_START.search("the robot's first cell (4, 0)")
+
+
+def test_the_rl_notebooks_say_which_rule_stopped_each_pinned_seed():
+    """04's Grid-SA-CADRL and 06's ego-grid and residual robots: the rule each seed's
+    MANIFEST settings name (the earlier unpaired rule, the paired one, or none), said
+    under its learning curves, so that no text sends the reader to the wrong rule."""
+    from crowdnav import pinned
+    from crowdnav.training import manifest
+
+    entries = manifest.read_manifest()
+    for notebook, names in (("04_planning.ipynb", pinned.robot_seeds("grid-sacadrl")),
+                            (LEARNING, {**pinned.robot_seeds("ego-grid"),
+                                        **{f"r{k}": v for k, v in
+                                           pinned.residual_seeds().items()}})):
+        text = "\n".join(_reading(c) for c in _cells(notebook))
+        missing = {name for name in names.values()
+                   if f"stopped by {pinned.stopping_rule(entries[name])}" not in text}
+        assert not missing, f"{notebook} does not say which rule stopped {sorted(missing)}"
+        assert "met the stopping rule" not in text
