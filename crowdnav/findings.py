@@ -444,7 +444,8 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
 
 
 def stopping_rules(stopped: dict) -> str:
-    """Which rule stopped which seeds, in a sentence: ``stopped``'s ``"stopped by"``
+    """Which rule each seed was trained under, in a sentence (a run stopped by its cap
+    says the rule it was trained to): ``stopped``'s ``"stopped by"``
     (:func:`crowdnav.pinned.stopping_rule`, read from ``models/MANIFEST``); empty
     when no seed says (a retrained run, stopped by this run's budget)."""
     by = {}
@@ -452,7 +453,7 @@ def stopping_rules(stopped: dict) -> str:
         if "stopped by" in where:
             by.setdefault(where["stopped by"], []).append(seed)
     return " ".join(f"S{_seed_list(seeds)[1:]} {'was' if len(seeds) == 1 else 'were'} "
-                    f"stopped by {rule}." for rule, seeds in by.items())
+                    f"trained under {rule}." for rule, seeds in by.items())
 
 
 def _seed_list(seeds) -> str:

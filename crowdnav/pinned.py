@@ -241,7 +241,7 @@ def stopping_rule(item: dict) -> str:
     first = settings["min_episodes"]
     if first >= settings.get("max_episodes", float("inf")) or (cap and first > cap):
         limit = f"{cap / 1e6:g} M steps" if cap else f"{settings['max_episodes']:,} episodes"
-        return f"no stopping rule: a screening run to its cap of {limit}, the last checkpoint kept"
+        return f"no stopping rule (a screening run to its cap of {limit}, the last checkpoint kept)"
     return ("the earlier, unpaired rule (docs/training.md, \"The earlier rule\"): means of "
             f"{settings['n_validation']} validation episodes compared every "
             f"{settings['validate_every']:,} episodes from {first:,} episodes on, "

@@ -542,6 +542,6 @@ def test_the_rl_notebooks_say_which_rule_stopped_each_pinned_seed():
                                            pinned.residual_seeds().items()}})):
         text = "\n".join(_reading(c) for c in _cells(notebook))
         missing = {name for name in names.values()
-                   if f"stopped by {pinned.stopping_rule(entries[name])}" not in text}
+                   if f"trained under {pinned.stopping_rule(entries[name])}" not in text}
         assert not missing, f"{notebook} does not say which rule stopped {sorted(missing)}"
         assert "met the stopping rule" not in text

@@ -343,7 +343,7 @@ def test_each_pinned_run_says_which_stopping_rule_stopped_it_from_its_settings()
     assert "consulted once, at the cap" in said  # the cap is the rule's own floor
     longer = {"settings": {"max_steps": 5_000_000, "stopping": {"min_steps": 2_000_000}}}
     assert "consulted once" not in pinned.stopping_rule(longer)
-    assert pinned.stopping_rule(screen).startswith("no stopping rule: a screening run")
+    assert pinned.stopping_rule(screen).startswith("no stopping rule (a screening run")
     with pytest.raises(ValueError, match="names no stopping rule"):
         pinned.stopping_rule({"settings": {}, "file": "x.pt"})
     # The pinned Grid-SA-CADRL seeds were stopped by the earlier rule, whatever replaces them.
