@@ -22,7 +22,7 @@ from crowdnav.plotting import format_number, style
 __all__ = ["error_by_horizon", "forest_subset", "grid_claim", "horizon", "learning_curve",
            "prediction_errors", "quality_vs_navigation", "readable", "residual_goal",
            "residual_seeds",
-           "rl_goal", "seed_learning_curves"]
+           "rl_goal", "seed_learning_curves", "stopping_rules"]
 
 
 def _n(value, digits: int = 3) -> str:
@@ -436,9 +436,32 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
         unit = "%" if "%" in stat else ""
         parts.append(f"validation {stat.split(' ')[0]} {_span(at)}{unit} at the paper's "
                      f"budget against {_span(end)}{unit} where training stopped")
-    verdict = (f"{len(settled)} of {len(stopped)} seeds met the stopping rule"
+    verdict = (f"{len(settled)} of {len(stopped)} seeds met their stopping rule"
                if stopped else "no seed was trained")
-    return f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
+    rules = stopping_rules(stopped)
+    return (f"{verdict}: {where}. Over the seeds, " + "; ".join(parts) + "."
+            + (f" {rules}" if rules else ""))
+
+
+def stopping_rules(stopped: dict) -> str:
+    """Which rule each seed was trained under, in a sentence (a run stopped by its cap
+    says the rule it was trained to): ``stopped``'s ``"stopped by"``
+    (:func:`crowdnav.pinned.stopping_rule`, read from ``models/MANIFEST``); empty
+    when no seed says (a retrained run, stopped by this run's budget)."""
+    by = {}
+    for seed, where in stopped.items():
+        if "stopped by" in where:
+            by.setdefault(where["stopped by"], []).append(seed)
+    return " ".join(f"S{_seed_list(seeds)[1:]} {'was' if len(seeds) == 1 else 'were'} "
+                    f"trained under {rule}." for rule, seeds in by.items())
+
+
+def _seed_list(seeds) -> str:
+    """``"seed 0"``, ``"seeds 0 and 1"``, ``"seeds 0, 1 and 2"``."""
+    names = [str(s) for s in seeds]
+    if len(names) == 1:
+        return f"seed {names[0]}"
+    return f"seeds {', '.join(names[:-1])} and {names[-1]}"
 
 
 def _training(labels) -> str:
@@ -524,7 +547,7 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     n = rows["episodes"].min() if "episodes" in rows and len(rows) else None
     if _few(n):
         return f"{head} On {plural(n)}: {_tell('whether it reaches its goal')}."
-    reached, why = [], {"more": 0, "apart": 0, "slower": 0}
+    reached, why = [], {"more": 0, "apart": 0, "slower": 0, "untold": 0}
     for lab in labels:
         mine = rows[rows["b"] == lab].set_index("statistic")
         m, d = mine.loc["MRP"], mine.loc["delay (%)"]
@@ -532,8 +555,10 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
             why["apart"] += 1
         elif m["difference"] > 0:
             why["more"] += 1
-        elif bool(d["differs"]) and d["difference"] > 0:
+        elif d["low"] > 0:
             why["slower"] += 1
+        elif d["high"] > 0:  # the interval holds zero: not shown to be no more
+            why["untold"] += 1
         else:
             reached.append(lab)
     verdict = ("every seed" if len(reached) == len(labels) else "no seed" if not reached
@@ -541,10 +566,11 @@ def rl_goal_paired(comparisons: pd.DataFrame, labels, table: pd.DataFrame,
     said = [f"{k} {text}" for k, text in (
         (why["more"], "with more MRP than the forest"),
         (why["apart"], "whose MRP cannot be told apart from the forest's"),
-        (why["slower"], "with fewer MRP but more delay")) if k]
-    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP collisions, "
-            f"and a delay the paired interval does not show to be more) is reached by {verdict}"
-            + (f" ({'; '.join(said)})" if said else "") + ".")
+        (why["slower"], "with fewer MRP but more delay"),
+        (why["untold"], "with fewer MRP and a delay that cannot be told apart")) if k]
+    return (f"{head} By the paired test on the same episodes, the goal (fewer MRP, and no more "
+            f"delay: the paired interval of the delay difference at or below 0) is reached by "
+            f"{verdict}" + (f" ({'; '.join(said)})" if said else "") + ".")
 
 
 # --------------------------------------------------------------------------

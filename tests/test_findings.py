@@ -709,3 +709,18 @@ def test_the_ablation_sentence_names_the_change_that_lowers_the_delay_most():
     assert "of the whole drop" not in rising  # the changes together raise the delay
     assert "defaults" not in line  # the variants after the changes are no change
     assert "One control loop only" in findings.ablation_found(table, 1)
+
+
+def test_the_ego_grid_goal_needs_the_delay_interval_at_or_below_zero():
+    labels = ["Ego-grid PPO, converged at 8000 episodes, seed 0"]
+    forest = "D* Lite + RandomForest"
+    table = pd.DataFrame({"MRP": [300.0, 500.0], "delay (%)": [9.0, 8.5]},
+                         index=labels + [forest])
+    # Fewer MRP, and a delay interval that holds zero: not shown to be no more.
+    pairs = pd.DataFrame([_comparison(forest, labels[0], "MRP", 500, 300, -250, -150),
+                          _comparison(forest, labels[0], "delay (%)", 8.5, 9.0, -0.2, 1.2)])
+    said = findings.rl_goal_paired(pairs, labels, table)
+    assert "reached by no seed" in said and "a delay that cannot be told apart" in said
+    assert "at or below 0" in said
+    pairs.loc[1, ["low", "high"]] = (-1.0, -0.1)
+    assert "reached by every seed" in findings.rl_goal_paired(pairs, labels, table)
