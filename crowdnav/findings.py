@@ -445,13 +445,13 @@ def seed_learning_curves(logs: dict, stopped: dict, paper_budget: int,
 
 def stopping_rules(stopped: dict) -> str:
     """Which rule each seed was trained under, in a sentence (a run stopped by its cap
-    says the rule it was trained to): ``stopped``'s ``"stopped by"``
+    says the rule it was trained to): ``stopped``'s ``"trained under"``
     (:func:`crowdnav.pinned.stopping_rule`, read from ``models/MANIFEST``); empty
     when no seed says (a retrained run, stopped by this run's budget)."""
     by = {}
     for seed, where in stopped.items():
-        if "stopped by" in where:
-            by.setdefault(where["stopped by"], []).append(seed)
+        if "trained under" in where:
+            by.setdefault(where["trained under"], []).append(seed)
     return " ".join(f"S{_seed_list(seeds)[1:]} {'was' if len(seeds) == 1 else 'were'} "
                     f"trained under {rule}." for rule, seeds in by.items())
 
@@ -1388,7 +1388,8 @@ def _live(rows: pd.DataFrame) -> tuple[int, int]:
     """How many of ``rows``' intervals exclude zero, and how many could: an interval of
     one point (a robot with the same count on every episode, e.g. 0) cannot by chance."""
     if {"low", "high"} <= set(rows.columns):
-        rows = rows[rows["low"].astype(float) != rows["high"].astype(float)]
+        low, high = rows["low"].astype(float), rows["high"].astype(float)
+        rows = rows[low.notna() & high.notna() & (low != high)]  # NaN: a row not compared
     return int(rows["differs"].astype(bool).sum()), len(rows)
 
 

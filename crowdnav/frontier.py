@@ -169,7 +169,7 @@ def csv_rows(frame: pd.DataFrame, stopped: dict) -> pd.DataFrame:
     detail = pd.DataFrame({label: {"stopped at steps": where["steps"],
                                    "kept at steps": where["kept at steps"],
                                    "stopping reason": where["reason"],
-                                   "stopped by": where.get("stopped by", "")}
+                                   "trained under": where.get("trained under", "")}
                            for label, where in stopped.items()}).T
     rows = frame.join(detail, on="policy")
     rows["policy"] = rows["policy"].map(short_label)

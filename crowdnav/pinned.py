@@ -218,7 +218,7 @@ def robot_seeds(kind: str, models_dir=None) -> dict:
 
 
 def stopping_rule(item: dict) -> str:
-    """Which rule stopped a pinned RL run, in words, read from its MANIFEST settings.
+    """Which rule a pinned RL run was trained under, in words, read from its MANIFEST settings.
 
     ``docs/training.md`` describes both rules: the paired rule (section "The
     stopping rule: paired, on caused collisions and delay"; settings
@@ -286,7 +286,7 @@ def pinned_robots(kind: str = "grid-sacadrl", models_dir=None,
         # Where it stopped, from its log (verify_all checked the MANIFEST agrees).
         stopped[seed] = {**entries[name]["stopped"],
                          **manifest.log_stop(entries[name], checked[name]),
-                         "stopped by": stopping_rule(entries[name])}
+                         "trained under": stopping_rule(entries[name])}
         label = _stopped_label(display, stopped[seed], seed)
         policies[label] = load(manifest.verify_file(name, models_dir))
         run = "rule" if name != f"{prefix}_seed{seed}" else "final"
@@ -428,7 +428,8 @@ def residual_seeds(models_dir=None) -> dict:
     return {seed: found[seed][1] for seed in sorted(found)}
 
 
-RUN_WORDS = {"rule": "trained to the stopping rule", "screen": "a screening run to its step cap"}
+RUN_WORDS = {"rule": "trained under the paired stopping rule",
+             "screen": "a screening run to its step cap"}
 """How a table or sentence names each run label of :data:`RESIDUAL_RUNS`."""
 
 
@@ -493,7 +494,7 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                          # Screened before the paired rule: no rule, the last checkpoint kept.
                          "stopping rule's last verdict": where.get(
                              "rule", "none: a screening run, stopped at its step cap"),
-                         "stopped by": stopping_rule(item),
+                         "trained under": stopping_rule(item),
                          "processor minutes": round(item["processor_seconds"] / 60, 1)}
     k = f"{len(names)} seed" + ("s" if len(names) > 1 else "")
     return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({k})": list(policies)}, logs,

@@ -724,3 +724,11 @@ def test_the_ego_grid_goal_needs_the_delay_interval_at_or_below_zero():
     assert "at or below 0" in said
     pairs.loc[1, ["low", "high"]] = (-1.0, -0.1)
     assert "reached by every seed" in findings.rl_goal_paired(pairs, labels, table)
+
+
+def test_rows_not_compared_are_not_counted_among_the_intervals_read():
+    rows = pd.DataFrame({"low": [0.5, -1.0, float("nan"), 0.0],
+                         "high": [2.0, 1.0, float("nan"), 0.0],
+                         "differs": [True, False, False, False]})
+    # The NaN row was never compared and the one-point row cannot differ by chance.
+    assert findings._live(rows) == (1, 2)

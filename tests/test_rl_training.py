@@ -354,7 +354,7 @@ def test_each_pinned_run_says_which_stopping_rule_stopped_it_from_its_settings()
 
 
 def test_the_residual_runs_are_named_in_words_not_code_labels():
-    assert pinned.design_words("rule") == "trained to the stopping rule"
+    assert pinned.design_words("rule") == "trained under the paired stopping rule"
     assert pinned.design_words("screen") == "a screening run to its step cap"
     assert pinned.design_words("screen_caused1") == (
         "a screening run to its step cap, a caused collision weighted -1")
@@ -389,7 +389,7 @@ def test_the_residual_csv_keeps_the_short_label_and_the_stopping_detail_apart():
             "stopped at 2.00 M steps, kept its 1.57 M checkpoint, seed 2")
     frame = pd.DataFrame({"policy": [long, "D* Lite + RandomForest"], "MRP": [400, 586]})
     stopped = {long: {"steps": 2_000_000, "kept at steps": 1_566_192, "reason": "step cap",
-                      "stopped by": "the paired stopping rule"}}
+                      "trained under": "the paired stopping rule"}}
     rows = csv_rows(frame, stopped)
     assert rows["policy"].tolist() == ["Residual PPO, NOT converged, seed 2",
                                        "D* Lite + RandomForest"]
