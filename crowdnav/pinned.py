@@ -496,6 +496,5 @@ def residual_robots(predictor, models_dir=None) -> GridModels:
                              "rule", "none: a screening run, stopped at its step cap"),
                          "trained under": stopping_rule(item),
                          "processor minutes": round(item["processor_seconds"] / 60, 1)}
-    k = f"{len(names)} seed" + ("s" if len(names) > 1 else "")
-    return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({k})": list(policies)}, logs,
+    return GridModels(policies, slugs, {f"{RESIDUAL_NAME} ({_seeds(names)})": list(policies)}, logs,
                       stopped, None, "pinned")
